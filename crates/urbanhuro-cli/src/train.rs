@@ -88,6 +88,15 @@ pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result
         &mut bar,
     )?;
     bar.pb.finish_and_clear();
+    if let Some(why) = &outcome.resume_note {
+        tracing::warn!("resumed from the previous checkpoint: {why}");
+    }
+    if outcome.stale_temps_removed > 0 {
+        tracing::warn!(
+            files = outcome.stale_temps_removed,
+            "removed temporary files of an interrupted checkpoint write"
+        );
+    }
     let weights = out.join("dsrqn.ckpt");
     let state = load_any_train_state(&outcome.checkpoint)?;
     export_weights(&state, &weights).with_context(|| format!("exporting {}", weights.display()))?;

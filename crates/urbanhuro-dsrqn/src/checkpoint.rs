@@ -384,6 +384,80 @@ impl TrainState {
         write_atomic(path, &self.to_bytes())
     }
 
+    /// Writes the state to `path` and keeps the checkpoint it replaces as
+    /// [`previous_path`]`(path)`: the current file is renamed to the previous one, then the new
+    /// one is written atomically. A kill at any point leaves at least one intact checkpoint of
+    /// the two (the previous one while the new one is being written).
+    pub fn save_keeping_previous(&self, path: &Path) -> Result<(), CheckpointError> {
+        if path.exists() {
+            std::fs::rename(path, previous_path(path)).map_err(|source| CheckpointError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        }
+        self.save(path)
+    }
+
+    /// Reads the checkpoint a resumed run continues from: `path`, or when `path` is missing,
+    /// damaged or from another configuration, the previous good checkpoint kept beside it
+    /// ([`previous_path`]). A rejected newer file is renamed to `<path>.rejected` (kept for
+    /// inspection, never rotated in again) and reported in [`ResumePoint::rejected`]. `Ok(None)`:
+    /// neither file exists (a fresh start). When neither file is usable the error names both.
+    pub fn load_for_resume(
+        path: &Path,
+        config_hash: u64,
+    ) -> Result<Option<ResumePoint>, CheckpointError> {
+        let prev = previous_path(path);
+        let newest = if path.exists() {
+            match TrainState::load(path, config_hash) {
+                Ok(state) => {
+                    return Ok(Some(ResumePoint {
+                        state,
+                        from: path.to_path_buf(),
+                        rejected: None,
+                    }))
+                }
+                Err(e @ (CheckpointError::Damaged { .. } | CheckpointError::Mismatch { .. })) => {
+                    Some(e)
+                }
+                Err(e) => return Err(e),
+            }
+        } else {
+            None
+        };
+        if !prev.exists() {
+            return match newest {
+                Some(e) => Err(e),
+                None => Ok(None),
+            };
+        }
+        match TrainState::load(&prev, config_hash) {
+            Ok(state) => {
+                if newest.is_some() {
+                    let kept = rejected_path(path);
+                    std::fs::rename(path, &kept).map_err(|source| CheckpointError::Io {
+                        path: path.to_path_buf(),
+                        source,
+                    })?;
+                }
+                Ok(Some(ResumePoint {
+                    state,
+                    from: prev,
+                    rejected: newest.map(|e| e.to_string()),
+                }))
+            }
+            Err(e_prev) => Err(match newest {
+                None => e_prev,
+                Some(e_new) => CheckpointError::Damaged {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "no usable checkpoint to resume from: {e_new}; and the previous one: {e_prev}"
+                    ),
+                },
+            }),
+        }
+    }
+
     /// Reads a full checkpoint and checks that it belongs to `config_hash`.
     pub fn load(path: &Path, config_hash: u64) -> Result<TrainState, CheckpointError> {
         let mut d = read(path)?;
@@ -438,6 +512,57 @@ impl TrainState {
             curve: curv.lines().map(str::to_string).collect(),
         })
     }
+}
+
+/// Where a resumed run found its state.
+#[derive(Debug)]
+pub struct ResumePoint {
+    /// The state.
+    pub state: TrainState,
+    /// The file it was read from (the checkpoint, or the previous one kept beside it).
+    pub from: PathBuf,
+    /// Why the newer checkpoint was refused, when the previous one had to be used.
+    pub rejected: Option<String>,
+}
+
+/// The previous good checkpoint kept beside `path` by [`TrainState::save_keeping_previous`]
+/// (`train.ckpt` -> `train.prev.ckpt`).
+pub fn previous_path(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}.prev.ckpt"))
+}
+
+fn rejected_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{name}.rejected"))
+}
+
+/// Removes temporary files that [`write_atomic`] left in `dir` when a process was killed while
+/// writing (`.<name>.tmp-<pid>`); returns how many were removed. Only one training run may use
+/// a directory at a time.
+pub fn remove_stale_temps(dir: &Path) -> Result<usize, CheckpointError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(source) => {
+            return Err(CheckpointError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })
+        }
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp-") {
+            std::fs::remove_file(entry.path()).map_err(|source| CheckpointError::Io {
+                path: entry.path(),
+                source,
+            })?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
 }
 
 /// Writes the online weights of `state` alone (what inference needs) to `path`, atomically.

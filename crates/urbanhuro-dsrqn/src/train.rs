@@ -24,7 +24,10 @@
 //! 5. A NaN or infinity in a reward, an observation or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
 //!    never overwritten.
-//! 6. A full checkpoint is written every `checkpoint_every` episodes; `resume` continues from it.
+//! 6. A full checkpoint is written every `checkpoint_every` episodes, keeping the one it replaces
+//!    as `train.prev.ckpt`; `resume` continues from the newest usable one (a missing, damaged or
+//!    foreign `train.ckpt` falls back to `train.prev.ckpt` and is kept as `train.ckpt.rejected`),
+//!    after removing temporary files of a write that a kill interrupted.
 //!    Because the simulator and dispatch of an episode are rebuilt from the seed and episode
 //!    index, and every random stream, counter and the optimizer state are in the checkpoint, a
 //!    resumed run ends bit-identical to an uninterrupted one (burn's flex backend runs single
@@ -33,7 +36,7 @@
 //! Outputs in the output directory: `train.ckpt` (full state), `curve.csv` (one row per episode)
 //! and `curve.svg` (its plot).
 
-use crate::checkpoint::{CheckpointError, TrainState};
+use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
@@ -216,6 +219,10 @@ pub struct TrainOutcome {
     pub checkpoint: PathBuf,
     /// Episode training resumed from (0 for a fresh run).
     pub resumed_from: u32,
+    /// Why the newest checkpoint was refused when the run resumed from the previous one.
+    pub resume_note: Option<String>,
+    /// Temporary files of an interrupted checkpoint write removed at the start.
+    pub stale_temps_removed: usize,
 }
 
 /// The configuration hash a checkpoint is bound to: the training part of `[dsrqn]`, `[sim]`,
@@ -554,10 +561,14 @@ pub fn train(
         hidden: cfg.hidden,
     };
     let device = training_device();
-    let resumed = if opts.resume && ckpt.exists() {
-        Some(TrainState::load(&ckpt, hash)?)
+    let stale_temps_removed = remove_stale_temps(&opts.out_dir)?;
+    let (resumed, resume_note) = if opts.resume {
+        match TrainState::load_for_resume(&ckpt, hash)? {
+            Some(p) => (Some(p.state), p.rejected),
+            None => (None, None),
+        }
     } else {
-        None
+        (None, None)
     };
     let optim_cfg = AdamConfig::new();
     let (online, target, optim, replay, rng_e, rng_s, ep0, tr, ts, st, mut curve) = match resumed {
@@ -710,12 +721,12 @@ pub fn train(
         curve.push(row);
         l.episode = e + 1;
         if (e + 1) % cfg.checkpoint_every == 0 || e + 1 == cfg.episodes {
-            l.state(hash, &curve)?.save(&ckpt)?;
+            l.state(hash, &curve)?.save_keeping_previous(&ckpt)?;
         }
     }
     let l = learner.lock().expect("learner lock");
     if ep0 >= cfg.episodes && !ckpt.exists() {
-        l.state(hash, &curve)?.save(&ckpt)?;
+        l.state(hash, &curve)?.save_keeping_previous(&ckpt)?;
     }
     write_curve(&opts.out_dir, &curve)?;
     Ok(TrainOutcome {
@@ -723,6 +734,8 @@ pub fn train(
         curve,
         checkpoint: ckpt,
         resumed_from: ep0,
+        resume_note,
+        stale_temps_removed,
     })
 }
 

@@ -1,0 +1,196 @@
+//! Crash safety of `urbanhuro train` (issue 9): SIGKILL at random points, then `--resume`, ends
+//! bit-identical to an uninterrupted run; a kill during the checkpoint write (a stale temporary
+//! file), a truncated or flipped newest checkpoint, or one from another configuration fall back to
+//! the previous good checkpoint with a warning and still end bit-identical.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use urbanhuro_dsrqn::checkpoint::{load_any_train_state, previous_path, TrainState};
+
+fn experiment() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/tiny-train.toml")
+}
+
+fn train(dir: &Path, resume: bool, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_urbanhuro"));
+    c.arg("train").arg(experiment()).arg("--out").arg(dir);
+    if resume {
+        c.arg("--resume");
+    }
+    c.args(extra).stdout(Stdio::null());
+    c
+}
+
+/// Runs to completion; returns stderr (warnings).
+fn finish(dir: &Path, resume: bool, extra: &[&str]) -> String {
+    let out = train(dir, resume, extra)
+        .stderr(Stdio::piped())
+        .output()
+        .expect("spawn urbanhuro train");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "train failed: {err}");
+    err
+}
+
+fn state(dir: &Path) -> TrainState {
+    load_any_train_state(&dir.join("train.ckpt")).expect("final checkpoint loads")
+}
+
+/// Everything of a training state that a resumed run must reproduce exactly. The optimizer
+/// section is compared by its effect (see `continue_one_more`): burn writes its per-parameter
+/// map in hash order, so its bytes may differ while the state is the same.
+fn assert_same(a: &TrainState, b: &TrainState, what: &str) {
+    assert_eq!(a.config_hash, b.config_hash, "{what}: config hash");
+    assert_eq!(a.online, b.online, "{what}: online weights");
+    assert_eq!(a.target, b.target, "{what}: target weights");
+    assert!(a.replay == b.replay, "{what}: replay buffer");
+    assert_eq!(a.rng_explore, b.rng_explore, "{what}: exploration rng");
+    assert_eq!(a.rng_sample, b.rng_sample, "{what}: sampling rng");
+    assert_eq!(
+        (a.episodes_done, a.transitions, a.train_steps, a.since_train),
+        (b.episodes_done, b.transitions, b.train_steps, b.since_train),
+        "{what}: counters"
+    );
+    assert_eq!(a.curve, b.curve, "{what}: training curve");
+}
+
+/// One more episode from each final checkpoint: equal weights afterwards show that the Adam
+/// moments (and everything else) were restored exactly.
+fn continue_one_more(a: &Path, b: &Path, what: &str) {
+    for d in [a, b] {
+        finish(d, true, &["--set", "dsrqn.episodes=25", "-q"]);
+    }
+    assert_eq!(state(a).online, state(b).online, "{what}: one episode later");
+}
+
+fn reference() -> (tempfile::TempDir, Duration) {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    finish(dir.path(), false, &["-q"]);
+    (dir, t0.elapsed())
+}
+
+#[test]
+fn sigkill_at_random_points_then_resume_is_bit_identical() {
+    let (full, wall) = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut kills = 0;
+    let mut attempts = 0;
+    // At least five kills of a running process, at random times within one full run's wall time.
+    while kills < 5 {
+        attempts += 1;
+        assert!(attempts < 40, "could not kill a running training 5 times");
+        let mut child = train(dir.path(), true, &["-q"])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let at = wall.mul_f64(rng.random_range(0.05..0.6));
+        std::thread::sleep(at);
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap(); // SIGKILL
+            kills += 1;
+        }
+        child.wait().unwrap();
+    }
+    let log = finish(dir.path(), true, &[]);
+    assert!(!log.contains("ERROR"), "{log}");
+    assert_same(&state(full.path()), &state(dir.path()), "after 5 kills");
+    assert!(
+        !std::fs::read_dir(dir.path())
+            .unwrap()
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().contains(".tmp-")),
+        "temporary files left behind"
+    );
+    continue_one_more(full.path(), dir.path(), "after 5 kills");
+}
+
+/// Stops a fresh run after `episodes` episodes (a clean stop, as after a kill between episodes).
+fn partial(episodes: u32) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    finish(
+        dir.path(),
+        false,
+        &["--set", &format!("dsrqn.episodes={episodes}"), "-q"],
+    );
+    dir
+}
+
+#[test]
+fn damaged_or_foreign_newest_checkpoint_falls_back_to_the_previous_one() {
+    let (full, _) = reference();
+    let foreign = tempfile::tempdir().unwrap();
+    finish(
+        foreign.path(),
+        false,
+        &["--set", "dsrqn.episodes=2", "--set", "dsrqn.lr=0.002", "-q"],
+    );
+    let good = std::fs::read(partial(6).path().join("train.ckpt")).unwrap();
+    type Damage = fn(&[u8], &Path) -> Vec<u8>;
+    let cases: [(&str, Damage, &str); 3] = [
+        (
+            "truncated",
+            |b, _| b[..b.len() / 2].to_vec(),
+            "is damaged",
+        ),
+        (
+            "flipped byte",
+            |b, _| {
+                let mut v = b.to_vec();
+                v[b.len() / 3] ^= 0x04;
+                v
+            },
+            "checksum",
+        ),
+        (
+            "another configuration",
+            |_, foreign| std::fs::read(foreign.join("train.ckpt")).unwrap(),
+            "another training configuration",
+        ),
+    ];
+    for (what, damage, expect) in cases {
+        let dir = partial(6);
+        let ckpt = dir.path().join("train.ckpt");
+        assert!(previous_path(&ckpt).exists(), "{what}: previous checkpoint kept");
+        std::fs::write(&ckpt, damage(&good, foreign.path())).unwrap();
+        // A kill during a checkpoint write leaves a temporary file beside it.
+        let stale = dir.path().join(".train.ckpt.tmp-999999");
+        std::fs::write(&stale, &good[..1000]).unwrap();
+        let log = finish(dir.path(), true, &[]);
+        assert!(
+            log.contains("resumed from the previous checkpoint") && log.contains(expect),
+            "{what}: {log}"
+        );
+        assert!(log.contains("removed temporary files"), "{what}: {log}");
+        assert!(!stale.exists(), "{what}: stale temp file removed");
+        assert!(
+            dir.path().join("train.ckpt.rejected").exists(),
+            "{what}: the refused file is kept for inspection"
+        );
+        assert_same(&state(full.path()), &state(dir.path()), what);
+    }
+}
+
+#[test]
+fn no_usable_checkpoint_is_an_error_naming_both_files() {
+    let dir = partial(3);
+    let ckpt = dir.path().join("train.ckpt");
+    std::fs::write(&ckpt, b"not a checkpoint").unwrap();
+    std::fs::write(previous_path(&ckpt), b"nor this").unwrap();
+    let out = train(dir.path(), true, &["-q"])
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("train.ckpt") && err.contains("train.prev.ckpt") && err.contains("magic"),
+        "{err}"
+    );
+    // Nothing was overwritten.
+    assert_eq!(std::fs::read(&ckpt).unwrap(), b"not a checkpoint");
+}
