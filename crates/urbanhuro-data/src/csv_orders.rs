@@ -65,7 +65,8 @@
 //! antimeridian. The grid is `Grid::covering(w, h, cell_m)` with its origin at the box's south-west
 //! corner, and points get their cell from [`Grid::cell_of_point`]; a point on the north or east
 //! edge of the box belongs to the last row or column. A grid of more than
-//! [`CsvOrdersOptions::max_cells`] cells (or more than `u32::MAX`) is a [`LoadErrorKind::TooLarge`]
+//! [`CsvOrdersOptions::max_cells`] cells (or more than `u32::MAX`, or more than `i32::MAX` columns
+//! or rows) is a [`LoadErrorKind::TooLarge`]
 //! error: give an explicit box when the data has far-away outliers.
 //!
 //! # Faults
@@ -90,7 +91,7 @@
 //! | `rejected.nan_fee` | orders | fee is NaN or infinite: reject |
 //! | `rejected.negative_fee` | orders | fee below zero: reject |
 //! | `rejected.nan_promised` | orders | `promised_min` is NaN or infinite: reject |
-//! | `rejected.time_out_of_range` | orders, couriers | a time is negative or beyond `u32::MAX` minutes: reject |
+//! | `rejected.time_out_of_range` | orders, couriers | a time is negative or after [`MAX_MINUTE`] (3,660 days after minute 0): reject |
 //! | `rejected.deadline_before_creation` | orders | deadline before `created` (or negative `promised_min`): reject |
 //! | `rejected.shift_ends_before_start` | couriers | `off` before `on`: reject |
 //! | `rejected.out_of_box` | orders, couriers | pickup, drop-off or start point outside the box: reject |
@@ -114,6 +115,12 @@ pub const DEFAULT_MARGIN_M: f64 = 200.0;
 
 /// Default limit on the number of grid cells (e.g. 200 km x 200 km at 50 m).
 pub const DEFAULT_MAX_CELLS: u64 = 16_000_000;
+
+/// The latest minute a loader accepts: 3,660 days (ten years) after minute 0, the same span as the
+/// longest weather window. A later time (created, ready, deadline, shift start or end) is counted
+/// as `time_out_of_range`. The bound keeps everything that is sized by a scenario's span (the
+/// synthesized courier shifts, the weather series, hourly metrics) bounded whatever a file says.
+pub const MAX_MINUTE: u32 = 3660 * 1440;
 
 /// Radius of the sphere used by the equirectangular projection (IUGG mean Earth radius), metres.
 pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
@@ -443,7 +450,7 @@ pub fn load_orders_csv_bytes(
                 (i128::from(day) - i128::from(ref_day.unwrap_or(day))) * 1440 + i128::from(sec / 60)
             }
         };
-        u32::try_from(m).ok()
+        u32::try_from(m).ok().filter(|&m| m <= MAX_MINUTE)
     };
 
     let orders = accept_orders(raw_orders, &place, &resolve, &mut orders_report);
@@ -641,7 +648,11 @@ pub(crate) fn make_grid(
     let ny = (h / opts.cell_m).ceil().max(1.0);
     let cells = nx * ny;
     let limit = (opts.max_cells as f64).min(f64::from(u32::MAX));
-    if !(w.is_finite() && h.is_finite() && cells.is_finite() && cells <= limit) {
+    let side = f64::from(i32::MAX);
+    if !(w.is_finite() && h.is_finite() && cells.is_finite() && cells <= limit)
+        || nx > side
+        || ny > side
+    {
         return Err(LoadError::new(
             LoadErrorKind::TooLarge,
             file,
@@ -703,7 +714,7 @@ pub(crate) enum RawTime {
 impl RawTime {
     fn minute_in_range(self) -> bool {
         match self {
-            RawTime::Minute(m) => (0..=i64::from(u32::MAX)).contains(&m),
+            RawTime::Minute(m) => (0..=i64::from(MAX_MINUTE)).contains(&m),
             RawTime::Stamp { .. } => true,
         }
     }
@@ -1258,7 +1269,7 @@ fn accept_orders(
                         return Err(rules::DEADLINE_BEFORE_CREATION);
                     }
                     let d = f64::from(created) + p;
-                    if d > f64::from(u32::MAX) {
+                    if d > f64::from(MAX_MINUTE) {
                         return Err(rules::TIME_OUT_OF_RANGE);
                     }
                     d as u32
@@ -1960,15 +1971,18 @@ mod tests {
             &csv(&[
                 "1,-1,1,1,900,900,640,1",
                 "2,600,1,1,900,900,4294967296,1",
-                "3,4294967295,1,1,900,900,4294967295,1",
+                "3,5270400,1,1,900,900,5270400,1",
+                "4,5270401,1,1,900,900,5270401,1",
+                "5,600,1,1,900,900,5270401,1",
+                "6,2024-01-01 00:00,1,1,900,900,2035-01-01 00:00,1",
             ]),
             &km_box(),
         );
         assert_eq!(
             l.orders_report.rules,
-            rules(&[("rejected.time_out_of_range", 2)])
+            rules(&[("rejected.time_out_of_range", 5)])
         );
-        assert_eq!(l.orders[0].created, u32::MAX);
+        assert_eq!(l.orders[0].created, MAX_MINUTE);
     }
 
     #[test]

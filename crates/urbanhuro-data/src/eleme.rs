@@ -34,7 +34,7 @@
 //! |---|---|
 //! | `rejected.nan_value` | `fee`, `p_t` or a coordinate is NaN or infinite: reject |
 //! | `rejected.invalid_degrees` | a latitude outside [-90, 90] or longitude outside [-180, 180]: reject |
-//! | `rejected.time_out_of_range` | `create` is a negative integer minute: reject |
+//! | `rejected.time_out_of_range` | `create` is a negative integer minute, or `create` or the deadline is after [`crate::csv_orders::MAX_MINUTE`] (3,660 days after minute 0): reject |
 //! | `rejected.duplicate_row` | the row is an exact copy (every field, after trimming) of an earlier row: reject (real exports repeat rows; the first copy is kept) |
 //! | `rejected.clamped_coordinate` | a latitude or longitude equals the smallest or largest value of its axis in the file (pickups and drop-offs together) and is a multiple of 0.01 degree: the exporter clamped an unknown position to its box edge; reject (real positions have 5-7 decimals, so a round extreme is a clamp) |
 //! | `rejected.far_outlier` | a point is more than `max_radius_m` (default 25 km) from the file's median point (median latitude, median longitude), or pickup and drop-off are more than `max_trip_m` (default 8 km, twice the real p99 of 3.8 km) apart: reject |
@@ -51,6 +51,7 @@
 use crate::csv_orders::{
     bounds, make_grid, BoxSpec, CivilDate, CoordSystem, CsvOrdersOptions, Equirectangular,
     LoadedOrders, MetreBox, Placer, RawTime, Records, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
+    MAX_MINUTE,
 };
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
 use serde::{Deserialize, Serialize};
@@ -283,7 +284,7 @@ pub fn load_eleme_bytes(
             Some(rules::NAN_VALUE)
         } else if !(deg_ok(r.shop) && deg_ok(r.user)) {
             Some(rules::INVALID_DEGREES)
-        } else if matches!(r.created, RawTime::Minute(m) if !(0..=i64::from(u32::MAX)).contains(&m))
+        } else if matches!(r.created, RawTime::Minute(m) if !(0..=i64::from(MAX_MINUTE)).contains(&m))
         {
             Some(rules::TIME_OUT_OF_RANGE)
         } else if !seen.insert(f.join("\u{1f}")) {
@@ -459,6 +460,7 @@ pub fn load_eleme_bytes(
                 i64::from(sec / 3600),
             ),
         };
+        let created = created.filter(|&c| c <= MAX_MINUTE);
         let (Some(created), Some(pickup), Some(dropoff)) =
             (created, place.cell(r.shop), place.cell(r.user))
         else {
@@ -466,20 +468,26 @@ pub fn load_eleme_bytes(
             report.reject_at(rules::TIME_OUT_OF_RANGE, r.line);
             continue;
         };
+        let (p_t, pt_rule) = if r.p_t < opts.min_promised_s {
+            (pt_median, Some(rules::PROMISED_TOO_SHORT))
+        } else if r.p_t > opts.max_promised_s {
+            (pt_median, Some(rules::PROMISED_TOO_LONG))
+        } else {
+            (r.p_t, None)
+        };
+        let deadline = created.saturating_add((p_t / 60.0).floor().max(0.0) as u32);
+        if deadline > MAX_MINUTE {
+            report.reject_at(rules::TIME_OUT_OF_RANGE, r.line);
+            continue;
+        }
         let mut fee = r.fee;
         if fee < 0.0 || fee > opts.fee_outlier_factor * fee_median {
             fee = fee_median;
             report.repair_at(rules::FEE_OUTLIER, r.line);
         }
-        let mut p_t = r.p_t;
-        if p_t < opts.min_promised_s {
-            p_t = pt_median;
-            report.repair_at(rules::PROMISED_TOO_SHORT, r.line);
-        } else if p_t > opts.max_promised_s {
-            p_t = pt_median;
-            report.repair_at(rules::PROMISED_TOO_LONG, r.line);
+        if let Some(rule) = pt_rule {
+            report.repair_at(rule, r.line);
         }
-        let deadline = created.saturating_add((p_t / 60.0).floor().max(0.0) as u32);
         if r.hour.is_some_and(|h| h != hour_of_create) {
             report.note_at(rules::HOUR_MISMATCH, r.line);
         }

@@ -13,7 +13,8 @@
 //!
 //! Fields are separated by tabs (or, in a line without a tab, by white space); blank lines are
 //! skipped. The header of the first three files must name the columns above (lower-cased, in any
-//! order). Structural faults stop the load with a [`LoadError`] naming file, line and column: a
+//! order, each once); other columns are ignored and listed in the file's report
+//! (`ignored_columns`). Structural faults stop the load with a [`LoadError`] naming file, line and column: a
 //! missing file, an empty file, a missing column, a row with another number of fields than the
 //! header, a number that does not parse, bytes that are not UTF-8, a parameters file without
 //! exactly one row of 7 numbers, impossible parameters (speed not positive, negative service
@@ -47,7 +48,7 @@
 //! | key | file | policy |
 //! |---|---|---|
 //! | `rejected.nan_coordinate` | all | x or y NaN or infinite: reject |
-//! | `rejected.time_out_of_range` | orders, couriers | a time negative, NaN or beyond `u32::MAX` minutes: reject |
+//! | `rejected.time_out_of_range` | orders, couriers | a time negative, NaN or after [`crate::csv_orders::MAX_MINUTE`] (3,660 days): reject |
 //! | `rejected.shift_ends_before_start` | couriers | `off_time < on_time`: reject |
 //! | `rejected.duplicate_id` | all | the name (`o1`, `r1`, `c1`) already taken by an earlier row: reject (first kept) |
 //! | `rejected.unknown_restaurant` | orders | the restaurant is not an accepted row of `restaurants.txt`: reject |
@@ -61,7 +62,7 @@
 
 use crate::csv_orders::{
     bounds, make_grid, BoxSpec, CoordSystem, CsvOrdersOptions, LoadedOrders, MetreBox, Placer,
-    DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
+    DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS, MAX_MINUTE,
 };
 use crate::overrides::SimOverrides;
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
@@ -207,6 +208,21 @@ fn split(line: &str) -> Vec<String> {
     }
 }
 
+/// The 0-based field of a line (split as [`split`] does) that holds the byte at `bad`.
+fn utf8_error_field(line: &[u8], bad: usize) -> usize {
+    let before = &line[..bad.min(line.len())];
+    if line.contains(&b'\t') {
+        before.iter().filter(|&&b| b == b'\t').count()
+    } else {
+        let started = before
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|f| !f.is_empty())
+            .count();
+        let inside = before.last().is_some_and(|b| !b.is_ascii_whitespace());
+        started - usize::from(inside)
+    }
+}
+
 fn read_table(file: &Path) -> Result<Table, LoadError> {
     let bytes =
         std::fs::read(file).map_err(|e| LoadError::new(LoadErrorKind::Io, file, e.to_string()))?;
@@ -214,24 +230,32 @@ fn read_table(file: &Path) -> Result<Table, LoadError> {
 }
 
 fn parse_table(file: &Path, bytes: &[u8]) -> Result<Table, LoadError> {
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count() as u64
-            + 1;
-        LoadError::new(
-            LoadErrorKind::InvalidUtf8,
-            file,
-            "the file is not valid UTF-8; re-encode it",
-        )
-        .at_line(line)
-    })?;
-    let text = text.trim_start_matches('\u{feff}');
+    let mut bytes = bytes;
+    while let Some(rest) = bytes.strip_prefix("\u{feff}".as_bytes()) {
+        bytes = rest;
+    }
     let mut header: Option<(u64, Vec<String>)> = None;
     let mut rows = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let line = i as u64 + 1;
+        let raw = std::str::from_utf8(raw).map_err(|e| {
+            let err = LoadError::new(
+                LoadErrorKind::InvalidUtf8,
+                file,
+                format!(
+                    "bad byte at offset {} of the line; re-encode the file as UTF-8",
+                    e.valid_up_to()
+                ),
+            )
+            .at_line(line);
+            match &header {
+                Some((_, names)) => match names.get(utf8_error_field(raw, e.valid_up_to())) {
+                    Some(name) => err.in_column(name.clone()),
+                    None => err,
+                },
+                None => err,
+            }
+        })?;
         if raw.trim().is_empty() {
             continue;
         }
@@ -277,7 +301,27 @@ fn parse_table(file: &Path, bytes: &[u8]) -> Result<Table, LoadError> {
 }
 
 impl Table {
+    /// Header names that no column of `known` uses (listed in the report as ignored).
+    fn unknown(&self, known: &[&str]) -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        for n in &self.names {
+            if !known.contains(&n.as_str()) && !v.contains(n) {
+                v.push(n.clone());
+            }
+        }
+        v
+    }
+
     fn col(&self, name: &str) -> Result<usize, LoadError> {
+        if self.names.iter().filter(|n| *n == name).count() > 1 {
+            return Err(LoadError::new(
+                LoadErrorKind::DuplicateColumn,
+                &self.file,
+                "the column appears more than once in the header",
+            )
+            .at_line(self.header_line)
+            .in_column(name));
+        }
         self.names.iter().position(|n| n == name).ok_or_else(|| {
             LoadError::new(
                 LoadErrorKind::MissingColumn,
@@ -306,7 +350,7 @@ impl Table {
 
 /// A time in minutes: `Err(())` when out of range, `Ok((minute, fractional))`.
 fn minute(v: f64) -> Result<(u32, bool), ()> {
-    if !v.is_finite() || v < 0.0 || v.floor() > f64::from(u32::MAX) {
+    if !v.is_finite() || v < 0.0 || v.floor() > f64::from(MAX_MINUTE) {
         return Err(());
     }
     Ok((v.floor() as u32, v.fract() != 0.0))
@@ -418,6 +462,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
 
     // Restaurants.
     let mut rrep = LoadReport::new(&rt.file);
+    rrep.ignored_columns = rt.unknown(&["restaurant", "x", "y"]);
     let (rn, rx, ry) = (rt.col("restaurant")?, rt.col("x")?, rt.col("y")?);
     let mut restaurants: HashMap<String, (f64, f64)> = HashMap::new();
     for (line, f) in &rt.rows {
@@ -452,6 +497,14 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         fractional: bool,
     }
     let mut orep = LoadReport::new(&ot.file);
+    orep.ignored_columns = ot.unknown(&[
+        "order",
+        "x",
+        "y",
+        "placement_time",
+        "restaurant",
+        "ready_time",
+    ]);
     let (on, ox, oy, op, or, ordy) = (
         ot.col("order")?,
         ot.col("x")?,
@@ -498,6 +551,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
 
     // Couriers: per-row checks.
     let mut crep = LoadReport::new(&ct.file);
+    crep.ignored_columns = ct.unknown(&["courier", "x", "y", "on_time", "off_time"]);
     let (cn, cx, cy, con, coff) = (
         ct.col("courier")?,
         ct.col("x")?,
@@ -850,6 +904,15 @@ mod tests {
             .err()
             .unwrap();
         assert_eq!((e.kind, e.line), (LoadErrorKind::InvalidUtf8, Some(2)));
+        assert_eq!(e.column.as_deref(), Some("b"));
+        let e = parse_table(Path::new("x.txt"), b"a b  c\n1 2\xff 3\n")
+            .err()
+            .unwrap();
+        assert_eq!((e.line, e.column.as_deref()), (Some(2), Some("b")));
+        let e = parse_table(Path::new("x.txt"), b"a b  c\n1 2 \xff3\n")
+            .err()
+            .unwrap();
+        assert_eq!(e.column.as_deref(), Some("c"));
     }
 
     #[test]
