@@ -23,6 +23,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 use urbanhuro_sim::{CourierSpec, Environment, Grid, OrderSpec, Scenario};
 
 /// Orders per hour 0..23 of the real one-day Ele.me export (28,194 orders).
@@ -117,44 +119,78 @@ impl Default for SyntheticConfig {
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[error("invalid value for `scenario.{key}`: {reason}")]
 pub struct SyntheticError {
-    /// Field name.
+    /// Dotted key under `scenario` (`cell_m`, `synthetic.days`, ...).
     pub key: &'static str,
     /// What is wrong.
     pub reason: String,
 }
 
+/// Largest `width_m * height_m / cell_m^2`, in cells.
+pub const MAX_CELLS: f64 = 1e8;
+/// Largest `days` (the longest weather window, [`crate::csv_orders::MAX_MINUTE`]).
+pub const MAX_DAYS: u32 = 3660;
+/// Largest `days * orders_per_day` (about 1 GB of orders).
+pub const MAX_ORDERS: u64 = 20_000_000;
+/// Largest `restaurants`.
+pub const MAX_RESTAURANTS: u32 = 1_000_000;
+/// Largest `hotspots`.
+pub const MAX_HOTSPOTS: u32 = 100_000;
+/// Largest `couriers_at_noon` (also the limit of a synthesized fleet for a loaded scenario).
+pub const MAX_COURIERS_AT_NOON: u32 = 1_000_000;
+
 impl SyntheticConfig {
-    fn validate(&self, cell_m: f64) -> Result<(), SyntheticError> {
-        let err = |key, reason: &str| {
-            Err(SyntheticError {
-                key,
-                reason: reason.into(),
-            })
-        };
+    /// Rejects values that cannot generate a city, or that would need more memory than the
+    /// documented limits of this module ([`MAX_CELLS`], [`MAX_DAYS`], [`MAX_ORDERS`],
+    /// [`MAX_RESTAURANTS`], [`MAX_HOTSPOTS`], [`MAX_COURIERS_AT_NOON`]); the error's key is the
+    /// dotted key under `scenario` (`cell_m`, `synthetic.width_m`, ...).
+    pub fn validate(&self, cell_m: f64) -> Result<(), SyntheticError> {
+        let err = |key, reason: String| Err(SyntheticError { key, reason });
         if !(cell_m.is_finite() && cell_m > 0.0) {
-            return err("cell_m", "must be a positive number of metres");
+            return err("cell_m", "must be a positive number of metres".into());
         }
         for (k, v) in [
-            ("width_m", self.width_m),
-            ("height_m", self.height_m),
-            ("hotspot_spread_m", self.hotspot_spread_m),
-            ("restaurant_spread_m", self.restaurant_spread_m),
+            ("synthetic.width_m", self.width_m),
+            ("synthetic.height_m", self.height_m),
+            ("synthetic.hotspot_spread_m", self.hotspot_spread_m),
+            ("synthetic.restaurant_spread_m", self.restaurant_spread_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return err(k, "must be a positive number of metres");
+                return err(k, "must be a positive number of metres".into());
             }
         }
-        if self.width_m / cell_m * self.height_m / cell_m > 1e8 {
-            return err("width_m", "the grid would exceed 10^8 cells");
+        let cells = (self.width_m / cell_m).ceil() * (self.height_m / cell_m).ceil();
+        if cells.is_nan() || cells > MAX_CELLS {
+            return err(
+                "synthetic.width_m",
+                format!("the grid would have {cells:.0} cells, more than {MAX_CELLS:e}"),
+            );
         }
-        if self.days == 0 {
-            return err("days", "must be at least 1");
+        for (k, v, lo, hi) in [
+            ("synthetic.days", self.days, 1, MAX_DAYS),
+            ("synthetic.hotspots", self.hotspots, 1, MAX_HOTSPOTS),
+            (
+                "synthetic.restaurants",
+                self.restaurants,
+                1,
+                MAX_RESTAURANTS,
+            ),
+            (
+                "synthetic.couriers_at_noon",
+                self.couriers_at_noon,
+                0,
+                MAX_COURIERS_AT_NOON,
+            ),
+        ] {
+            if !(lo..=hi).contains(&v) {
+                return err(k, format!("must be in {lo}..={hi}, got {v}"));
+            }
         }
-        if self.hotspots == 0 {
-            return err("hotspots", "must be at least 1");
-        }
-        if self.restaurants == 0 {
-            return err("restaurants", "must be at least 1");
+        let orders = u64::from(self.days) * u64::from(self.orders_per_day);
+        if orders > MAX_ORDERS {
+            return err(
+                "synthetic.orders_per_day",
+                format!("days x orders_per_day = {orders}, more than {MAX_ORDERS}"),
+            );
         }
         Ok(())
     }
@@ -227,16 +263,21 @@ pub fn synthesize_couriers(
     mut start: impl FnMut(&mut ChaCha8Rng) -> urbanhuro_sim::CellId,
 ) -> Vec<CourierSpec> {
     let mut couriers: Vec<CourierSpec> = Vec::new();
-    for hour in 0..days.saturating_mul(24) {
+    // Ends of the shifts on duty, earliest first. Every shift made so far started before this
+    // hour's probe, so the shifts on duty at the probe are those ending after it; probes only
+    // grow, so an ended shift never comes back.
+    let mut ends: BinaryHeap<Reverse<u32>> = BinaryHeap::new();
+    // Hours whose shifts end within u32 minutes (a longer span cannot be simulated anyway).
+    let hours = days.saturating_mul(24).min((u32::MAX - 600) / 60);
+    for hour in 0..hours {
         let probe = hour * 60 + 30;
+        while ends.peek().is_some_and(|&Reverse(off)| off <= probe) {
+            ends.pop();
+        }
         let target = (f64::from(at_noon) * profile[(hour % 24) as usize])
             .round()
             .max(0.0) as usize;
-        let active = couriers
-            .iter()
-            .filter(|c| c.on <= probe && probe < c.off)
-            .count();
-        for _ in active..target {
+        for _ in ends.len()..target {
             let on = hour * 60 + r.random_range(0..30);
             let len = r.random_range(240..=540);
             let start = start(r);
@@ -246,6 +287,7 @@ pub fn synthesize_couriers(
                 off: on + len,
                 start,
             });
+            ends.push(Reverse(on + len));
         }
     }
     couriers
@@ -330,7 +372,8 @@ pub fn generate(
     // Orders.
     let mut r = rng(seed, Stream::Orders);
     let per_hour = apportion(cfg.orders_per_day, &HOURLY_ORDERS);
-    let mut orders = Vec::with_capacity((cfg.orders_per_day * cfg.days) as usize);
+    let mut orders =
+        Vec::with_capacity((u64::from(cfg.orders_per_day) * u64::from(cfg.days)) as usize);
     for day in 0..cfg.days {
         for (hour, &n) in per_hour.iter().enumerate() {
             for _ in 0..n {
@@ -470,12 +513,128 @@ mod tests {
             width_m: -1.0,
             ..Default::default()
         };
-        assert_eq!(generate(&bad, 50.0, 1, 1).unwrap_err().key, "width_m");
+        assert_eq!(
+            generate(&bad, 50.0, 1, 1).unwrap_err().key,
+            "synthetic.width_m"
+        );
         assert_eq!(
             generate(&SyntheticConfig::default(), 0.0, 1, 1)
                 .unwrap_err()
                 .key,
             "cell_m"
         );
+    }
+
+    #[test]
+    fn sizes_beyond_the_limits_name_the_key() {
+        // Each would allocate gigabytes (or overflow `days * orders_per_day` in u32) if accepted.
+        let cases: [(SyntheticConfig, &str); 7] = [
+            (SyntheticConfig { days: 0, ..small() }, "synthetic.days"),
+            (
+                SyntheticConfig {
+                    days: MAX_DAYS + 1,
+                    ..small()
+                },
+                "synthetic.days",
+            ),
+            (
+                SyntheticConfig {
+                    days: 2,
+                    orders_per_day: 2_147_483_648,
+                    ..small()
+                },
+                "synthetic.orders_per_day",
+            ),
+            (
+                SyntheticConfig {
+                    restaurants: u32::MAX,
+                    ..small()
+                },
+                "synthetic.restaurants",
+            ),
+            (
+                SyntheticConfig {
+                    hotspots: u32::MAX,
+                    ..small()
+                },
+                "synthetic.hotspots",
+            ),
+            (
+                SyntheticConfig {
+                    couriers_at_noon: MAX_COURIERS_AT_NOON + 1,
+                    ..small()
+                },
+                "synthetic.couriers_at_noon",
+            ),
+            (
+                SyntheticConfig {
+                    width_m: 1e9,
+                    ..small()
+                },
+                "synthetic.width_m",
+            ),
+        ];
+        for (cfg, key) in cases {
+            let e = generate(&cfg, 50.0, 1, 1).unwrap_err();
+            assert_eq!(e.key, key, "{e}");
+            assert!(e.to_string().contains(&format!("`scenario.{key}`")), "{e}");
+        }
+        let at_limit = SyntheticConfig {
+            days: 1,
+            orders_per_day: 10,
+            ..small()
+        };
+        assert!(at_limit.validate(50.0).is_ok());
+    }
+
+    /// The first version of [`synthesize_couriers`]: counts the shifts on duty by a scan.
+    fn synthesize_couriers_by_scan(
+        at_noon: u32,
+        days: u32,
+        r: &mut ChaCha8Rng,
+    ) -> Vec<CourierSpec> {
+        let mut couriers: Vec<CourierSpec> = Vec::new();
+        for hour in 0..days * 24 {
+            let probe = hour * 60 + 30;
+            let target = (f64::from(at_noon) * COURIER_PROFILE[(hour % 24) as usize])
+                .round()
+                .max(0.0) as usize;
+            let active = couriers
+                .iter()
+                .filter(|c| c.on <= probe && probe < c.off)
+                .count();
+            for _ in active..target {
+                let on = hour * 60 + r.random_range(0..30);
+                let len = r.random_range(240..=540);
+                let start = r.random_range(0..100);
+                couriers.push(CourierSpec {
+                    id: couriers.len() as u64,
+                    on,
+                    off: on + len,
+                    start,
+                });
+            }
+        }
+        couriers
+    }
+
+    #[test]
+    fn courier_shifts_equal_the_scan_version() {
+        for (at_noon, days, seed) in [(0, 1, 1), (1, 3, 2), (37, 2, 3), (500, 1, 4)] {
+            let mut a = rng(seed, Stream::Couriers);
+            let mut b = rng(seed, Stream::Couriers);
+            let fast = synthesize_couriers(&COURIER_PROFILE, at_noon, days, &mut a, |r| {
+                r.random_range(0..100)
+            });
+            assert_eq!(fast, synthesize_couriers_by_scan(at_noon, days, &mut b));
+        }
+    }
+
+    #[test]
+    fn courier_shifts_of_an_absurd_span_stay_in_u32_minutes() {
+        // A loaded scenario's span sets `days`; u32::MAX days must neither overflow nor hang.
+        let mut r = rng(1, Stream::Couriers);
+        let c = synthesize_couriers(&COURIER_PROFILE, 0, u32::MAX, &mut r, |_| 0);
+        assert!(c.is_empty());
     }
 }
