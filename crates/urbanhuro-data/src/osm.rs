@@ -6,10 +6,13 @@
 //!
 //! `<node id lat lon>` elements, `<way>` elements with `<nd ref>` children and `<tag k v>` tags
 //! (`highway`, `oneway`, `junction`, `maxspeed`), and the optional `<bounds>`; everything else is
-//! skipped. Parsed with `quick-xml`. Structural faults stop the load with a [`LoadError`] naming
-//! the file and line: bytes that are not UTF-8, XML that is not well formed, a node without a
+//! skipped. Parsed with `quick-xml`; a leading byte-order mark is skipped. Structural faults stop
+//! the load with a [`LoadError`] naming the file and line (and the attribute, as the column, when
+//! one is at fault): bytes that are not UTF-8, XML that is not well formed (including a file that
+//! ends inside an element, as a truncated one does), a node without a
 //! numeric `id`, `lat` or `lon` or with degrees out of range, a way without a numeric `id`, an
-//! `<nd>` without a numeric `ref`.
+//! `<nd>` without a numeric `ref`. A second `<node>` with an id already read is ignored (the first
+//! is kept) and counted in [`NetworkStats::duplicate_nodes`]; nodes are not rows of the report.
 //!
 //! # The road graph
 //!
@@ -29,6 +32,7 @@
 //!
 //! | key | policy |
 //! |---|---|
+//! | `rejected.duplicate_id` | the way's `id` was taken by an earlier `<way>` (concatenated or repeated extracts): the first is kept |
 //! | `rejected.not_a_road` | no `highway` tag, or a value of [`NOT_ROADS`] (not built, not a way for vehicles) |
 //! | `rejected.too_few_nodes` | fewer than one segment between nodes present in the file |
 //! | `rejected.outside_largest_component` | no segment of the way is in the largest strongly connected component |
@@ -41,7 +45,8 @@
 //! Courier (e-bike) speeds in km/h: motorway and trunk 20, primary and secondary 18, tertiary 16,
 //! unclassified 14, residential 12, service 10, living_street 8, pedestrian, footway, path,
 //! cycleway, track 10, any other class 12; `*_link` as its class. A `maxspeed` tag (km/h, or
-//! `N mph`) caps the class speed. These are documented assumptions for central-city riding,
+//! `N mph`) caps the class speed; a value below [`MIN_MAXSPEED_KMH`] (1 km/h, not a speed limit of
+//! a road; `0`, `1e-300`) or one that is not a number (`walk`, `none`) is ignored. These are documented assumptions for central-city riding,
 //! not values fitted to a data set.
 //!
 //! # On the grid
@@ -92,8 +97,13 @@ pub const NOT_ROADS: &[&str] = &[
     "services",
 ];
 
+/// Smallest `maxspeed` honoured, km/h (see the module doc).
+pub const MIN_MAXSPEED_KMH: f64 = 1.0;
+
 /// Rule names of this loader.
 pub mod rules {
+    /// A way id already read.
+    pub const DUPLICATE_ID: &str = "duplicate_id";
     /// Not a road.
     pub const NOT_A_ROAD: &str = "not_a_road";
     /// No segment between nodes present.
@@ -139,7 +149,8 @@ fn parse_maxspeed(v: &str) -> Option<f64> {
         None => (v, false),
     };
     let n: f64 = num.parse().ok()?;
-    (n.is_finite() && n > 0.0).then_some(if mph { n * 1.609_344 } else { n })
+    let kmh = if mph { n * 1.609_344 } else { n };
+    (kmh.is_finite() && kmh >= MIN_MAXSPEED_KMH).then_some(kmh)
 }
 
 /// A node of the file.
@@ -173,6 +184,8 @@ pub struct RoadEdge {
 pub struct NetworkStats {
     /// `<node>` elements.
     pub nodes: u64,
+    /// `<node>` elements whose id was already read (ignored; the first is kept).
+    pub duplicate_nodes: u64,
     /// `<way>` elements.
     pub ways: u64,
     /// Ways that are roads.
@@ -264,6 +277,7 @@ pub fn load_osm(path: &Path) -> Result<RoadNetwork, LoadError> {
 }
 
 struct WayBuild {
+    id: i64,
     refs: Vec<i64>,
     highway: Option<String>,
     oneway: Option<String>,
@@ -287,7 +301,11 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
         )
         .at_line(line)
     })?;
+    // A leading byte-order mark is not markup.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = quick_xml::Reader::from_str(text);
+    // Elements open at the current position: a file that ends inside one is truncated.
+    let mut open: Vec<String> = Vec::new();
     let mut nodes: Vec<RoadNode> = Vec::new();
     let mut index: HashMap<i64, u32> = HashMap::new();
     let mut ways: Vec<WayBuild> = Vec::new();
@@ -313,6 +331,7 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
             Event::Start(e) => (e, false),
             Event::Empty(e) => (e, true),
             Event::End(e) => {
+                open.pop();
                 if e.name().as_ref() == "way" {
                     if let Some(w) = current.take() {
                         ways.push(w);
@@ -320,10 +339,22 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
                 }
                 continue;
             }
-            Event::Eof => break,
+            Event::Eof => {
+                if let Some(name) = open.last() {
+                    return Err(err_at(
+                        text.len() as u64,
+                        LoadErrorKind::Unparsable,
+                        format!("the file ends inside <{name}> (truncated?)"),
+                    ));
+                }
+                break;
+            }
             _ => continue,
         };
         let name = e.name().as_ref().to_string();
+        if !empty {
+            open.push(name.clone());
+        }
         let attr = |key: &str| -> Result<Option<String>, LoadError> {
             for a in e.attributes() {
                 let a = a.map_err(|x| {
@@ -395,17 +426,26 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
                         pos,
                         LoadErrorKind::Unparsable,
                         format!("node {id}: degrees out of range ({lat}, {lon})"),
-                    ));
+                    )
+                    .in_column(if (-90.0..=90.0).contains(&lat) {
+                        "lon"
+                    } else {
+                        "lat"
+                    }));
                 }
-                if let std::collections::hash_map::Entry::Vacant(v) = index.entry(id) {
-                    v.insert(nodes.len() as u32);
-                    nodes.push(RoadNode { id, lat, lon });
+                match index.entry(id) {
+                    std::collections::hash_map::Entry::Vacant(v) => {
+                        v.insert(nodes.len() as u32);
+                        nodes.push(RoadNode { id, lat, lon });
+                    }
+                    std::collections::hash_map::Entry::Occupied(_) => stats.duplicate_nodes += 1,
                 }
             }
             "way" => {
                 stats.ways += 1;
-                int("id", "way")?;
+                let id = int("id", "way")?;
                 let w = WayBuild {
+                    id,
                     refs: Vec::new(),
                     highway: None,
                     oneway: None,
@@ -475,8 +515,17 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
     let mut way_edges: Vec<(usize, usize)> = Vec::with_capacity(ways.len());
     let mut way_ok: Vec<bool> = Vec::with_capacity(ways.len());
     let mut way_oneway: Vec<bool> = vec![false; ways.len()];
+    // Repairs are counted for accepted ways only, so they wait for the component filter.
+    let mut way_missing: Vec<bool> = vec![false; ways.len()];
+    let mut way_ids = std::collections::HashSet::with_capacity(ways.len());
     for (wi, w) in ways.iter().enumerate() {
         let start = all_edges.len();
+        if !way_ids.insert(w.id) {
+            report.reject_at(rules::DUPLICATE_ID, w.line);
+            way_edges.push((start, start));
+            way_ok.push(false);
+            continue;
+        }
         let Some(hw) = w.highway.as_deref().filter(|h| !NOT_ROADS.contains(h)) else {
             report.reject_at(rules::NOT_A_ROAD, w.line);
             way_edges.push((start, start));
@@ -541,9 +590,7 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
             way_ok.push(false);
             continue;
         }
-        if missing {
-            report.repair_at(rules::MISSING_NODE_REFS, w.line);
-        }
+        way_missing[wi] = missing;
         way_ok.push(true);
         way_oneway[wi] = fwd != bwd;
     }
@@ -580,6 +627,9 @@ pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError
             report.reject_at(rules::OUTSIDE_LARGEST_COMPONENT, w.line);
         } else {
             report.rows_accepted += 1;
+            if way_missing[wi] {
+                report.repair_at(rules::MISSING_NODE_REFS, w.line);
+            }
             if way_oneway[wi] {
                 report.note_at(rules::ONEWAY, w.line);
             }
@@ -1166,6 +1216,12 @@ mod tests {
         assert_eq!(parse_maxspeed("30"), Some(30.0));
         assert!((parse_maxspeed("10 mph").unwrap() - 16.09344).abs() < 1e-9);
         assert_eq!(parse_maxspeed("signals"), None);
+        // Below 1 km/h is no speed limit: honouring it would make the calibrated courier speed
+        // vanish (1e-300 km/h gave 1e-298 m/min).
+        for v in ["0", "0.5", "1e-300", "0.5 mph", "-5", "inf", "NaN"] {
+            assert_eq!(parse_maxspeed(v), None, "{v}");
+        }
+        assert_eq!(parse_maxspeed("1"), Some(1.0));
         assert_eq!(class_speed_kmh("primary_link"), 18.0);
         let net = load(&xml()).unwrap();
         // The spur (primary capped at 10 km/h) is dropped; kept edges are 12 and 10 km/h.
