@@ -31,7 +31,13 @@ use urbanhuro_sim::Grid;
 #[global_allocator]
 static ALLOC: PeakAlloc = PeakAlloc;
 
-const CASES: u32 = 1000;
+/// Cases per fuzzing test: 1,000, or `PROPTEST_CASES` for a longer run.
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000)
+}
 
 // ---------------------------------------------------------------------------------------------
 // Valid inputs (the seeds of the mutations).
@@ -293,6 +299,8 @@ fn mdrp_bytes(dir: &Path, which: usize, data: &[u8]) -> Result<LoadedMdrp, LoadE
             check_report(&l.restaurants_report);
             assert!(l.parameters.meters_per_minute > 0.0);
         }
+        // The grid comes from three files together: its error names the instance directory.
+        Err(e) if e.kind == K::TooLarge => assert_eq!(e.file, dir, "{e}"),
         // The characteristics file is advice: it cannot fail a load.
         Err(e) if which < 4 => check_error(e, &dir.join(MDRP_FILES[which]), data, Columns::Always),
         Err(e) => panic!("instance_characteristics.txt failed the load: {e}"),
@@ -374,7 +382,7 @@ fn check_csv_errors(rs: &[Result<LoadedOrders, LoadError>], file: &str, data: &[
 // Fuzzing.
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(CASES))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
 
     #[test]
     fn csv_orders_survive_hostile_bytes(data in hostile(ORDERS.into())) {
@@ -413,7 +421,7 @@ proptest! {
 
 proptest! {
     // Each case writes an instance directory: fewer cases.
-    #![proptest_config(ProptestConfig::with_cases(CASES / 2))]
+    #![proptest_config(ProptestConfig::with_cases(cases() / 2))]
 
     #[test]
     fn mdrplib_survives_hostile_files(
