@@ -22,7 +22,8 @@ pub enum BenchCommand {
         json: bool,
     },
     /// DSRQN throughput: gradient steps per second (batch 128) and inference states per second
-    /// (batch 4,096), hand-written forward and burn side by side, on one thread.
+    /// (batch 4,096), hand-written forward and burn side by side; the hand-written forward and
+    /// the train step's target values run on rayon's pool.
     Train {
         /// Seconds per measurement.
         #[arg(long, default_value_t = 3.0)]
@@ -98,13 +99,13 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             let v = serde_json::json!({
                 "bench": "train",
                 "network": format!("[{} -> {} -> {} -> 8]", b.n_features, b.hidden, b.hidden),
-                "threads": 1,
+                "threads": b.threads,
                 "train_batch": 128,
                 "infer_batch": 4096,
                 "train_steps_per_s": b.train_steps_per_s,
                 "infer_states_per_s": b.infer_states_per_s,
                 "burn_infer_states_per_s": b.burn_infer_states_per_s,
-                "infer_path": "hand-written f32 MLP (AVX2+FMA when available)",
+                "infer_path": format!("hand-written f32 MLP ({:?} kernel)", b.kernel),
             });
             println!("{}", serde_json::to_string_pretty(&v)?);
             Ok(())

@@ -10,8 +10,11 @@
 //!   `urbanhuro bench train` measures both side by side; on the 2-core build machine the
 //!   hand-written forward is several times faster at batch 4,096 (burn's forward allocates a fresh
 //!   tensor per operation), which is why inference uses it. Its results are bit-identical on
-//!   every machine: each output is a fixed-order sum of `f32::mul_add` (exactly rounded FMA),
-//!   compiled for AVX2+FMA where the CPU has it and as the same arithmetic elsewhere.
+//!   every machine and with any number of threads: each output is a fixed-order sum of
+//!   `f32::mul_add` (exactly rounded FMA) over its own input row, computed with AVX-512
+//!   intrinsics, or the portable code compiled for AVX2+FMA, or the portable code, whichever the
+//!   CPU runs ([`Kernel`]); batches of [`PAR_MIN_ROWS`] rows or more are split by rows over
+//!   rayon's pool.
 //!
 //! Weights are created by [`Mlp::init`] from a ChaCha8 stream (uniform in `+-1/sqrt(fan_in)`,
 //! burn's and PyTorch's default for linear layers), so initialization never depends on burn's
@@ -82,18 +85,83 @@ impl Mlp {
 
     /// Q-values of `n` states (`x` holds `n * input` values), `n * 8` values into `out`.
     /// `scratch` is reused between calls.
+    ///
+    /// Batches of at least [`PAR_MIN_ROWS`] rows are split into blocks of rows that run on
+    /// rayon's pool. Every output is computed by one fixed-order chain of FMAs over its own row
+    /// whatever the split, so the result does not depend on the number of threads.
     pub fn forward(&self, x: &[f32], n: usize, scratch: &mut Scratch, out: &mut Vec<f32>) {
+        self.forward_with(x, n, scratch, out, true)
+    }
+
+    /// As [`Mlp::forward`] on the calling thread only.
+    pub fn forward_serial(&self, x: &[f32], n: usize, scratch: &mut Scratch, out: &mut Vec<f32>) {
+        self.forward_with(x, n, scratch, out, false)
+    }
+
+    fn forward_with(
+        &self,
+        x: &[f32],
+        n: usize,
+        scratch: &mut Scratch,
+        out: &mut Vec<f32>,
+        parallel: bool,
+    ) {
         let [(i0, h1), (_, h2), (_, a)] = self.dims();
         assert_eq!(x.len(), n * i0, "input length");
         scratch.h1.resize(n * h1, 0.0);
         scratch.h2.resize(n * h2, 0.0);
         out.resize(n * a, 0.0);
+        let kernel = Kernel::detect();
+        let parallel = parallel && n >= PAR_MIN_ROWS && rayon::current_num_threads() > 1;
+        self.forward_rows(
+            kernel,
+            parallel,
+            x,
+            n,
+            &mut scratch.h1,
+            &mut scratch.h2,
+            out,
+        );
+    }
+
+    /// All three layers for `n` rows; splits in halves (at multiples of [`ROW_BLOCK`]) down to
+    /// blocks of at most `PAR_MIN_ROWS` rows when `parallel`.
+    #[allow(clippy::too_many_arguments)]
+    fn forward_rows(
+        &self,
+        kernel: Kernel,
+        parallel: bool,
+        x: &[f32],
+        n: usize,
+        h1: &mut [f32],
+        h2: &mut [f32],
+        out: &mut [f32],
+    ) {
+        let [(i0, d1), (_, d2), (_, a)] = self.dims();
+        if parallel && n > PAR_MIN_ROWS {
+            let half = (n / 2).div_ceil(ROW_BLOCK) * ROW_BLOCK;
+            let (xa, xb) = x.split_at(half * i0);
+            let (h1a, h1b) = h1.split_at_mut(half * d1);
+            let (h2a, h2b) = h2.split_at_mut(half * d2);
+            let (oa, ob) = out.split_at_mut(half * a);
+            rayon::join(
+                || self.forward_rows(kernel, true, xa, half, h1a, h2a, oa),
+                || self.forward_rows(kernel, true, xb, n - half, h1b, h2b, ob),
+            );
+            return;
+        }
         let p = &self.params;
-        dense(x, n, i0, &p[0], &p[1], h1, true, &mut scratch.h1);
-        dense(&scratch.h1, n, h1, &p[2], &p[3], h2, true, &mut scratch.h2);
-        dense(&scratch.h2, n, h2, &p[4], &p[5], a, false, out);
+        dense(kernel, x, n, i0, &p[0], &p[1], d1, true, h1);
+        dense(kernel, h1, n, d1, &p[2], &p[3], d2, true, h2);
+        dense(kernel, h2, n, d2, &p[4], &p[5], a, false, out);
     }
 }
+
+/// Batches of at least this many rows run on several threads (see [`Mlp::forward`]).
+pub const PAR_MIN_ROWS: usize = 512;
+
+/// Rows of one register tile of the AVX-512 kernel.
+const ROW_BLOCK: usize = 8;
 
 /// Reusable hidden-layer buffers of [`Mlp::forward`].
 #[derive(Default, Clone, Debug)]
@@ -102,10 +170,56 @@ pub struct Scratch {
     h2: Vec<f32>,
 }
 
-/// `out[r][j] = act(b[j] + sum_k x[r][k] * w[k][j])`, rows in blocks of 4, outputs in lanes of 16
-/// (4 x 16 accumulators fill 8 of the 16 AVX2 registers).
+/// Which implementation of [`dense`] runs. All give bit-identical results: each output is
+/// `b[j]` followed by `f32::mul_add` (one exactly rounded FMA) over `k = 0..K` in order, and the
+/// ReLU is `max(v, 0)`; they differ only in vector width and register blocking.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// Portable code (the same arithmetic, whatever the compiler makes of it).
+    Generic,
+    /// The portable code compiled for AVX2+FMA (4 rows x 16 outputs).
+    Avx2,
+    /// AVX-512F intrinsics (8 rows x 32 outputs in 16 registers).
+    Avx512,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU runs.
+    pub fn detect() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return Kernel::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Generic
+    }
+
+    /// True when this CPU can run `self`.
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Generic => true,
+            Kernel::Avx2 | Kernel::Avx512 => {
+                let best = Kernel::detect();
+                best == Kernel::Avx512 || best == self
+            }
+        }
+    }
+}
+
+/// `out[r][j] = act(b[j] + sum_k x[r][k] * w[k][j])` with `kernel` (which must be
+/// [`Kernel::available`]).
 #[allow(clippy::too_many_arguments)]
-fn dense(
+pub fn dense(
+    kernel: Kernel,
     x: &[f32],
     n: usize,
     k: usize,
@@ -115,16 +229,186 @@ fn dense(
     relu: bool,
     out: &mut [f32],
 ) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports the features the function is compiled for.
-            unsafe { dense_avx2(x, n, k, w, b, m, relu, out) };
-            return;
+    assert!(x.len() >= n * k && w.len() == k * m && b.len() == m && out.len() >= n * m);
+    assert!(
+        kernel.available(),
+        "kernel {kernel:?} not supported by this CPU"
+    );
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU supports the features the functions are compiled for (checked above),
+        // and the slice lengths were checked.
+        Kernel::Avx512 => unsafe { avx512::dense(x, n, k, w, b, m, relu, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Kernel::Avx2 => unsafe { dense_avx2(x, n, k, w, b, m, relu, out) },
+        _ => dense_generic(x, n, k, w, b, m, relu, out),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::*;
+
+    /// AVX-512 `dense`: tiles of 8 rows x 32 outputs (16 accumulators), 8 x 16 where `m` is a
+    /// multiple of 16 only, 8 x 8 (AVX2 registers) where it is a multiple of 8 only; shorter
+    /// tiles for the last rows; other widths fall back to the portable code.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn dense(
+        x: &[f32],
+        n: usize,
+        k: usize,
+        w: &[f32],
+        b: &[f32],
+        m: usize,
+        relu: bool,
+        out: &mut [f32],
+    ) {
+        if m.is_multiple_of(32) {
+            rows::<2>(x, n, k, w, b, m, relu, out)
+        } else if m.is_multiple_of(16) {
+            rows::<1>(x, n, k, w, b, m, relu, out)
+        } else if m.is_multiple_of(8) {
+            rows_ymm(x, n, k, w, b, m, relu, out)
+        } else {
+            super::dense_generic(x, n, k, w, b, m, relu, out)
         }
     }
-    dense_generic(x, n, k, w, b, m, relu, out)
+
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows<const V: usize>(
+        x: &[f32],
+        n: usize,
+        k: usize,
+        w: &[f32],
+        b: &[f32],
+        m: usize,
+        relu: bool,
+        out: &mut [f32],
+    ) {
+        let (xp, wp, bp, op) = (x.as_ptr(), w.as_ptr(), b.as_ptr(), out.as_mut_ptr());
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = (n - r0).min(8);
+            let mut j0 = 0;
+            while j0 < m {
+                let (xr, orow) = (xp.add(r0 * k), op.add(r0 * m + j0));
+                let (wj, bj) = (wp.add(j0), bp.add(j0));
+                match rows {
+                    8 => tile::<8, V>(xr, k, wj, bj, m, relu, orow),
+                    7 => tile::<7, V>(xr, k, wj, bj, m, relu, orow),
+                    6 => tile::<6, V>(xr, k, wj, bj, m, relu, orow),
+                    5 => tile::<5, V>(xr, k, wj, bj, m, relu, orow),
+                    4 => tile::<4, V>(xr, k, wj, bj, m, relu, orow),
+                    3 => tile::<3, V>(xr, k, wj, bj, m, relu, orow),
+                    2 => tile::<2, V>(xr, k, wj, bj, m, relu, orow),
+                    _ => tile::<1, V>(xr, k, wj, bj, m, relu, orow),
+                }
+                j0 += 16 * V;
+            }
+            r0 += 8;
+        }
+    }
+
+    /// `R` rows x `16 V` outputs: `x` at the tile's first row (row stride `k`), `w` and `b` at
+    /// its first output column (row stride `m` for `w`), `out` at its first element (stride `m`).
+    #[inline(always)]
+    unsafe fn tile<const R: usize, const V: usize>(
+        x: *const f32,
+        k: usize,
+        w: *const f32,
+        b: *const f32,
+        m: usize,
+        relu: bool,
+        out: *mut f32,
+    ) {
+        let bias: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(b.add(16 * v)));
+        let mut acc = [bias; R];
+        for kk in 0..k {
+            let wv: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(w.add(kk * m + 16 * v)));
+            for (r, row) in acc.iter_mut().enumerate() {
+                let a = _mm512_set1_ps(*x.add(r * k + kk));
+                for v in 0..V {
+                    row[v] = _mm512_fmadd_ps(a, wv[v], row[v]);
+                }
+            }
+        }
+        let zero = _mm512_setzero_ps();
+        for (r, row) in acc.iter().enumerate() {
+            for (v, &val) in row.iter().enumerate() {
+                // max(v, 0) returns the second operand (0) for NaN and for zeros of either
+                // sign, as `f32::max(v, 0.0)` does in the portable kernel.
+                let val = if relu { _mm512_max_ps(val, zero) } else { val };
+                _mm512_storeu_ps(out.add(r * m + 16 * v), val);
+            }
+        }
+    }
+
+    /// Outputs in lanes of 8 (AVX2 registers), rows in tiles of 8.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows_ymm(
+        x: &[f32],
+        n: usize,
+        k: usize,
+        w: &[f32],
+        b: &[f32],
+        m: usize,
+        relu: bool,
+        out: &mut [f32],
+    ) {
+        let (xp, wp, bp, op) = (x.as_ptr(), w.as_ptr(), b.as_ptr(), out.as_mut_ptr());
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = (n - r0).min(8);
+            let mut j0 = 0;
+            while j0 < m {
+                let (xr, orow) = (xp.add(r0 * k), op.add(r0 * m + j0));
+                let (wj, bj) = (wp.add(j0), bp.add(j0));
+                match rows {
+                    8 => tile_ymm::<8>(xr, k, wj, bj, m, relu, orow),
+                    7 => tile_ymm::<7>(xr, k, wj, bj, m, relu, orow),
+                    6 => tile_ymm::<6>(xr, k, wj, bj, m, relu, orow),
+                    5 => tile_ymm::<5>(xr, k, wj, bj, m, relu, orow),
+                    4 => tile_ymm::<4>(xr, k, wj, bj, m, relu, orow),
+                    3 => tile_ymm::<3>(xr, k, wj, bj, m, relu, orow),
+                    2 => tile_ymm::<2>(xr, k, wj, bj, m, relu, orow),
+                    _ => tile_ymm::<1>(xr, k, wj, bj, m, relu, orow),
+                }
+                j0 += 8;
+            }
+            r0 += 8;
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn tile_ymm<const R: usize>(
+        x: *const f32,
+        k: usize,
+        w: *const f32,
+        b: *const f32,
+        m: usize,
+        relu: bool,
+        out: *mut f32,
+    ) {
+        let mut acc = [_mm256_loadu_ps(b); R];
+        for kk in 0..k {
+            let wv = _mm256_loadu_ps(w.add(kk * m));
+            for (r, row) in acc.iter_mut().enumerate() {
+                let a = _mm256_set1_ps(*x.add(r * k + kk));
+                *row = _mm256_fmadd_ps(a, wv, *row);
+            }
+        }
+        let zero = _mm256_setzero_ps();
+        for (r, &val) in acc.iter().enumerate() {
+            let val = if relu { _mm256_max_ps(val, zero) } else { val };
+            _mm256_storeu_ps(out.add(r * m), val);
+        }
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -361,6 +645,150 @@ mod tests {
             assert!((a - b).abs() < 1e-4, "{a} vs {b}");
         }
         assert_eq!(net.to_mlp(&arch), mlp);
+    }
+
+    /// Random values with exact zeros, negative zeros and repeated values mixed in.
+    fn values(rng: &mut ChaCha8Rng, n: usize, scale: f32) -> Vec<f32> {
+        (0..n)
+            .map(|_| match rng.random_range(0..10) {
+                0 => 0.0,
+                1 => -0.0,
+                2 => 0.5,
+                _ => rng.random_range(-scale..scale),
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn every_kernel_gives_the_same_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let kernels = [Kernel::Generic, Kernel::Avx2, Kernel::Avx512];
+        for &(k, m) in &[
+            (49, 128),
+            (128, 128),
+            (128, 8),
+            (13, 64),
+            (5, 48),
+            (9, 16),
+            (7, 24),
+            (6, 3),
+        ] {
+            let w = values(&mut rng, k * m, 0.5);
+            let b = values(&mut rng, m, 0.5);
+            for n in [1, 2, 3, 7, 8, 9, 15, 16, 17, 40, 129] {
+                let x = values(&mut rng, n * k, 1.0);
+                for relu in [false, true] {
+                    let mut want = vec![f32::NAN; n * m];
+                    dense(Kernel::Generic, &x, n, k, &w, &b, m, relu, &mut want);
+                    for kernel in kernels.into_iter().filter(|k| k.available()) {
+                        let mut got = vec![f32::NAN; n * m];
+                        dense(kernel, &x, n, k, &w, &b, m, relu, &mut got);
+                        assert_eq!(bits(&got), bits(&want), "{kernel:?} k={k} m={m} n={n}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn relu_of_nan_and_zeros_matches_the_portable_kernel() {
+        // b = NaN, -0.0, +0.0 with all-zero inputs: the pre-activation is the bias itself.
+        let (k, m) = (3, 32);
+        let w = vec![0.0f32; k * m];
+        let b: Vec<f32> = (0..m).map(|j| [f32::NAN, -0.0, 0.0, -1.0][j % 4]).collect();
+        let x = vec![0.0f32; 9 * k];
+        let mut want = vec![1.0f32; 9 * m];
+        dense(Kernel::Generic, &x, 9, k, &w, &b, m, true, &mut want);
+        for kernel in [Kernel::Avx2, Kernel::Avx512] {
+            if kernel.available() {
+                let mut got = vec![1.0f32; 9 * m];
+                dense(kernel, &x, 9, k, &w, &b, m, true, &mut got);
+                assert_eq!(bits(&got), bits(&want), "{kernel:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn threaded_forward_is_the_serial_forward_bit_for_bit() {
+        let arch = Arch {
+            input: crate::features::N_FEATURES,
+            hidden: 128,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mlp = Mlp::init(arch.clone(), &mut rng);
+        for n in [PAR_MIN_ROWS, PAR_MIN_ROWS + 1, 4096, 4099] {
+            let x = values(&mut rng, n * arch.input, 1.0);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            mlp.forward(&x, n, &mut Scratch::default(), &mut a);
+            mlp.forward_serial(&x, n, &mut Scratch::default(), &mut b);
+            assert_eq!(bits(&a), bits(&b), "n={n}");
+            // Row by row with the portable kernel (the reference arithmetic).
+            let mut h1 = vec![0.0; 128];
+            let mut h2 = vec![0.0; 128];
+            let mut q = vec![0.0; 8];
+            for r in (0..n).step_by(97) {
+                let p = &mlp.params;
+                let xr = &x[r * arch.input..(r + 1) * arch.input];
+                dense(
+                    Kernel::Generic,
+                    xr,
+                    1,
+                    arch.input,
+                    &p[0],
+                    &p[1],
+                    128,
+                    true,
+                    &mut h1,
+                );
+                dense(
+                    Kernel::Generic,
+                    &h1,
+                    1,
+                    128,
+                    &p[2],
+                    &p[3],
+                    128,
+                    true,
+                    &mut h2,
+                );
+                dense(Kernel::Generic, &h2, 1, 128, &p[4], &p[5], 8, false, &mut q);
+                assert_eq!(bits(&q), bits(&a[r * 8..(r + 1) * 8]), "row {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn shipped_checkpoint_gives_the_same_bits_with_every_kernel() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../models/dsrqn-default.ckpt"
+        );
+        let mlp = crate::checkpoint::load_policy(std::path::Path::new(path)).expect("shipped");
+        let [(i0, d1), (_, d2), (_, a)] = mlp.dims();
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let n = 1000;
+        let x = values(&mut rng, n * i0, 1.0);
+        let run = |kernel: Kernel| {
+            let p = &mlp.params;
+            let (mut h1, mut h2, mut q) = (vec![0.0; n * d1], vec![0.0; n * d2], vec![0.0; n * a]);
+            dense(kernel, &x, n, i0, &p[0], &p[1], d1, true, &mut h1);
+            dense(kernel, &h1, n, d1, &p[2], &p[3], d2, true, &mut h2);
+            dense(kernel, &h2, n, d2, &p[4], &p[5], a, false, &mut q);
+            bits(&q)
+        };
+        let want = run(Kernel::Generic);
+        for kernel in [Kernel::Avx2, Kernel::Avx512] {
+            if kernel.available() {
+                assert_eq!(run(kernel), want, "{kernel:?}");
+            }
+        }
+        let mut got = Vec::new();
+        mlp.forward(&x, n, &mut Scratch::default(), &mut got);
+        assert_eq!(bits(&got), want);
     }
 
     #[test]

@@ -39,7 +39,7 @@
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
-use crate::network::{masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
+use crate::network::{masked_max, Arch, Kernel, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::router::{late_order_step, Workspace};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -399,24 +399,7 @@ impl Learner {
     fn train_step(&mut self) {
         let b = self.cfg.batch_size;
         self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
-        // Targets from the target network (no gradient).
-        self.target
-            .forward(&self.batch.next, b, &mut self.tscratch, &mut self.tq);
         let gamma = self.cfg.gamma as f32;
-        let y: Vec<f32> = (0..b)
-            .map(|i| {
-                let next = if self.batch.done[i] {
-                    0.0
-                } else {
-                    masked_max(
-                        &self.tq[i * N_ACTIONS..(i + 1) * N_ACTIONS],
-                        &self.batch.mask[i],
-                    )
-                    .unwrap_or(0.0)
-                };
-                self.batch.reward[i] + gamma * next
-            })
-            .collect();
         let dev = &self.device;
         let net = self.net.take().expect("network");
         let x = Tensor::<2>::from_data(
@@ -425,8 +408,28 @@ impl Learner {
         );
         let a =
             Tensor::<2, Int>::from_data(TensorData::new(self.batch.action.clone(), [b, 1]), dev);
+        // Targets from the target network (no gradient, hand-written forward) on a pool thread
+        // while burn runs the online forward on this one; both only read the batch, so the
+        // result is the same as one after the other.
+        let (target, batch) = (&self.target, &self.batch);
+        let (tscratch, tq) = (&mut self.tscratch, &mut self.tq);
+        let mut y: Vec<f32> = Vec::with_capacity(b);
+        let qa = rayon::in_place_scope(|s| {
+            s.spawn(|_| {
+                target.forward_serial(&batch.next, b, tscratch, tq);
+                y.extend((0..b).map(|i| {
+                    let next = if batch.done[i] {
+                        0.0
+                    } else {
+                        masked_max(&tq[i * N_ACTIONS..(i + 1) * N_ACTIONS], &batch.mask[i])
+                            .unwrap_or(0.0)
+                    };
+                    batch.reward[i] + gamma * next
+                }));
+            });
+            net.forward(x).gather(1, a)
+        });
         let y = Tensor::<2>::from_data(TensorData::new(y, [b, 1]), dev);
-        let qa = net.forward(x).gather(1, a);
         // Huber: 0.5 d^2 for |d| <= delta, delta (|d| - delta / 2) beyond.
         let delta = self.cfg.huber_delta;
         let abs = (qa - y).abs();
@@ -824,11 +827,30 @@ pub struct TrainBench {
     pub infer_states_per_s: f64,
     /// States per second through burn's forward (flex, no autodiff), batch 4,096.
     pub burn_infer_states_per_s: f64,
+    /// Threads of rayon's pool (the hand-written forward splits batches of 512 rows or more
+    /// over them; a gradient step computes the target values on a second one).
+    pub threads: usize,
+    /// The hand-written forward's kernel on this CPU.
+    pub kernel: Kernel,
 }
 
-/// Measures [`TrainBench`] for about `seconds` per part on the calling thread.
+/// Measures [`TrainBench`] for about `seconds` per part.
 pub fn bench_train(seconds: f64) -> TrainBench {
-    use std::time::Instant;
+    let cfg = DsrqnConfig::default();
+    TrainBench {
+        n_features: N_FEATURES,
+        hidden: cfg.hidden,
+        train_steps_per_s: bench_train_steps(seconds),
+        infer_states_per_s: bench_infer(seconds),
+        burn_infer_states_per_s: bench_burn_infer(seconds),
+        threads: rayon::current_num_threads(),
+        kernel: Kernel::detect(),
+    }
+}
+
+/// A learner with the default configuration (replay capacity 50,000, filled with random
+/// transitions) for the benchmarks.
+fn bench_learner() -> Learner {
     let cfg = DsrqnConfig {
         replay_capacity: 50_000,
         ..DsrqnConfig::default()
@@ -852,7 +874,7 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         replay.push(&s, a, rng.random_range(0.0..1.5), &s2, &mask, false);
     }
     let device = training_device();
-    let mut l = Learner {
+    Learner {
         cfg: cfg.clone(),
         arch: arch.clone(),
         net: Some(QNet::from_mlp(&online, &device)),
@@ -879,7 +901,13 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         loss_n: 0,
         reward_sum: 0.0,
         reward_n: 0,
-    };
+    }
+}
+
+/// Full DQN gradient steps per second (batch 128) for about `seconds`.
+pub fn bench_train_steps(seconds: f64) -> f64 {
+    use std::time::Instant;
+    let mut l = bench_learner();
     for _ in 0..20 {
         l.train_step();
     }
@@ -891,12 +919,29 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         }
         steps += 50;
     }
-    let train_steps_per_s = steps as f64 / t0.elapsed().as_secs_f64();
+    steps as f64 / t0.elapsed().as_secs_f64()
+}
 
+/// Random inputs and weights of the inference benchmarks (batch 4,096).
+fn bench_inputs() -> (Mlp, Vec<f32>, usize) {
+    let cfg = DsrqnConfig::default();
+    let arch = Arch {
+        input: N_FEATURES,
+        hidden: cfg.hidden,
+    };
+    let online = Mlp::init(arch, &mut stream(1, 0));
+    let mut rng = stream(1, 10);
     let n = 4096;
     let x: Vec<f32> = (0..n * N_FEATURES)
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
+    (online, x, n)
+}
+
+/// States per second through the hand-written forward at batch 4,096 for about `seconds`.
+pub fn bench_infer(seconds: f64) -> f64 {
+    use std::time::Instant;
+    let (online, x, n) = bench_inputs();
     let mut scratch = Scratch::default();
     let mut q = Vec::new();
     online.forward(&x, n, &mut scratch, &mut q);
@@ -906,8 +951,13 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         online.forward(&x, n, &mut scratch, &mut q);
         rows += n;
     }
-    let infer_states_per_s = rows as f64 / t0.elapsed().as_secs_f64();
+    rows as f64 / t0.elapsed().as_secs_f64()
+}
 
+/// States per second through burn's forward (flex, no autodiff) at batch 4,096.
+pub fn bench_burn_infer(seconds: f64) -> f64 {
+    use std::time::Instant;
+    let (online, x, n) = bench_inputs();
     let dev = Device::flex();
     let net = QNet::from_mlp(&online, &dev);
     let run = || {
@@ -921,12 +971,24 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         let _ = run();
         rows += n;
     }
-    let burn_infer_states_per_s = rows as f64 / t0.elapsed().as_secs_f64();
-    TrainBench {
-        n_features: N_FEATURES,
-        hidden: cfg.hidden,
-        train_steps_per_s,
-        infer_states_per_s,
-        burn_infer_states_per_s,
+    rows as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// Runs `steps` gradient steps of the benchmark learner and hashes the resulting online and
+/// target weights and the loss sum (xxh3-64 of their little-endian bytes): a fingerprint that
+/// shows whether a change of the training path changed its arithmetic.
+pub fn bench_train_fingerprint(steps: u64) -> u64 {
+    let mut l = bench_learner();
+    for _ in 0..steps {
+        l.train_step();
     }
+    let online = l.net.as_ref().expect("network").to_mlp(&l.arch);
+    let mut bytes = Vec::new();
+    for p in online.params.iter().chain(l.target.params.iter()) {
+        for v in p {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    bytes.extend_from_slice(&l.loss_sum.to_le_bytes());
+    xxh3_64(&bytes)
 }
