@@ -7,12 +7,36 @@
 //! live at the top level of the file. Unknown keys anywhere are errors naming the key.
 //! `--set key=value` overrides are applied to the TOML tree before typing, so they are checked
 //! exactly like the file.
+//!
+//! Impossible values fail at load with [`ConfigFileError::Invalid`] naming the dotted key: the
+//! checks of each section's owner (`SimConfig`, `RewardConfig`, the policy sections, the
+//! synthetic city's `SyntheticConfig::validate`, `WeatherOptions::validate`), and these, which
+//! also bound the memory a run can ask for:
+//!
+//! | key | must be |
+//! |---|---|
+//! | `scenario.cell_m` | a positive number |
+//! | `sim.start_minute + sim.duration_min` | at most `MAX_MINUTE` (3,660 days, the loaders' span) |
+//! | `sweep.models`, `sweep.rvs`, `sweep.seeds` | not empty; models known |
+//! | `sweep.rvs` | each at most [`MAX_FLEET`] robots |
+//! | `scenario.<kind>` | present when `scenario.kind` names a file source |
+//! | `scenario.{csv,eleme,mdrplib}.margin_m` | a finite number >= 0 |
+//! | `scenario.{csv,eleme}.couriers_at_noon` | at most `MAX_COURIERS_AT_NOON` (1,000,000) |
+//! | `scenario.{csv,eleme}.orders_per_courier_at_peak` | in [0.1, 10^6] (a smaller value asks for billions of couriers) |
+//! | `scenario.road_options.max_snap_m` | a number >= 0 |
+//! | `scenario.weather.date` | a date `YYYY-MM-DD` |
 
 pub use crate::scenario_source::{ScenarioConfig, ScenarioKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use urbanhuro_data::csv_orders::MAX_MINUTE;
+use urbanhuro_data::synthetic::MAX_COURIERS_AT_NOON;
+use urbanhuro_data::weather::{parse_date, WeatherOptions};
 use urbanhuro_policy::{ModelKind, PolicyConfig};
 use urbanhuro_sim::{RewardConfig, SimConfig};
+
+/// Largest robot fleet of `sweep.rvs` (every robot has a start cell and state in every run).
+pub const MAX_FLEET: usize = 100_000;
 
 /// `[sweep]`: the run matrix (models x robot fleet sizes x seeds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -112,8 +136,13 @@ pub fn apply_override(root: &mut toml::Table, arg: &str) -> Result<(), ConfigFil
     if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
         return Err(err("empty key"));
     }
+    // `raw` is one TOML value when it parses as exactly that; anything else is a bare string
+    // (a value smuggling more keys, as in `1\nother = 2`, is not silently half-applied).
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Ok(mut t) if t.len() == 1 => t
+            .remove("v")
+            .ok_or_else(|| err("the value does not parse"))?,
+        Ok(_) => return Err(err("the value must be one TOML value, not several keys")),
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
@@ -215,8 +244,114 @@ impl ExperimentConfig {
         if self.sweep.rvs.is_empty() {
             return Err(invalid("sweep.rvs", "lists no fleet size".into()));
         }
+        if let Some(n) = self.sweep.rvs.iter().find(|&&n| n > MAX_FLEET) {
+            return Err(invalid(
+                "sweep.rvs",
+                format!("a fleet of {n} robots is more than the limit of {MAX_FLEET}"),
+            ));
+        }
         if self.sweep.seeds.is_empty() {
             return Err(invalid("sweep.seeds", "lists no seed".into()));
+        }
+        let end = u64::from(self.sim.start_minute) + u64::from(self.sim.duration_min);
+        if end > u64::from(MAX_MINUTE) {
+            return Err(invalid(
+                "sim.duration_min",
+                format!(
+                    "start_minute + duration_min = {end}, after minute {MAX_MINUTE} (3,660 days)"
+                ),
+            ));
+        }
+        self.validate_scenario().map_err(|(k, r)| invalid(&k, r))
+    }
+
+    /// The checks of `[scenario]` (see the module doc); `Err((dotted key, reason))`.
+    fn validate_scenario(&self) -> Result<(), (String, String)> {
+        let sc = &self.scenario;
+        let fail = |k: &str, r: &str| Err((k.to_string(), r.to_string()));
+        let section = match sc.kind {
+            ScenarioKind::Synthetic => {
+                return sc
+                    .synthetic
+                    .validate(sc.cell_m)
+                    .map_err(|e| (format!("scenario.{}", e.key), e.reason))
+                    .and_then(|_| self.validate_extras());
+            }
+            ScenarioKind::Csv => sc.csv.as_ref().map(|c| {
+                (
+                    c.margin_m,
+                    Some((c.couriers_at_noon, c.orders_per_courier_at_peak)),
+                )
+            }),
+            ScenarioKind::Eleme => sc.eleme.as_ref().map(|c| {
+                (
+                    c.margin_m,
+                    Some((c.couriers_at_noon, c.orders_per_courier_at_peak)),
+                )
+            }),
+            ScenarioKind::Mdrplib => sc.mdrplib.as_ref().map(|c| (c.margin_m, None)),
+        };
+        let name = match sc.kind {
+            ScenarioKind::Synthetic => "synthetic",
+            ScenarioKind::Csv => "csv",
+            ScenarioKind::Eleme => "eleme",
+            ScenarioKind::Mdrplib => "mdrplib",
+        };
+        let Some((margin_m, fleet)) = section else {
+            return fail(
+                &format!("scenario.{name}"),
+                &format!("`scenario.kind = \"{name}\"` needs a `[scenario.{name}]` section"),
+            );
+        };
+        if !(margin_m.is_finite() && margin_m >= 0.0) {
+            return fail(
+                &format!("scenario.{name}.margin_m"),
+                "must be a finite number of metres >= 0",
+            );
+        }
+        if let Some((at_noon, per)) = fleet {
+            if at_noon.is_some_and(|n| n > MAX_COURIERS_AT_NOON) {
+                return fail(
+                    &format!("scenario.{name}.couriers_at_noon"),
+                    &format!("must be at most {MAX_COURIERS_AT_NOON}"),
+                );
+            }
+            if !(0.1..=1e6).contains(&per) {
+                return fail(
+                    &format!("scenario.{name}.orders_per_courier_at_peak"),
+                    "must be in [0.1, 10^6]",
+                );
+            }
+        }
+        self.validate_extras()
+    }
+
+    /// Roads and weather, for any kind.
+    fn validate_extras(&self) -> Result<(), (String, String)> {
+        let sc = &self.scenario;
+        let snap = sc.road_options.max_snap_m;
+        if snap.is_nan() || snap < 0.0 {
+            return Err((
+                "scenario.road_options.max_snap_m".into(),
+                "must be a number of metres >= 0".into(),
+            ));
+        }
+        if let Some(w) = &sc.weather {
+            if parse_date(&w.date).is_none() {
+                return Err((
+                    "scenario.weather.date".into(),
+                    format!("{:?} is not a date YYYY-MM-DD", w.date),
+                ));
+            }
+            let opts = WeatherOptions {
+                rain_mm_per_h: w.rain_mm_per_h,
+                heavy_mm_per_h: w.heavy_mm_per_h,
+                rain_speed_factor: w.rain_speed_factor,
+                heavy_speed_factor: w.heavy_speed_factor,
+                ground_rvs_in_heavy_rain: w.ground_rvs_in_heavy_rain,
+            };
+            opts.validate()
+                .map_err(|(k, r)| (format!("scenario.weather.{k}"), r))?;
         }
         Ok(())
     }
