@@ -153,7 +153,16 @@ impl Dsrqn {
     /// [`resolve_checkpoint`]); a missing, damaged or mismatched file is an error, never a
     /// fallback.
     pub fn from_config(cfg: &crate::DsrqnConfig) -> Result<Dsrqn, String> {
-        let p = cfg.checkpoint.as_ref().ok_or_else(|| {
+        Self::from_checkpoint(cfg, cfg.checkpoint.as_ref())
+    }
+
+    /// As [`Dsrqn::from_config`], with the network from `checkpoint` instead of
+    /// `cfg.checkpoint` (the Eq. 2 ablations load their own networks).
+    pub fn from_checkpoint(
+        cfg: &crate::DsrqnConfig,
+        checkpoint: Option<&std::path::PathBuf>,
+    ) -> Result<Dsrqn, String> {
+        let p = checkpoint.ok_or_else(|| {
             "model `urbanhuro` needs a trained network: set `[dsrqn] checkpoint = \"...\"` \
              (train one with `urbanhuro train experiments/train.toml`)"
                 .to_string()

@@ -234,7 +234,11 @@ impl ExperimentConfig {
         }
         for m in &self.sweep.models {
             if ModelKind::from_name(m).is_none() {
-                let known: Vec<&str> = ModelKind::ALL.iter().map(|k| k.name()).collect();
+                let known: Vec<&str> = ModelKind::ALL
+                    .iter()
+                    .chain(ModelKind::ABLATIONS)
+                    .map(|k| k.name())
+                    .collect();
                 return Err(invalid(
                     "sweep.models",
                     format!("unknown model `{m}`; known: {known:?}"),

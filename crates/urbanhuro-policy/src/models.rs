@@ -14,6 +14,7 @@ use crate::routers::sdpr::Sdpr;
 use crate::routers::shortest::ShortestPath;
 use crate::routers::tsmtc::Tsmtc;
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use urbanhuro_sim::Model;
 
 /// Parameters of every policy, one section per policy family (`[ksubmr]`, ... in an experiment).
@@ -26,6 +27,35 @@ pub struct PolicyConfig {
     pub ksubmr: KsubmrConfig,
     /// DSRQN robot routing and its checkpoint (`[dsrqn]`).
     pub dsrqn: urbanhuro_dsrqn::DsrqnConfig,
+    /// Checkpoints of the Eq. 2 ablations (`[dsrqn_ablations]`).
+    pub dsrqn_ablations: DsrqnAblations,
+}
+
+/// Where the three Eq. 2 ablations of UrbanHuRo (paper Fig. 5) load their Q-networks from: each
+/// is a DSRQN trained with one reward term switched off (`urbanhuro train experiments/train.toml
+/// --set reward.regional=false`, ...), used with the same KSubMR dispatch and `[dsrqn]` inference
+/// settings as `urbanhuro`. Kept apart from `[dsrqn]` so that the training hash of a `[dsrqn]`
+/// section stays what it was. The loader cannot tell which reward a checkpoint was trained with
+/// (its hash covers it, but not in a recoverable form): the path is trusted.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DsrqnAblations {
+    /// `urbanhuro-no-regional` (-r_R): trained with `reward.regional = false`.
+    pub no_regional: PathBuf,
+    /// `urbanhuro-no-neighbor` (-r_N): trained with `reward.neighbor = false`.
+    pub no_neighbor: PathBuf,
+    /// `urbanhuro-no-penalty` (-r_P): trained with `reward.penalty = false`.
+    pub no_penalty: PathBuf,
+}
+
+impl Default for DsrqnAblations {
+    fn default() -> Self {
+        DsrqnAblations {
+            no_regional: PathBuf::from("models/dsrqn-no-regional.ckpt"),
+            no_neighbor: PathBuf::from("models/dsrqn-no-neighbor.ckpt"),
+            no_penalty: PathBuf::from("models/dsrqn-no-penalty.ckpt"),
+        }
+    }
 }
 
 impl PolicyConfig {
@@ -71,6 +101,12 @@ pub enum ModelKind {
     /// Ablation: KSubMR dispatch, shortest-path robots (direct-route `v_s`): UrbanHuRo's dispatch
     /// without DSRQN.
     KsubmrShortest,
+    /// Ablation -r_R (Fig. 5): UrbanHuRo with a DSRQN trained without the regional term.
+    UrbanhuroNoRegional,
+    /// Ablation -r_N (Fig. 5): UrbanHuRo with a DSRQN trained without the neighbour term.
+    UrbanhuroNoNeighbor,
+    /// Ablation -r_P (Fig. 5): UrbanHuRo with a DSRQN trained without the timeout penalty.
+    UrbanhuroNoPenalty,
 }
 
 impl ModelKind {
@@ -84,9 +120,12 @@ impl ModelKind {
         ModelKind::UrbanhuroKsubmr,
     ];
 
-    /// Routing ablations under KSubMR dispatch (not in the paper's tables; `urbanhuro plan` lists
-    /// them too).
+    /// Ablations: the paper's Eq. 2 reward ablations (Fig. 5), then routing ablations under
+    /// KSubMR dispatch (not in the paper).
     pub const ABLATIONS: &'static [ModelKind] = &[
+        ModelKind::UrbanhuroNoRegional,
+        ModelKind::UrbanhuroNoNeighbor,
+        ModelKind::UrbanhuroNoPenalty,
         ModelKind::KsubmrRandomWalk,
         ModelKind::KsubmrTsmtc,
         ModelKind::KsubmrShortest,
@@ -104,6 +143,9 @@ impl ModelKind {
             ModelKind::KsubmrRandomWalk => "ksubmr-randomwalk",
             ModelKind::KsubmrTsmtc => "ksubmr-tsmtc",
             ModelKind::KsubmrShortest => "ksubmr-shortest",
+            ModelKind::UrbanhuroNoRegional => "urbanhuro-no-regional",
+            ModelKind::UrbanhuroNoNeighbor => "urbanhuro-no-neighbor",
+            ModelKind::UrbanhuroNoPenalty => "urbanhuro-no-penalty",
         }
     }
 
@@ -156,16 +198,29 @@ pub fn build(kind: ModelKind, cfg: &PolicyConfig, seed: u64) -> Result<Model, Bu
             dispatch: Box::new(Ajrp::new(b.ajrp.clone(), b.dispatch.clone())),
             routing: Box::new(Sdpr::new(b.sdpr.clone())),
         },
-        ModelKind::UrbanhuroKsubmr => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(Ksubmr::new(cfg.ksubmr.clone())),
-            routing: Box::new(urbanhuro_dsrqn::Dsrqn::from_config(&cfg.dsrqn).map_err(
+        ModelKind::UrbanhuroKsubmr
+        | ModelKind::UrbanhuroNoRegional
+        | ModelKind::UrbanhuroNoNeighbor
+        | ModelKind::UrbanhuroNoPenalty => {
+            let a = &cfg.dsrqn_ablations;
+            let checkpoint = match kind {
+                ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
+                ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
+                ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
+                _ => cfg.dsrqn.checkpoint.as_ref(),
+            };
+            let router = urbanhuro_dsrqn::Dsrqn::from_checkpoint(&cfg.dsrqn, checkpoint).map_err(
                 |message| BuildError {
                     model: kind.name(),
                     message,
                 },
-            )?),
-        },
+            )?;
+            Model {
+                name: kind.name().into(),
+                dispatch: Box::new(Ksubmr::new(cfg.ksubmr.clone())),
+                routing: Box::new(router),
+            }
+        }
         ModelKind::KsubmrRandomWalk => Model {
             name: kind.name().into(),
             dispatch: Box::new(Ksubmr::new(cfg.ksubmr.clone())),
