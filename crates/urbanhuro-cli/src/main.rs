@@ -71,9 +71,26 @@ enum Command {
         /// Output directory (default: runs/<experiment name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Continue from DIR/train.ckpt (it must match the configuration).
+        /// Continue from DIR/train.ckpt (it must match the configuration), or from the previous
+        /// checkpoint DIR/train.prev.ckpt when that one is missing, damaged or foreign
         #[arg(long)]
         resume: bool,
+    },
+    /// Rerun the golden experiment and compare its summary (metrics and event-log hashes) with
+    /// the stored one; fails on any difference.
+    Golden {
+        /// The golden experiment.
+        #[arg(long, default_value = "experiments/golden.toml")]
+        experiment: PathBuf,
+        /// The stored summary (default: the experiment's path with `.expected.csv`).
+        #[arg(long)]
+        expected: Option<PathBuf>,
+        /// Rewrite the stored summary instead of checking it (after an intended change).
+        #[arg(long)]
+        bless: bool,
+        /// Runs in parallel (never changes results; default: number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
     },
     /// Print the resolved configuration and the run matrix.
     Plan {
@@ -250,5 +267,23 @@ fn dispatch(cmd: Command) -> Result<()> {
             resume,
         } => train::run(&load(&config)?, out, resume),
         Command::Bench { which } => bench::run(which),
+        Command::Golden {
+            experiment,
+            expected,
+            bless,
+            jobs,
+        } => {
+            let cfg = ExperimentConfig::load(&experiment, &[])?;
+            let expected = expected.unwrap_or_else(|| experiment.with_extension("expected.csv"));
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            urbanhuro_experiment::golden::check_or_bless(&cfg, &expected, bless, jobs)?;
+            if bless {
+                println!("blessed {}", expected.display());
+            } else {
+                println!("golden run matches {}", expected.display());
+            }
+            Ok(())
+        }
     }
 }

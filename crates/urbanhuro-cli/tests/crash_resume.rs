@@ -63,7 +63,11 @@ fn continue_one_more(a: &Path, b: &Path, what: &str) {
     for d in [a, b] {
         finish(d, true, &["--set", "dsrqn.episodes=25", "-q"]);
     }
-    assert_eq!(state(a).online, state(b).online, "{what}: one episode later");
+    assert_eq!(
+        state(a).online,
+        state(b).online,
+        "{what}: one episode later"
+    );
 }
 
 fn reference() -> (tempfile::TempDir, Duration) {
@@ -73,29 +77,42 @@ fn reference() -> (tempfile::TempDir, Duration) {
     (dir, t0.elapsed())
 }
 
+/// Episodes done according to the checkpoint in `dir` (0 while there is none: between the
+/// rename of the old one and the write of the new one there is briefly no `train.ckpt`).
+fn episodes_done(dir: &Path) -> u32 {
+    load_any_train_state(&dir.join("train.ckpt")).map_or(0, |s| s.episodes_done)
+}
+
 #[test]
 fn sigkill_at_random_points_then_resume_is_bit_identical() {
     let (full, wall) = reference();
+    let episodes = state(full.path()).episodes_done;
     let dir = tempfile::tempdir().unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
+    // Five kill points spread over the run: after a random number of finished episodes (in
+    // increasing order), plus a random part of the next episode (mid-episode, or mid-write).
+    let mut after: Vec<u32> = (0..5).map(|_| rng.random_range(0..episodes - 2)).collect();
+    after.sort_unstable();
+    let per_episode = wall / episodes;
     let mut kills = 0;
-    let mut attempts = 0;
-    // At least five kills of a running process, at random times within one full run's wall time.
-    while kills < 5 {
-        attempts += 1;
-        assert!(attempts < 40, "could not kill a running training 5 times");
+    for &k in &after {
         let mut child = train(dir.path(), true, &["-q"])
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        let at = wall.mul_f64(rng.random_range(0.05..0.6));
-        std::thread::sleep(at);
+        let t0 = Instant::now();
+        while episodes_done(dir.path()) < k && child.try_wait().unwrap().is_none() {
+            assert!(t0.elapsed() < wall * 20, "training makes no progress");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(per_episode.mul_f64(rng.random_range(0.0..1.0)));
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap(); // SIGKILL
             kills += 1;
         }
         child.wait().unwrap();
     }
+    assert!(kills >= 5, "only {kills} of 5 kills hit a running training");
     let log = finish(dir.path(), true, &[]);
     assert!(!log.contains("ERROR"), "{log}");
     assert_same(&state(full.path()), &state(dir.path()), "after 5 kills");
@@ -132,11 +149,7 @@ fn damaged_or_foreign_newest_checkpoint_falls_back_to_the_previous_one() {
     let good = std::fs::read(partial(6).path().join("train.ckpt")).unwrap();
     type Damage = fn(&[u8], &Path) -> Vec<u8>;
     let cases: [(&str, Damage, &str); 3] = [
-        (
-            "truncated",
-            |b, _| b[..b.len() / 2].to_vec(),
-            "is damaged",
-        ),
+        ("truncated", |b, _| b[..b.len() / 2].to_vec(), "is damaged"),
         (
             "flipped byte",
             |b, _| {
@@ -155,7 +168,10 @@ fn damaged_or_foreign_newest_checkpoint_falls_back_to_the_previous_one() {
     for (what, damage, expect) in cases {
         let dir = partial(6);
         let ckpt = dir.path().join("train.ckpt");
-        assert!(previous_path(&ckpt).exists(), "{what}: previous checkpoint kept");
+        assert!(
+            previous_path(&ckpt).exists(),
+            "{what}: previous checkpoint kept"
+        );
         std::fs::write(&ckpt, damage(&good, foreign.path())).unwrap();
         // A kill during a checkpoint write leaves a temporary file beside it.
         let stale = dir.path().join(".train.ckpt.tmp-999999");

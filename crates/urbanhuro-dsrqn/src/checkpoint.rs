@@ -528,12 +528,16 @@ pub struct ResumePoint {
 /// The previous good checkpoint kept beside `path` by [`TrainState::save_keeping_previous`]
 /// (`train.ckpt` -> `train.prev.ckpt`).
 pub fn previous_path(path: &Path) -> PathBuf {
-    let stem = path.file_stem().map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
+    let stem = path
+        .file_stem()
+        .map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
     path.with_file_name(format!("{stem}.prev.ckpt"))
 }
 
 fn rejected_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or("checkpoint".into(), |s| s.to_string_lossy().into_owned());
     path.with_file_name(format!("{name}.rejected"))
 }
 

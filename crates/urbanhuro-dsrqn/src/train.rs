@@ -21,7 +21,7 @@
 //!    `Q(s, a)`, gradients by burn's autodiff, clipped by their global norm over all parameters
 //!    (computed here: burn's own clipping is per tensor), an Adam step; the target weights are a
 //!    hard copy every `target_sync_steps` steps.
-//! 5. A NaN or infinity in a reward, an observation or the loss stops training at once with
+//! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
 //!    never overwritten.
 //! 6. A full checkpoint is written every `checkpoint_every` episodes, keeping the one it replaces
@@ -49,8 +49,9 @@ use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use urbanhuro_sim::{
-    AgentIdx, City, Dir, DispatchPolicy, Event, Model, MoveFeedback, Mover, OrderIdx, RewardConfig,
-    RoutingPolicy, Scenario, SensingValue, SimConfig, Simulator,
+    check_conservation, AgentIdx, City, Dir, DispatchPolicy, Event, MetricsCollector, Model,
+    MoveFeedback, Mover, OrderIdx, RewardConfig, RoutingPolicy, Scenario, SensingValue, SimConfig,
+    Simulator,
 };
 use xxhash_rust::xxh3::xxh3_64;
 
@@ -76,7 +77,7 @@ pub enum TrainError {
     /// A NaN or infinity appeared.
     #[error("non-finite {source_name} at gradient step {step} (transition {transition}, episode {episode}); training stopped, the last good checkpoint was kept")]
     NonFinite {
-        /// What was not finite: `reward`, `observation`, `loss`.
+        /// What was not finite: `reward`, `observation`, `network output`, `loss`.
         source_name: &'static str,
         /// Gradient steps done.
         step: u64,
@@ -311,6 +312,10 @@ impl Learner {
             self.non_finite("observation");
             return vec![None; movers.len()];
         }
+        if !self.ws.q.iter().all(|v| v.is_finite()) {
+            self.non_finite("network output");
+            return vec![None; movers.len()];
+        }
         let eps = self.cfg.epsilon(self.transitions);
         let mut out = Vec::with_capacity(movers.len());
         for (i, m) in movers.iter().enumerate() {
@@ -517,7 +522,13 @@ impl SensingValue for TrainRouter {
         let mut l = self.0.lock().expect("learner lock");
         l.refresh_acting();
         let l = &mut *l;
-        l.ws.sensing_values(&l.acting, city, pairs)
+        let v = l.ws.sensing_values(&l.acting, city, pairs);
+        if v.iter().all(|x| x.is_finite()) {
+            v
+        } else {
+            l.non_finite("network output");
+            vec![0.0; v.len()]
+        }
     }
 }
 
@@ -656,6 +667,11 @@ pub fn train(
                     message: err.to_string(),
                 }
             })?;
+        let mut ledger = {
+            let city = sim.city();
+            let deadlines = city.orders.iter().map(|o| o.spec.deadline).collect();
+            MetricsCollector::new(city.n_couriers, &city.grid, deadlines)
+        };
         {
             let mut l = learner.lock().expect("learner lock");
             l.episode = e;
@@ -682,6 +698,7 @@ pub fn train(
         while !sim.is_done() {
             sim.step(&mut model);
             slot += 1;
+            ledger.observe(sim.events());
             for ev in sim.events() {
                 match *ev {
                     Event::Sensed {
@@ -710,6 +727,11 @@ pub fn train(
             });
         }
         drop(model);
+        // Every order of the episode is accounted for, as at the end of every run.
+        check_conservation(sim.order_counts(), ledger.run()).map_err(|err| TrainError::Sim {
+            episode: e,
+            message: err.to_string(),
+        })?;
         let mut l = learner.lock().expect("learner lock");
         row.transitions = l.transitions;
         row.train_steps = l.train_steps;

@@ -215,3 +215,90 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert_eq!(out.metrics.rejected, 0);
     assert!(out.metrics.rv_moves > 0);
 }
+
+/// NaN watchdog. A checkpoint holding a NaN weight is refused at load (resume falls back to the
+/// previous one and says why). Weights that are finite but overflow f32 in the forward pass get
+/// through the loader; training then stops at once with the source named (the online network's
+/// output when acting; the loss when only the target network is poisoned), and neither
+/// checkpoint file is overwritten.
+#[test]
+fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
+    let sc = scenario();
+    let h = config_hash(
+        &tiny_cfg(3),
+        &sc,
+        &SimConfig::default(),
+        &RewardConfig::default(),
+    );
+    let resume = |dir: &Path| {
+        train(
+            &tiny_cfg(3),
+            &sc,
+            &SimConfig::default(),
+            &RewardConfig::default(),
+            &|_| Box::new(Nearest),
+            &TrainOptions {
+                out_dir: dir.to_path_buf(),
+                resume: true,
+            },
+            &mut NoObserver,
+        )
+    };
+    {
+        let dir = tempfile::tempdir().unwrap();
+        run(&tiny_cfg(2), &sc, dir.path(), false);
+        let ckpt = dir.path().join("train.ckpt");
+        let mut s = TrainState::load(&ckpt, h).unwrap();
+        s.online.params[2][5] = f32::NAN;
+        s.save(&ckpt).unwrap();
+        let out = resume(dir.path()).expect("falls back to the previous checkpoint");
+        assert_eq!(out.resumed_from, 1);
+        let note = out.resume_note.unwrap_or_default();
+        assert!(note.contains("NaN"), "{note}");
+    }
+    for (poison_online, expect) in [(true, "network output"), (false, "loss")] {
+        let dir = tempfile::tempdir().unwrap();
+        run(&tiny_cfg(2), &sc, dir.path(), false);
+        let ckpt = dir.path().join("train.ckpt");
+        let mut s = TrainState::load(&ckpt, h).unwrap();
+        let overflow = |m: &mut urbanhuro_dsrqn::network::Mlp| {
+            m.params[2].iter_mut().for_each(|w| *w = f32::MAX);
+            m.params[4].iter_mut().for_each(|w| *w = f32::MAX);
+        };
+        if poison_online {
+            overflow(&mut s.online);
+        }
+        overflow(&mut s.target);
+        s.save(&ckpt).unwrap();
+        let poisoned = std::fs::read(&ckpt).unwrap();
+        let prev = urbanhuro_dsrqn::checkpoint::previous_path(&ckpt);
+        let prev_bytes = std::fs::read(&prev).unwrap();
+        let err = resume(dir.path()).unwrap_err();
+        match &err {
+            urbanhuro_dsrqn::TrainError::NonFinite {
+                source_name,
+                episode,
+                ..
+            } => {
+                assert_eq!(*source_name, expect, "{err}");
+                assert_eq!(*episode, 2, "{err}");
+            }
+            other => panic!("expected NonFinite, got {other}"),
+        }
+        let msg = err.to_string();
+        assert!(
+            msg.contains(expect) && msg.contains("gradient step"),
+            "{msg}"
+        );
+        assert_eq!(
+            std::fs::read(&ckpt).unwrap(),
+            poisoned,
+            "checkpoint overwritten"
+        );
+        assert_eq!(
+            std::fs::read(&prev).unwrap(),
+            prev_bytes,
+            "previous overwritten"
+        );
+    }
+}

@@ -8,6 +8,7 @@
 //! writes files; it never draws on the terminal (progress goes through [`runner::RunObserver`]).
 
 pub mod config;
+pub mod golden;
 pub mod plots;
 pub mod records;
 pub mod report;

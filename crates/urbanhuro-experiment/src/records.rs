@@ -135,7 +135,20 @@ fn io(e: csv::Error) -> std::io::Error {
 }
 
 fn write_summary(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
-    let mut w = csv::Writer::from_path(path).map_err(io)?;
+    summary_to(csv::Writer::from_path(path).map_err(io)?, records)
+}
+
+/// The text `summary.csv` holds for `records`.
+pub fn summary_csv(records: &[RunRecord]) -> String {
+    let mut buf = Vec::new();
+    summary_to(csv::Writer::from_writer(&mut buf), records).expect("writing to memory");
+    String::from_utf8(buf).expect("the summary is UTF-8")
+}
+
+fn summary_to<W: std::io::Write>(
+    mut w: csv::Writer<W>,
+    records: &[RunRecord],
+) -> std::io::Result<()> {
     w.write_record(SUMMARY_COLUMNS).map_err(io)?;
     for r in records {
         let m = &r.outcome.metrics;

@@ -1,8 +1,9 @@
 //! Determinism: the same config and seed give identical records and event hashes, whatever the
-//! number of parallel jobs; a different seed gives a different event stream.
+//! number of threads (1, 2, 4: runs and KSubMR's parallel map share the pool); a different seed
+//! gives a different event stream.
 
 use std::path::Path;
-use urbanhuro_experiment::records::{write_all, SUMMARY_CSV};
+use urbanhuro_experiment::golden::golden_summary;
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 
@@ -14,34 +15,23 @@ fn tiny(overrides: &[&str]) -> ExperimentConfig {
 
 /// summary.csv without the wall-clock column.
 fn summary_without_wall(cfg: &ExperimentConfig, jobs: usize) -> String {
-    let records = run_sweep(cfg, jobs, &Quiet).expect("sweep runs");
-    let dir = tempfile::tempdir().unwrap();
-    write_all(dir.path(), cfg, &records).unwrap();
-    let text = std::fs::read_to_string(dir.path().join(SUMMARY_CSV)).unwrap();
-    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    let wall = header.iter().position(|h| *h == "wall_s").unwrap();
-    text.lines()
-        .map(|l| {
-            l.split(',')
-                .enumerate()
-                .filter(|(i, _)| *i != wall)
-                .map(|(_, f)| f)
-                .collect::<Vec<_>>()
-                .join(",")
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
+    golden_summary(cfg, jobs).expect("sweep runs")
 }
 
 #[test]
 fn same_seed_same_records_for_any_job_count() {
-    let cfg = tiny(&["sim.duration_min=60"]);
+    let cfg = tiny(&[
+        "sim.duration_min=60",
+        r#"sweep.models=["fastd","urbanhuro","ksubmr-tsmtc"]"#,
+    ]);
     let one = summary_without_wall(&cfg, 1);
     let two = summary_without_wall(&cfg, 2);
+    let four = summary_without_wall(&cfg, 4);
     let again = summary_without_wall(&cfg, 2);
     assert_eq!(one, two);
+    assert_eq!(one, four);
     assert_eq!(two, again);
-    assert!(one.lines().count() == 5, "{one}");
+    assert!(one.lines().count() == 13, "{one}");
 }
 
 #[test]

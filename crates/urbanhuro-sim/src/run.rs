@@ -56,6 +56,21 @@ pub fn run_to_end(
     }
     let counts = sim.order_counts();
     let m = metrics.run();
+    check_conservation(counts, m)?;
+    Ok(RunOutcome {
+        metrics: m.clone(),
+        hours: metrics.hours().to_vec(),
+        event_hash: hasher.digest(),
+        events: hasher.count(),
+        counts,
+        timings,
+        heat: metrics.heat().clone(),
+    })
+}
+
+/// The order-conservation check of a finished run (or training episode): the simulator's
+/// `counts` add up and agree with the counts `metrics` took from the event stream.
+pub fn check_conservation(counts: OrderCounts, m: &RunMetrics) -> Result<(), ConservationError> {
     let from_events = OrderCounts {
         total: m.orders_created,
         delivered_on_time: m.delivered_on_time,
@@ -71,13 +86,5 @@ pub fn run_to_end(
             events: from_events,
         });
     }
-    Ok(RunOutcome {
-        metrics: m.clone(),
-        hours: metrics.hours().to_vec(),
-        event_hash: hasher.digest(),
-        events: hasher.count(),
-        counts,
-        timings,
-        heat: metrics.heat().clone(),
-    })
+    Ok(())
 }
