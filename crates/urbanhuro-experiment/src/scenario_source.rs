@@ -836,11 +836,18 @@ mod tests {
 
     #[test]
     fn config_errors_are_clear() {
-        let c = cfg("[scenario]\nkind = \"eleme\"\n");
-        let e = build_scenario_with_report(&c, 1, 1)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("[scenario.eleme]"), "{e}");
+        // A source kind without its section and a bad weather date fail when the file loads.
+        let load_err = |text: &str| {
+            let base = "[sweep]\nmodels = [\"fastd\"]\nrvs = [5]\nseeds = [1]\n";
+            ExperimentConfig::from_toml_str(&format!("{base}{text}"), Path::new("x.toml"), &[])
+                .unwrap_err()
+                .to_string()
+        };
+        let e = load_err("[scenario]\nkind = \"eleme\"\n");
+        assert!(
+            e.contains("[scenario.eleme]") && e.contains("x.toml"),
+            "{e}"
+        );
         let c = cfg("[scenario]\nkind = \"csv\"\n[scenario.csv]\norders = \"/nonexistent.csv\"\n");
         let e = build_scenario_with_report(&c, 1, 1)
             .unwrap_err()
@@ -854,10 +861,7 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("bogus"), "{e}");
-        let c = cfg("[scenario.weather]\nfile = \"w.csv\"\ndate = \"2013-02-30\"\n");
-        let e = build_scenario_with_report(&c, 1, 1)
-            .unwrap_err()
-            .to_string();
+        let e = load_err("[scenario.weather]\nfile = \"w.csv\"\ndate = \"2013-02-30\"\n");
         assert!(e.contains("scenario.weather.date"), "{e}");
     }
 
