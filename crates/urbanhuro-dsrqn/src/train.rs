@@ -667,11 +667,7 @@ pub fn train(
                     message: err.to_string(),
                 }
             })?;
-        let mut ledger = {
-            let city = sim.city();
-            let deadlines = city.orders.iter().map(|o| o.spec.deadline).collect();
-            MetricsCollector::new(city.n_couriers, &city.grid, deadlines)
-        };
+        let mut ledger = MetricsCollector::for_city(sim.city());
         {
             let mut l = learner.lock().expect("learner lock");
             l.episode = e;

@@ -144,6 +144,13 @@ pub struct HeatMap {
 }
 
 impl MetricsCollector {
+    /// A collector for a run of the simulator whose city is `city` (its couriers, grid and
+    /// every order's deadline).
+    pub fn for_city(city: &crate::City) -> MetricsCollector {
+        let deadlines = city.orders.iter().map(|o| o.spec.deadline).collect();
+        MetricsCollector::new(city.n_couriers, &city.grid, deadlines)
+    }
+
     /// A collector for a run with `n_couriers` couriers over `n_cells` cells; `deadlines[o]` is
     /// each order's deadline (to split on-time from late deliveries).
     pub fn new(n_couriers: usize, grid: &crate::Grid, deadlines: Vec<u32>) -> MetricsCollector {

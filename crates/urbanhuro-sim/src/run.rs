@@ -42,9 +42,7 @@ pub fn run_to_end(
     model: &mut Model,
     mut on_slot: impl FnMut(&Simulator, &SlotTiming),
 ) -> Result<RunOutcome, ConservationError> {
-    let city = sim.city();
-    let deadlines = city.orders.iter().map(|o| o.spec.deadline).collect();
-    let mut metrics = MetricsCollector::new(city.n_couriers, &city.grid, deadlines);
+    let mut metrics = MetricsCollector::for_city(sim.city());
     let mut hasher = EventHasher::default();
     let mut timings = Vec::with_capacity((sim.end() - sim.city().now) as usize);
     while !sim.is_done() {
