@@ -232,20 +232,35 @@ impl City {
     /// returns the cell where it ends and the minutes from now.
     pub fn finish_plan(&self, a: AgentIdx) -> (CellId, f64) {
         let ag = self.agent(a);
+        let t = (ag.busy_until.saturating_sub(self.now)) as f64;
+        self.walk_plan(a, ag.cell, t, |_, _| {})
+    }
+
+    /// Walks the agent's plan (the [`City::next_stop`] rule: earliest deadline first, ties to the
+    /// nearer stop) as if it stood in `cell` at `t` minutes from now, with service and ready
+    /// times. Calls `delivered(i, t)` for each held order (`i` indexes the agent's order list)
+    /// with the minute from now its drop-off service ends; returns the end cell and minute.
+    fn walk_plan(
+        &self,
+        a: AgentIdx,
+        cell: CellId,
+        t: f64,
+        mut delivered: impl FnMut(usize, f64),
+    ) -> (CellId, f64) {
+        let ag = self.agent(a);
         let speed = self.speed_cells_per_min(ag.kind);
-        let mut t = (ag.busy_until.saturating_sub(self.now)) as f64;
-        let mut cell = ag.cell;
+        let (mut cell, mut t) = (cell, t);
         // Simulated stops: (order, picked) with local state, capacity <= a few orders.
         let mut picked: Vec<(OrderIdx, bool)> = ag
             .orders
             .iter()
             .map(|&o| (o, matches!(self.order(o).state, OrderState::PickedUp(_))))
             .collect();
-        let mut delivered = vec![false; picked.len()];
+        let mut done = vec![false; picked.len()];
         loop {
             let mut best: Option<((u32, f64, OrderIdx), usize, CellId)> = None;
             for (i, &(o, p)) in picked.iter().enumerate() {
-                if delivered[i] {
+                if done[i] {
                     continue;
                 }
                 let spec = &self.order(o).spec;
@@ -258,18 +273,38 @@ impl City {
             let Some((_, i, stop)) = best else { break };
             t += self.path_len(ag.kind, cell, stop) / speed;
             cell = stop;
-            let (o, p) = picked[i];
-            if p {
-                t += self.cfg.dropoff_service_min as f64;
-                delivered[i] = true;
-            } else {
-                let ready = self.order(o).spec.ready as f64 - self.now as f64;
-                if t < ready {
-                    t = ready;
-                }
-                t += self.cfg.pickup_service_min as f64;
-                picked[i].1 = true;
+            if !picked[i].1 {
+                let ready = self.order(picked[i].0).spec.ready as f64 - self.now as f64;
+                t = t.max(ready);
             }
+            // Serve every stop at this cell at once, as the simulator does: drop-offs of orders
+            // on board, pickups that are ready; the service takes the longer of the two times.
+            let (mut any_pick, mut any_drop) = (false, false);
+            for (j, (o, p)) in picked.iter_mut().enumerate() {
+                if done[j] {
+                    continue;
+                }
+                let spec = &self.order(*o).spec;
+                if *p && spec.dropoff == cell {
+                    done[j] = true;
+                    any_drop = true;
+                    delivered(j, t + self.cfg.dropoff_service_min as f64);
+                } else if !*p && spec.pickup == cell && spec.ready as f64 <= self.now as f64 + t {
+                    *p = true;
+                    any_pick = true;
+                }
+            }
+            let pick_s = if any_pick {
+                self.cfg.pickup_service_min
+            } else {
+                0
+            };
+            let drop_s = if any_drop {
+                self.cfg.dropoff_service_min
+            } else {
+                0
+            };
+            t += pick_s.max(drop_s) as f64;
         }
         (cell, t)
     }
@@ -363,10 +398,21 @@ impl City {
 
     /// The moves a robot may take now: inside the grid, open to robots and, while it holds orders,
     /// deadline-safe (model-spec section 2). `elapsed` is the fraction of the slot already used.
+    ///
+    /// Safety is judged on the whole plan, not order by order: a move is safe when every held
+    /// order stays on time if the robot follows its plan ([`City::finish_plan`]'s walk) from the
+    /// neighbour, one move later. Checking each order alone let a capacity-2 robot spend one
+    /// order's slack on a detour that the other order, served after it, needed. When some held
+    /// order cannot be on time even on the plan from here ("no slack left"), every move is masked
+    /// and the simulator takes the shortest path to the next stop, so late orders are delivered
+    /// as soon as possible instead of imposing nothing.
     pub fn rv_move_mask(&self, a: AgentIdx, elapsed: f64) -> [bool; 8] {
         let ag = self.agent(a);
         let mut mask = [false; 8];
         let speed = self.speed_cells_per_min(AgentKind::Robot);
+        if !ag.orders.is_empty() && !self.rv_plan_on_time(a, ag.cell, elapsed) {
+            return mask;
+        }
         for d in Dir::ALL {
             let Some(n) = self.grid.neighbour(ag.cell, d) else {
                 continue;
@@ -374,33 +420,29 @@ impl City {
             if !self.grid.rv_accessible(n) {
                 continue;
             }
-            let t_after = self.now as f64 + elapsed + d.len() / speed;
-            mask[d.index()] = ag
-                .orders
-                .iter()
-                .all(|&o| self.order_safe_from(o, n, t_after));
+            mask[d.index()] =
+                ag.orders.is_empty() || self.rv_plan_on_time(a, n, elapsed + d.len() / speed);
         }
         mask
     }
 
-    /// Whether order `o` can still be delivered on time by a robot standing in `c` at minute `t`.
-    /// Orders already past their deadline impose nothing (they are late whatever the move).
-    fn order_safe_from(&self, o: OrderIdx, c: CellId, t: f64) -> bool {
-        let spec = &self.order(o).spec;
-        if (spec.deadline as f64) < self.now as f64 {
-            return true;
-        }
+    /// Whether a robot holding orders may stay where it is for one sub-step (a stay costs a
+    /// straight move's time) and still deliver every held order on time by its plan. Robots
+    /// without orders may always stay.
+    pub fn rv_stay_safe(&self, a: AgentIdx, elapsed: f64) -> bool {
+        let ag = self.agent(a);
         let speed = self.speed_cells_per_min(AgentKind::Robot);
-        let rest = match self.order(o).state {
-            OrderState::Assigned(_) => {
-                let mut t1 = t + self.path_len(AgentKind::Robot, c, spec.pickup) / speed;
-                t1 = t1.max(spec.ready as f64);
-                t1 + self.cfg.pickup_service_min as f64
-                    + self.path_len(AgentKind::Robot, spec.pickup, spec.dropoff) / speed
-            }
-            OrderState::PickedUp(_) => t + self.path_len(AgentKind::Robot, c, spec.dropoff) / speed,
-            _ => return true,
-        };
-        rest + self.cfg.dropoff_service_min as f64 <= spec.deadline as f64 + 1e-9
+        ag.orders.is_empty() || self.rv_plan_on_time(a, ag.cell, elapsed + 1.0 / speed)
+    }
+
+    /// Whether robot `a`, following its plan from `cell` at `t` minutes from now, delivers every
+    /// held order by its deadline.
+    fn rv_plan_on_time(&self, a: AgentIdx, cell: CellId, t: f64) -> bool {
+        let ag = self.agent(a);
+        let mut ok = true;
+        self.walk_plan(a, cell, t, |i, done| {
+            ok &= self.now as f64 + done <= self.order(ag.orders[i]).spec.deadline as f64 + 1e-9;
+        });
+        ok
     }
 }

@@ -537,7 +537,22 @@ impl Simulator {
                         // Fallback: toward the next stop when holding orders, else stay.
                         self.fallback_step(m.agent, &m.mask)
                     }
-                    None => None,
+                    None => {
+                        let ag = self.city.agent(m.agent);
+                        let elapsed = ((speed_r - ag.budget) / speed_r).clamp(0.0, 1.0);
+                        if self.city.rv_stay_safe(m.agent, elapsed) {
+                            None
+                        } else {
+                            // Staying would make a held order late: take the plan's next step.
+                            self.events.push(Event::Rejected {
+                                t,
+                                agent: Some(m.agent),
+                                order: None,
+                                reason: RejectReason::UnsafeMove,
+                            });
+                            self.fallback_step(m.agent, &m.mask)
+                        }
+                    }
                 };
                 let fb = self.move_robot(t, m.agent, dir, false);
                 rv_moves += fb.dir.is_some() as u32;

@@ -1,0 +1,128 @@
+//! The robot move mask judges the whole plan of a robot's held orders (model-spec section 2):
+//! a robot whose router wanders at random among the allowed moves still delivers every order
+//! that its plan could deliver on time.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use urbanhuro_sim::*;
+
+/// Gives every pending order to robot 0 (the only agent).
+struct AllToRobot;
+
+impl SensingValue for AllToRobot {}
+
+impl DispatchPolicy for AllToRobot {
+    fn dispatch(&mut self, city: &City, _v: &mut dyn SensingValue) -> Vec<Assignment> {
+        city.pending()
+            .iter()
+            .map(|&order| Assignment { order, agent: 0 })
+            .collect()
+    }
+}
+
+/// Picks uniformly among the allowed moves and staying put.
+struct Wander(ChaCha8Rng);
+
+impl SensingValue for Wander {}
+
+impl RoutingPolicy for Wander {
+    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        movers
+            .iter()
+            .map(|m| {
+                let allowed: Vec<Dir> =
+                    Dir::ALL.into_iter().filter(|d| m.mask[d.index()]).collect();
+                let k = self.0.random_range(0..=allowed.len());
+                allowed.get(k).copied()
+            })
+            .collect()
+    }
+}
+
+/// A 40 x 1 street, the robot at x = 20, two orders picked up at x = 21: the first (earlier
+/// deadline, lots of slack on its own) goes to x = 0, the second to x = 39. The plan (pick both,
+/// west end, east end) ends about 21 minutes in; the second deadline is 26. Judging each order
+/// alone lets the robot spend the first order's slack, after which the second cannot be on time.
+fn street() -> Scenario {
+    let grid = Grid::open(40, 1, 50.0);
+    let order = |id: u64, dropoff: u32, deadline: u32| OrderSpec {
+        id,
+        created: 0,
+        pickup: 21,
+        dropoff,
+        deadline,
+        fee: 5.0,
+        ready: 0,
+    };
+    Scenario {
+        name: "street".into(),
+        grid,
+        orders: vec![order(0, 0, 25), order(1, 39, 26)],
+        couriers: vec![],
+        rv_starts: vec![20],
+        environment: Environment::default(),
+    }
+}
+
+#[test]
+fn wandering_robot_keeps_every_plan_deadline() {
+    let sc = street();
+    for seed in 0..32u64 {
+        let cfg = SimConfig {
+            duration_min: 60,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
+        let mut model = Model {
+            name: "wander".into(),
+            dispatch: Box::new(AllToRobot),
+            routing: Box::new(Wander(ChaCha8Rng::seed_from_u64(seed))),
+        };
+        let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
+        assert_eq!(out.counts.total, 2);
+        assert_eq!(
+            out.counts.delivered_on_time, 2,
+            "seed {seed}: {:?}",
+            out.counts
+        );
+    }
+}
+
+/// An order that can no longer be on time leaves no slack: the robot takes the shortest path
+/// (pick up at x = 21, 18 cells east, about 9 minutes with both services) instead of wandering.
+#[test]
+fn hopeless_order_is_delivered_by_the_shortest_path() {
+    let mut sc = street();
+    sc.orders = vec![OrderSpec {
+        id: 0,
+        created: 0,
+        pickup: 21,
+        dropoff: 39,
+        deadline: 3,
+        fee: 5.0,
+        ready: 0,
+    }];
+    for seed in 0..16u64 {
+        let cfg = SimConfig {
+            duration_min: 60,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
+        let mut model = Model {
+            name: "wander".into(),
+            dispatch: Box::new(AllToRobot),
+            routing: Box::new(Wander(ChaCha8Rng::seed_from_u64(seed))),
+        };
+        let mut at = None;
+        while !sim.is_done() {
+            sim.step(&mut model);
+            for e in sim.events() {
+                if let Event::OrderDelivered { at: a, .. } = *e {
+                    at = Some(a);
+                }
+            }
+        }
+        let at = at.unwrap_or_else(|| panic!("seed {seed}: never delivered"));
+        assert!(at <= 12, "seed {seed}: delivered at minute {at}");
+    }
+}
