@@ -58,14 +58,21 @@
 //! * [`snap_scenario`] moves each pickup, drop-off and courier start to the nearest road cell
 //!   (octile distance over the grid); an order whose pickup or drop-off is farther than
 //!   `max_snap_m` from every road cell is rejected (the extract does not cover it).
-//! * Courier routing: the simulator moves couriers on the 8-connected grid (octile paths) at one
-//!   speed. [`RoadNetwork::calibrated_courier_speed`] gives the speed at which octile travel times
-//!   equal road-graph travel times (class speeds, one-way honoured) on average:
+//! * Courier routing ([`RoadNetwork::courier_roads`]): couriers follow the road graph on the
+//!   grid. Each kept edge, rasterized as above, gives its class speed to the moves between its
+//!   consecutive cells in its own direction (so one-way streets are one-way moves; where several
+//!   edges make the same move the fastest wins). A move that no road makes has the off-road
+//!   speed [`OFFROAD_COURIER_KMH`] (4 km/h), so a courier can still reach a cell that a clipped
+//!   extract cut off, at a walking pace. The simulator's A* over these move times
+//!   (`Grid::courier_path`) gives couriers' routes and travel times, for movement and for every
+//!   dispatch estimate. Rasterizing on 50 m cells is the documented approximation: two roads
+//!   crossing one cell are joined there, and a road's length is its grid path's length.
+//! * [`RoadNetwork::calibrated_courier_speed`] gives the one speed at which open-grid (octile)
+//!   travel times equal road-graph travel times on average:
 //!   `sum of octile metres / sum of fastest-path minutes` over node pairs of the kept network
 //!   (64 sources drawn from a ChaCha8 stream of seed 0, 4 targets each at least 200 m away
-//!   straight). The experiment applies it as `sim.courier_speed_m_per_min`, so detours forced by
-//!   the network, one-way streets and slow classes lengthen courier trips on average, while paths
-//!   stay grid paths.
+//!   straight). The experiment uses it only when road routing is turned off
+//!   (`courier_routing = "calibrated"`), and reports it either way.
 
 use crate::csv_orders::Equirectangular;
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
@@ -76,7 +83,7 @@ use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 use std::path::Path;
-use urbanhuro_sim::{CellId, Dir, Grid, Scenario};
+use urbanhuro_sim::{CellId, CourierRoads, Dir, Grid, Scenario};
 
 /// `highway` values that are not roads for the simulation.
 pub const NOT_ROADS: &[&str] = &[
@@ -96,6 +103,24 @@ pub const NOT_ROADS: &[&str] = &[
     "rest_area",
     "services",
 ];
+
+/// Rasterizes the segment `a -> b` (grid metres) onto `grid`: calls `f` on the cell of a point
+/// every quarter cell along it, in order (consecutive cells are equal or 8-neighbours; points
+/// outside the grid are skipped).
+fn edge_cells(grid: &Grid, a: (f64, f64), b: (f64, f64), mut f: impl FnMut(CellId)) {
+    let len = (a.0 - b.0).hypot(a.1 - b.1);
+    let steps = ((len / (grid.cell_m / 4.0)).ceil() as usize).clamp(1, 1_000_000);
+    for i in 0..=steps {
+        let t = i as f64 / steps as f64;
+        if let Some(c) = grid.cell_of_point(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t) {
+            f(c);
+        }
+    }
+}
+
+/// Courier speed of a move that no road makes (walking the bike across a square, or through a
+/// gap of a clipped extract), km/h. It keeps every cell reachable while routes stay on roads.
+pub const OFFROAD_COURIER_KMH: f64 = 4.0;
 
 /// Smallest `maxspeed` honoured, km/h (see the module doc).
 pub const MIN_MAXSPEED_KMH: f64 = 1.0;
@@ -765,17 +790,11 @@ impl RoadNetwork {
         let xy: Vec<(f64, f64)> = self.nodes.iter().map(|n| to_metres(n.lat, n.lon)).collect();
         let mut outside = 0;
         for e in &self.edges {
-            let (a, b) = (xy[e.from as usize], xy[e.to as usize]);
-            let len = (a.0 - b.0).hypot(a.1 - b.1);
-            let steps = ((len / (grid.cell_m / 4.0)).ceil() as usize).clamp(1, 1_000_000);
             let mut any = false;
-            for i in 0..=steps {
-                let t = i as f64 / steps as f64;
-                if let Some(c) = grid.cell_of_point(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t) {
-                    open[c as usize] = true;
-                    any = true;
-                }
-            }
+            edge_cells(grid, xy[e.from as usize], xy[e.to as usize], |c| {
+                open[c as usize] = true;
+                any = true;
+            });
             if !any {
                 outside += 1;
             }
@@ -821,6 +840,33 @@ impl RoadNetwork {
             dropped_island_cells: dropped,
             edges_outside_grid: outside,
         }
+    }
+
+    /// Courier move speeds on `grid` (see the module doc): each kept edge, rasterized as in
+    /// [`RoadNetwork::road_cells`], gives its class speed to the moves between consecutive cells
+    /// in its direction (the fastest edge wins); moves no road makes get
+    /// [`OFFROAD_COURIER_KMH`].
+    pub fn courier_roads(
+        &self,
+        grid: &Grid,
+        to_metres: &dyn Fn(f64, f64) -> (f64, f64),
+    ) -> CourierRoads {
+        let xy: Vec<(f64, f64)> = self.nodes.iter().map(|n| to_metres(n.lat, n.lon)).collect();
+        let mut speed = vec![[0.0f32; 8]; grid.len()];
+        for e in &self.edges {
+            let mut prev: Option<CellId> = None;
+            edge_cells(grid, xy[e.from as usize], xy[e.to as usize], |c| {
+                if let Some(p) = prev.filter(|&p| p != c) {
+                    let ((px, py), (x, y)) = (grid.xy(p), grid.xy(c));
+                    if let Some(d) = Dir::from_delta(x - px, y - py) {
+                        let v = &mut speed[p as usize][d.index()];
+                        *v = v.max(e.speed_m_per_min as f32);
+                    }
+                }
+                prev = Some(c);
+            });
+        }
+        CourierRoads::new(speed, (OFFROAD_COURIER_KMH * 1000.0 / 60.0) as f32)
     }
 
     /// The courier speed (m/min) at which octile travel times match road-graph travel times on
@@ -1226,5 +1272,84 @@ mod tests {
         let net = load(&xml()).unwrap();
         // The spur (primary capped at 10 km/h) is dropped; kept edges are 12 and 10 km/h.
         assert!(net.edges.iter().all(|e| e.speed_m_per_min <= 200.0 + 1e-9));
+    }
+
+    #[test]
+    fn courier_roads_follow_edges_and_their_direction() {
+        let net = load(&xml()).unwrap();
+        let proj = net.centre_projection();
+        let mut grid = Grid::open(20, 20, 50.0);
+        let (cx, cy) = proj.project(31.2315, 121.4715);
+        grid.origin_x = cx - 500.0;
+        grid.origin_y = cy - 500.0;
+        let to_m = |lat, lon| proj.project(lat, lon);
+        let roads = net.courier_roads(&grid, &to_m);
+        let residential = (class_speed_kmh("residential") * 1000.0 / 60.0) as f32;
+        assert!(roads.road_moves() >= 8, "{}", roads.road_moves());
+        assert_eq!(roads.max_m_per_min, residential);
+        assert!(
+            (f64::from(roads.offroad_m_per_min) - OFFROAD_COURIER_KMH * 1000.0 / 60.0).abs() < 1e-3
+        );
+        // Every kept edge of this network is two-way: each road move has its reverse.
+        for c in 0..grid.len() as CellId {
+            for d in Dir::ALL {
+                if roads.speed[c as usize][d.index()] > 0.0 {
+                    let n = grid.neighbour(c, d).unwrap();
+                    let back = Dir::from_delta(-d.delta().0, -d.delta().1).unwrap();
+                    assert!(roads.speed[n as usize][back.index()] > 0.0);
+                }
+            }
+        }
+        // Along the south side (nodes 1 -> 2, residential) the route costs its road minutes.
+        grid.courier_roads = Some(roads);
+        let cell = |n: usize| {
+            let (x, y) = to_m(net.nodes[n].lat, net.nodes[n].lon);
+            grid.cell_of_point(x, y).unwrap()
+        };
+        let (a, b) = (cell(0), cell(1));
+        let p = grid.courier_path(a, b, 300.0).unwrap();
+        let road_cost = grid.octile(a, b) * 300.0 / f64::from(residential);
+        assert!(
+            (p.cost - road_cost).abs() < 1e-6,
+            "{} vs {road_cost}",
+            p.cost
+        );
+    }
+
+    #[test]
+    fn one_way_edge_gives_one_way_moves() {
+        let grid = Grid::open(10, 1, 50.0);
+        let net = RoadNetwork {
+            nodes: vec![
+                RoadNode {
+                    id: 1,
+                    lat: 0.0,
+                    lon: 0.0,
+                },
+                RoadNode {
+                    id: 2,
+                    lat: 0.0,
+                    lon: 1.0,
+                },
+            ],
+            edges: vec![RoadEdge {
+                from: 0,
+                to: 1,
+                len_m: 400.0,
+                speed_m_per_min: 250.0,
+                way: 0,
+            }],
+            in_largest: vec![true, true],
+            bounds: None,
+            stats: NetworkStats::default(),
+            report: LoadReport::new("t.osm"),
+        };
+        // Node 1 at x = 25 m, node 2 at x = 475 m (cells 0 and 9).
+        let roads = net.courier_roads(&grid, &|_, lon| (25.0 + 450.0 * lon, 25.0));
+        for c in 0..9usize {
+            assert_eq!(roads.speed[c][Dir::E.index()], 250.0, "cell {c}");
+            assert_eq!(roads.speed[c + 1][Dir::W.index()], 0.0, "cell {c}");
+        }
+        assert_eq!(roads.road_moves(), 9);
     }
 }

@@ -6,7 +6,7 @@
 
 use crate::config::{RewardConfig, SimConfig};
 use crate::events::{AgentIdx, OrderIdx};
-use crate::grid::{CellId, Dir, Grid};
+use crate::grid::{CellId, Dir, Grid, DIAG};
 use crate::index::AgentIndex;
 use crate::scenario::{Environment, OrderSpec};
 use serde::{Deserialize, Serialize};
@@ -191,12 +191,84 @@ impl City {
         base * self.env.speed_factor(self.now) / self.grid.cell_m
     }
 
-    /// Path length in cells for an agent kind (couriers: open grid; robots: open cells only).
-    /// Unreachable targets give `f64::INFINITY`.
+    /// Path length in cells for an agent kind (couriers: open grid, or the road network's move
+    /// times in cells at `sim.courier_speed_m_per_min` when one is loaded; robots: open cells
+    /// only). Unreachable targets give `f64::INFINITY`.
     pub fn path_len(&self, kind: AgentKind, from: CellId, to: CellId) -> f64 {
         match kind {
-            AgentKind::Courier => self.grid.octile(from, to),
+            AgentKind::Courier => match self.courier_path(from, to) {
+                Some(p) => p.cost,
+                None => self.grid.octile(from, to),
+            },
             AgentKind::Robot => self.grid.rv_path_len(from, to).unwrap_or(f64::INFINITY),
+        }
+    }
+
+    /// The courier's road path when a road network is loaded.
+    fn courier_path(&self, from: CellId, to: CellId) -> Option<crate::grid::GridPath> {
+        self.grid
+            .courier_path(from, to, self.cfg.courier_speed_m_per_min)
+    }
+
+    /// A courier's first move toward `to` and its cost in cells (see [`City::path_len`]); `None`
+    /// when it is there.
+    pub fn courier_next_step(&self, from: CellId, to: CellId) -> Option<(Dir, f64)> {
+        match self.courier_path(from, to) {
+            Some(p) => {
+                let d = *p.moves.first()?;
+                let roads = self
+                    .grid
+                    .courier_roads
+                    .as_ref()
+                    .expect("a road path has roads");
+                Some((
+                    d,
+                    d.len() * self.cfg.courier_speed_m_per_min / roads.move_speed(from, d),
+                ))
+            }
+            None => self.grid.open_next_step(from, to).map(|d| (d, d.len())),
+        }
+    }
+
+    /// Calls `f(cell, cost)` on every cell of a courier's route from `from` to `to` (excluding
+    /// `from`), with the cost in cells of the move into it (see [`City::path_len`]).
+    pub fn for_each_courier_route_cell(
+        &self,
+        from: CellId,
+        to: CellId,
+        mut f: impl FnMut(CellId, f64),
+    ) {
+        match (self.courier_path(from, to), &self.grid.courier_roads) {
+            (Some(p), Some(roads)) => {
+                let mut c = from;
+                for d in p.moves {
+                    let cost = d.len() * self.cfg.courier_speed_m_per_min / roads.move_speed(c, d);
+                    c = self
+                        .grid
+                        .neighbour(c, d)
+                        .expect("a path stays inside the grid");
+                    f(c, cost);
+                }
+            }
+            _ => {
+                let mut prev = from;
+                self.grid.for_each_open_path_cell(from, to, |c| {
+                    let (px, py) = self.grid.xy(prev);
+                    let (x, y) = self.grid.xy(c);
+                    f(c, if px != x && py != y { DIAG } else { 1.0 });
+                    prev = c;
+                });
+            }
+        }
+    }
+
+    /// Fastest courier speed, in cells per minute (the road network's fastest move when loaded);
+    /// a lower bound on courier travel times for the spatial index.
+    pub fn fastest_courier_cells_per_min(&self) -> f64 {
+        let v = self.speed_cells_per_min(AgentKind::Courier);
+        match &self.grid.courier_roads {
+            Some(r) => v * (f64::from(r.max_m_per_min) / self.cfg.courier_speed_m_per_min).max(1.0),
+            None => v,
         }
     }
 
@@ -363,8 +435,8 @@ impl City {
             .count() as u32
     }
 
-    /// Sensing weight of unsensed cells on the open-grid path `from -> via -> to`, each cell once
-    /// per leg (the direct sensing value of a courier's route, model-spec section 5).
+    /// Sensing weight of unsensed cells on the courier route `from -> via -> to` (open grid, or
+    /// roads when loaded), each cell once per leg (the direct sensing value of a courier's route, model-spec section 5).
     pub fn unsensed_weight_on_route(&self, from: CellId, via: CellId, to: CellId) -> f64 {
         let mut w = 0.0;
         let mut add = |c: CellId| {
@@ -372,8 +444,8 @@ impl City {
                 w += self.grid.weight(c) as f64;
             }
         };
-        self.grid.for_each_open_path_cell(from, via, &mut add);
-        self.grid.for_each_open_path_cell(via, to, &mut add);
+        self.for_each_courier_route_cell(from, via, |c, _| add(c));
+        self.for_each_courier_route_cell(via, to, |c, _| add(c));
         w
     }
 

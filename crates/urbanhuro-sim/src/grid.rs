@@ -8,6 +8,13 @@
 //! Distances on the grid are octile distances (the exact shortest 8-connected path length when
 //! every cell is open). When some cells are closed to robots, [`Grid::rv_path_len`] and
 //! [`Grid::rv_next_step`] run an A* search restricted to open cells, so robot routes stay exact.
+//!
+//! Couriers move on the open grid at one speed unless a road network is loaded
+//! ([`CourierRoads`], model-spec section 2: "couriers follow the road graph when loaded"). Then
+//! each of the 8 moves out of a cell has the speed of the fastest road that makes it (one-way
+//! streets give a move in one direction only), and a move with no road has a slow off-road speed
+//! (walking the bike across a square, or a gap a clipped extract leaves), so every cell stays
+//! reachable. [`Grid::courier_path`] runs the same A* over these move times.
 
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -104,6 +111,58 @@ pub struct Grid {
     pub weight: Option<Vec<f32>>,
     /// Region type per cell (0 = default); `None` means all 0.
     pub region_type: Option<Vec<u8>>,
+    /// Courier move speeds on a road network; `None` means couriers use the open grid.
+    #[serde(default)]
+    pub courier_roads: Option<CourierRoads>,
+}
+
+/// Courier speeds of the moves between cells when a road network is loaded (see the module doc).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CourierRoads {
+    /// Per cell and direction ([`Dir::index`]): speed in metres per minute of the fastest road
+    /// making that move, 0 when no road does.
+    pub speed: Vec<[f32; 8]>,
+    /// Speed of a move with no road, metres per minute (> 0).
+    pub offroad_m_per_min: f32,
+    /// The largest speed of any move (road or off-road), metres per minute.
+    pub max_m_per_min: f32,
+}
+
+impl CourierRoads {
+    /// Move speeds from per-move road speeds (0 = no road) and the off-road speed.
+    pub fn new(speed: Vec<[f32; 8]>, offroad_m_per_min: f32) -> CourierRoads {
+        let max = speed
+            .iter()
+            .flatten()
+            .fold(offroad_m_per_min, |m, &v| m.max(v));
+        CourierRoads {
+            speed,
+            offroad_m_per_min,
+            max_m_per_min: max,
+        }
+    }
+
+    /// Speed of the move out of `c` in direction `d`, metres per minute.
+    #[inline]
+    pub fn move_speed(&self, c: CellId, d: Dir) -> f64 {
+        let v = self.speed[c as usize][d.index()];
+        f64::from(if v > 0.0 { v } else { self.offroad_m_per_min })
+    }
+
+    /// Number of (cell, direction) moves some road makes.
+    pub fn road_moves(&self) -> usize {
+        self.speed.iter().flatten().filter(|&&v| v > 0.0).count()
+    }
+}
+
+/// A shortest path found by [`Grid::courier_path`] or the robot search: its cost in cells and its
+/// moves in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridPath {
+    /// Cost in cells (for couriers: cells at the reference speed, see [`Grid::courier_path`]).
+    pub cost: f64,
+    /// Moves from the start to the target.
+    pub moves: Vec<Dir>,
 }
 
 impl Grid {
@@ -118,6 +177,7 @@ impl Grid {
             rv_open: None,
             weight: None,
             region_type: None,
+            courier_roads: None,
         }
     }
 
@@ -258,7 +318,7 @@ impl Grid {
         if !self.has_closed_cells() {
             return Some(self.octile(a, b));
         }
-        self.astar(a, b).map(|(len, _)| len)
+        self.rv_search(a, b).map(|p| p.cost)
     }
 
     /// The first move of a shortest robot path from `a` to `b` over open cells;
@@ -270,18 +330,44 @@ impl Grid {
         if !self.has_closed_cells() {
             return self.open_next_step(a, b);
         }
-        self.astar(a, b).and_then(|(_, first)| first)
+        self.rv_search(a, b).and_then(|p| p.moves.first().copied())
     }
 
-    /// A* over robot-open cells with the octile heuristic. Returns the path length and first move.
-    /// Written by hand because the search needs the grid's own move costs and masks; it is a
-    /// textbook A* (Hart, Nilsson, Raphael 1968).
-    fn astar(&self, a: CellId, b: CellId) -> Option<(f64, Option<Dir>)> {
+    fn rv_search(&self, a: CellId, b: CellId) -> Option<GridPath> {
         if !self.rv_accessible(b) {
             return None;
         }
+        self.astar(a, b, 1.0, |_, d, n| self.rv_accessible(n).then(|| d.len()))
+    }
+
+    /// The fastest courier path from `a` to `b` over the road move speeds, its cost in cells at
+    /// `ref_m_per_min` (a move of length `l` cells at speed `v` costs `l * ref / v`, so the
+    /// minutes are `cost * cell_m / ref`). `None` without a road network (couriers then use the
+    /// open grid, [`Grid::octile`] and [`Grid::open_next_step`]).
+    pub fn courier_path(&self, a: CellId, b: CellId, ref_m_per_min: f64) -> Option<GridPath> {
+        let roads = self.courier_roads.as_ref()?;
+        let h = ref_m_per_min / f64::from(roads.max_m_per_min);
+        self.astar(a, b, h, |c, d, _| {
+            Some(d.len() * ref_m_per_min / roads.move_speed(c, d))
+        })
+    }
+
+    /// A* with the octile heuristic scaled by `h_scale` (which must make it a lower bound of the
+    /// move costs); `cost(cell, dir, neighbour)` is a move's cost, `None` when it is not allowed.
+    /// Written by hand because the search needs the grid's own move costs and masks; it is a
+    /// textbook A* (Hart, Nilsson, Raphael 1968).
+    fn astar(
+        &self,
+        a: CellId,
+        b: CellId,
+        h_scale: f64,
+        cost: impl Fn(CellId, Dir, CellId) -> Option<f64>,
+    ) -> Option<GridPath> {
         if a == b {
-            return Some((0.0, None));
+            return Some(GridPath {
+                cost: 0.0,
+                moves: Vec::new(),
+            });
         }
         #[derive(PartialEq)]
         struct Node {
@@ -300,37 +386,48 @@ impl Grid {
                 Some(self.cmp(o))
             }
         }
+        // Per reached cell: best cost so far and the move that reached it.
         let mut best: std::collections::HashMap<CellId, (f64, Option<Dir>)> =
             std::collections::HashMap::new();
         let mut heap = BinaryHeap::new();
         best.insert(a, (0.0, None));
         heap.push(Node {
-            f: self.octile(a, b),
+            f: self.octile(a, b) * h_scale,
             g: 0.0,
             cell: a,
         });
         while let Some(Node { g, cell, .. }) = heap.pop() {
-            let (gb, first) = best[&cell];
+            let (gb, _) = best[&cell];
             if g > gb + 1e-9 {
                 continue;
             }
             if cell == b {
-                return Some((g, first));
+                let mut moves = Vec::new();
+                let mut c = b;
+                while let Some(d) = best[&c].1 {
+                    moves.push(d);
+                    let (dx, dy) = d.delta();
+                    let (x, y) = self.xy(c);
+                    c = self
+                        .cell(x - dx, y - dy)
+                        .expect("a path cell has its predecessor");
+                }
+                moves.reverse();
+                return Some(GridPath { cost: g, moves });
             }
             for d in Dir::ALL {
                 let Some(n) = self.neighbour(cell, d) else {
                     continue;
                 };
-                if !self.rv_accessible(n) {
+                let Some(step) = cost(cell, d, n) else {
                     continue;
-                }
-                let ng = g + d.len();
-                let nf = first.or(Some(d));
+                };
+                let ng = g + step;
                 let better = best.get(&n).is_none_or(|&(og, _)| ng < og - 1e-9);
                 if better {
-                    best.insert(n, (ng, nf));
+                    best.insert(n, (ng, Some(d)));
                     heap.push(Node {
-                        f: ng + self.octile(n, b),
+                        f: ng + self.octile(n, b) * h_scale,
                         g: ng,
                         cell: n,
                     });
@@ -402,5 +499,48 @@ mod tests {
         g.rv_open = Some(vec![true, false, true]);
         assert_eq!(g.rv_path_len(0, 2), None);
         assert_eq!(g.rv_next_step(0, 2), None);
+    }
+
+    /// A 10 x 3 grid with a fast one-way road eastward along row 2, off-road moves at a tenth of
+    /// the reference speed elsewhere.
+    fn road_grid() -> Grid {
+        let mut g = Grid::open(10, 3, 50.0);
+        let mut speed = vec![[0.0f32; 8]; g.len()];
+        for x in 0..9 {
+            speed[g.cell(x, 2).unwrap() as usize][Dir::E.index()] = 600.0;
+        }
+        g.courier_roads = Some(CourierRoads::new(speed, 30.0));
+        g
+    }
+
+    #[test]
+    fn courier_takes_the_fast_road_and_honours_one_way() {
+        let g = road_grid();
+        let roads = g.courier_roads.as_ref().unwrap();
+        assert_eq!(roads.max_m_per_min, 600.0);
+        assert_eq!(roads.road_moves(), 9);
+        let (a, b) = (g.cell(0, 0).unwrap(), g.cell(9, 0).unwrap());
+        // Eastward: up to the road (2 off-road moves), 9 road moves, down (2 off-road moves) is
+        // far cheaper than 9 off-road moves along row 0.
+        let p = g.courier_path(a, b, 300.0).unwrap();
+        assert!(p.moves.contains(&Dir::E));
+        let off = 300.0 / 30.0;
+        let expect = 2.0 * off + 9.0 * 0.5 + 2.0 * off;
+        assert!(p.cost <= expect + 1e-9, "{} > {expect}", p.cost);
+        assert!(p.cost < 9.0 * off);
+        // Walking the moves from `a` ends at `b` and costs what the path says.
+        let mut c = a;
+        let mut cost = 0.0;
+        for &d in &p.moves {
+            cost += d.len() * 300.0 / roads.move_speed(c, d);
+            c = g.neighbour(c, d).unwrap();
+        }
+        assert_eq!(c, b);
+        assert!((cost - p.cost).abs() < 1e-9);
+        // Westward the one-way road does not help: the cost is the off-road one.
+        let back = g.courier_path(b, a, 300.0).unwrap();
+        assert!((back.cost - 9.0 * off).abs() < 1e-9, "{}", back.cost);
+        // Without roads there is no courier path (the open grid is used).
+        assert!(Grid::open(3, 3, 50.0).courier_path(0, 8, 300.0).is_none());
     }
 }

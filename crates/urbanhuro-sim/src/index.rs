@@ -51,7 +51,7 @@ impl AgentIndex {
             return out;
         }
         let fastest = city
-            .speed_cells_per_min(crate::city::AgentKind::Courier)
+            .fastest_courier_cells_per_min()
             .max(city.speed_cells_per_min(crate::city::AgentKind::Robot));
         let (cx, cy) = city.grid.xy(cell);
         let (bx, by) = (cx / BUCKET, cy / BUCKET);

@@ -24,7 +24,7 @@ pub mod sim;
 pub use city::{Agent, AgentKind, City, Nearby, Order, OrderState};
 pub use config::{ConfigError, RewardConfig, SimConfig};
 pub use events::{AgentIdx, Event, EventHasher, OrderIdx, RejectReason};
-pub use grid::{CellId, Dir, Grid};
+pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath};
 pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{
     Assignment, DispatchPolicy, Model, MoveFeedback, Mover, RoutingPolicy, SensingValue,

@@ -461,9 +461,9 @@ impl Simulator {
                     continue;
                 };
                 any = true;
-                match self.city.grid.open_next_step(ag.cell, stop) {
+                match self.city.courier_next_step(ag.cell, stop) {
                     None => self.city.agents[a as usize].budget -= 1.0, // waiting for food
-                    Some(d) => {
+                    Some((d, cost)) => {
                         let next = self
                             .city
                             .grid
@@ -471,7 +471,7 @@ impl Simulator {
                             .expect("step toward a cell");
                         let ag = &mut self.city.agents[a as usize];
                         ag.cell = next;
-                        ag.budget -= d.len();
+                        ag.budget -= cost;
                         self.sense(t, a, next);
                         self.serve(t, a);
                     }
@@ -583,8 +583,12 @@ impl Simulator {
             }
         }
         // Idle agents do not bank budget; a fractional remainder (or diagonal debt) carries over.
+        // A courier's slow road or off-road move can cost several cells: its whole debt carries.
         for ag in self.city.agents.iter_mut() {
-            ag.budget = ag.budget.clamp(-1.0, 1.0);
+            ag.budget = match ag.kind {
+                AgentKind::Courier => ag.budget.min(1.0),
+                AgentKind::Robot => ag.budget.clamp(-1.0, 1.0),
+            };
             if ag.kind == AgentKind::Courier && ag.orders.is_empty() {
                 ag.budget = 0.0;
             }
