@@ -31,9 +31,10 @@
 //!   own starts unless roads are loaded, which re-draws them on road cells.)
 //! * Roads: robot-open cells = cells crossed by the extract's largest strongly connected
 //!   component; pickups, drop-offs and courier starts snapped to the nearest road cell; orders
-//!   farther than `max_snap_m` from every road cell rejected; the courier speed calibrated on the
-//!   road graph replaces `sim.courier_speed_m_per_min` when `courier_speed_from_roads` (see
-//!   `urbanhuro_data::osm`). Data in degrees (CSV in lat/lng, Ele.me) is placed by its own
+//!   farther than `max_snap_m` from every road cell rejected; couriers routed on the road graph
+//!   with class speeds (`courier_routing = "roads"`, the default), or on the open grid at the
+//!   speed calibrated on the road graph (`"calibrated"`) or at `sim.courier_speed_m_per_min`
+//!   (`"grid"`) (see `urbanhuro_data::osm`). Data in degrees (CSV in lat/lng, Ele.me) is placed by its own
 //!   projection; data in metres (synthetic, MDRPLIB, CSV in x/y) has no geographic anchor, so the
 //!   extract's centre is placed at the centre of the scenario's box.
 //! * Weather: the series from `date`, for as many days as the run and the scenario span;
@@ -202,15 +203,28 @@ pub struct RoadOptions {
     /// Orders with a pickup or drop-off farther than this (metres) from every road cell are
     /// rejected (the extract does not cover them).
     pub max_snap_m: f64,
-    /// Replace `sim.courier_speed_m_per_min` by the speed calibrated on the road graph.
-    pub courier_speed_from_roads: bool,
+    /// How couriers move when roads are loaded.
+    pub courier_routing: CourierRouting,
+}
+
+/// `courier_routing` in `[scenario.road_options]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CourierRouting {
+    /// On the road graph with class speeds, one-way streets honoured (the default).
+    Roads,
+    /// On the open grid at the one speed calibrated on the road graph (replaces
+    /// `sim.courier_speed_m_per_min`).
+    Calibrated,
+    /// On the open grid at `sim.courier_speed_m_per_min` (roads only shape robots and snapping).
+    Grid,
 }
 
 impl Default for RoadOptions {
     fn default() -> Self {
         RoadOptions {
             max_snap_m: 500.0,
-            courier_speed_from_roads: true,
+            courier_routing: CourierRouting::Roads,
         }
     }
 }
@@ -620,16 +634,33 @@ pub fn build_scenario_with_report(
             .map_err(|e| fail(e.to_string()))?;
         inputs.reports.push(snap);
         own_starts = false;
-        if sc.road_options.courier_speed_from_roads {
-            if let Some(v) = net.calibrated_courier_speed() {
+        let calibrated = net.calibrated_courier_speed();
+        if let Some(v) = calibrated {
+            inputs.notes.push(format!(
+                "courier speed calibrated on the road graph (open-grid equivalent): {v:.1} m/min"
+            ));
+        }
+        match sc.road_options.courier_routing {
+            CourierRouting::Roads => {
+                let roads = net.courier_roads(&scenario.grid, &*to_metres);
                 inputs.notes.push(format!(
-                    "courier speed calibrated on the road graph: {v:.1} m/min"
+                    "couriers routed on the road graph: {} cell moves on roads, fastest {:.0} \
+                     m/min, off-road moves {:.1} m/min",
+                    roads.road_moves(),
+                    roads.max_m_per_min,
+                    roads.offroad_m_per_min
                 ));
-                inputs.sim_overrides.merge(&SimOverrides {
-                    courier_speed_m_per_min: Some(v),
-                    ..SimOverrides::default()
-                });
+                scenario.grid.courier_roads = Some(roads);
             }
+            CourierRouting::Calibrated => {
+                if let Some(v) = calibrated {
+                    inputs.sim_overrides.merge(&SimOverrides {
+                        courier_speed_m_per_min: Some(v),
+                        ..SimOverrides::default()
+                    });
+                }
+            }
+            CourierRouting::Grid => {}
         }
     }
 
@@ -750,7 +781,24 @@ mod tests {
             assert!(s.grid.rv_accessible(o.pickup) && s.grid.rv_accessible(o.dropoff));
         }
         assert_eq!(b.inputs.reports.len(), 4, "{:?}", b.inputs.reports);
-        assert!(b.inputs.sim_overrides.courier_speed_m_per_min.is_some());
+        // Couriers are routed on the roads by default; "calibrated" gives one open-grid speed.
+        let roads = s
+            .grid
+            .courier_roads
+            .as_ref()
+            .expect("courier roads by default");
+        assert!(roads.road_moves() > 0);
+        assert!(b.inputs.sim_overrides.courier_speed_m_per_min.is_none());
+        assert!(b
+            .inputs
+            .notes
+            .iter()
+            .any(|n| n.contains("couriers routed on the road graph")));
+        let mut cal = c.clone();
+        cal.scenario.road_options.courier_routing = CourierRouting::Calibrated;
+        let bc = build_scenario_with_report(&cal, 1, 5).unwrap();
+        assert!(bc.scenario.grid.courier_roads.is_none());
+        assert!(bc.inputs.sim_overrides.courier_speed_m_per_min.is_some());
         assert!(s.environment.rv_grounded(12 * 60));
         assert_eq!(s.environment.speed_factor(13 * 60), 0.7);
         assert_eq!(s.environment.speed_factor(14 * 60), 0.85);
@@ -824,7 +872,7 @@ mod tests {
         let r = write(d.path(), "roads.osm", OSM);
         let c = cfg(&format!(
             "[scenario]\nkind = \"csv\"\nroads = {:?}\n[scenario.csv]\norders = {:?}\n\
-             [scenario.road_options]\nmax_snap_m = 5000.0\ncourier_speed_from_roads = false\n",
+             [scenario.road_options]\nmax_snap_m = 5000.0\ncourier_routing = \"grid\"\n",
             r.display().to_string(),
             csv.display().to_string()
         ));
