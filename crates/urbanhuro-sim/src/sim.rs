@@ -448,6 +448,10 @@ impl Simulator {
             }
         }
         let (mut rv_moves, mut rv_idle) = (0u32, 0u32);
+        // On roads a courier's move can cost several cells: it is made once the budget covers
+        // it, so arrival times match the road travel times. On the open grid a move starts with
+        // one cell of budget and a diagonal's extra carries as debt (at most sqrt(2) - 1).
+        let on_roads = self.city.grid.courier_roads.is_some();
         for substep in 0u32.. {
             let mut any = false;
             // Couriers: fastest route to the next stop.
@@ -460,8 +464,14 @@ impl Simulator {
                     self.city.agents[a as usize].budget = 0.0;
                     continue;
                 };
+                let step = self.city.courier_next_step(ag.cell, stop);
+                if let Some((_, cost)) = step {
+                    if on_roads && ag.budget < cost {
+                        continue; // saving up for a slow road or off-road move
+                    }
+                }
                 any = true;
-                match self.city.courier_next_step(ag.cell, stop) {
+                match step {
                     None => self.city.agents[a as usize].budget -= 1.0, // waiting for food
                     Some((d, cost)) => {
                         let next = self
@@ -583,12 +593,11 @@ impl Simulator {
             }
         }
         // Idle agents do not bank budget; a fractional remainder (or diagonal debt) carries over.
-        // A courier's slow road or off-road move can cost several cells: its whole debt carries.
+        // A courier on roads keeps what it saved toward its next move.
         for ag in self.city.agents.iter_mut() {
-            ag.budget = match ag.kind {
-                AgentKind::Courier => ag.budget.min(1.0),
-                AgentKind::Robot => ag.budget.clamp(-1.0, 1.0),
-            };
+            if !(on_roads && ag.kind == AgentKind::Courier) {
+                ag.budget = ag.budget.clamp(-1.0, 1.0);
+            }
             if ag.kind == AgentKind::Courier && ag.orders.is_empty() {
                 ag.budget = 0.0;
             }
