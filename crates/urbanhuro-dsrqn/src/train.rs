@@ -280,6 +280,47 @@ struct Learner {
 }
 
 impl Learner {
+    /// A learner at step 0: target = online network, random streams 1 and 2 of the config's
+    /// seed, no open transitions (the caller sets what a resumed run restores).
+    fn new(
+        cfg: DsrqnConfig,
+        arch: Arch,
+        device: Device,
+        online: Mlp,
+        optim: ModuleOptimizer,
+        replay: ReplayBuffer,
+    ) -> Learner {
+        let seed = cfg.seed;
+        Learner {
+            cfg,
+            arch,
+            net: Some(QNet::from_mlp(&online, &device)),
+            device,
+            optim,
+            acting: online.clone(),
+            acting_dirty: false,
+            target: online,
+            replay,
+            rng_explore: stream(seed, 1),
+            rng_sample: stream(seed, 2),
+            transitions: 0,
+            train_steps: 0,
+            since_train: 0,
+            episode: 0,
+            n_couriers: 0,
+            open: Vec::new(),
+            ws: Workspace::default(),
+            batch: Batch::default(),
+            tq: Vec::new(),
+            tscratch: Scratch::default(),
+            error: None,
+            loss_sum: 0.0,
+            loss_n: 0,
+            reward_sum: 0.0,
+            reward_n: 0,
+        }
+    }
+
     fn non_finite(&mut self, source_name: &'static str) {
         if self.error.is_none() {
             self.error = Some(TrainError::NonFinite {
@@ -623,35 +664,17 @@ pub fn train(
             )
         }
     };
-    let net = QNet::from_mlp(&online, &device);
-    let learner = Arc::new(Mutex::new(Learner {
-        cfg: cfg.clone(),
-        arch: arch.clone(),
-        device,
-        net: Some(net),
-        optim,
-        acting: online,
-        acting_dirty: false,
-        target,
-        replay,
-        rng_explore: rng_e,
-        rng_sample: rng_s,
-        transitions: tr,
-        train_steps: ts,
-        since_train: st,
-        episode: ep0,
-        n_couriers: scenario.couriers.len(),
-        open: vec![None; cfg.train_rvs],
-        ws: Workspace::default(),
-        batch: Batch::default(),
-        tq: Vec::new(),
-        tscratch: Scratch::default(),
-        error: None,
-        loss_sum: 0.0,
-        loss_n: 0,
-        reward_sum: 0.0,
-        reward_n: 0,
-    }));
+    let mut l = Learner::new(cfg.clone(), arch.clone(), device, online, optim, replay);
+    l.target = target;
+    l.rng_explore = rng_e;
+    l.rng_sample = rng_s;
+    l.transitions = tr;
+    l.train_steps = ts;
+    l.since_train = st;
+    l.episode = ep0;
+    l.n_couriers = scenario.couriers.len();
+    l.open = vec![None; cfg.train_rvs];
+    let learner = Arc::new(Mutex::new(l));
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
         let start = cfg.episode_starts[e as usize % cfg.episode_starts.len()];
@@ -891,35 +914,17 @@ fn bench_learner() -> Learner {
         let a = rng.random_range(0..8u8);
         replay.push(&s, a, rng.random_range(0.0..1.5), &s2, &mask, false);
     }
-    let device = training_device();
-    Learner {
-        cfg: cfg.clone(),
-        arch: arch.clone(),
-        net: Some(QNet::from_mlp(&online, &device)),
-        device,
-        optim: AdamConfig::new().init(),
-        acting: online.clone(),
-        acting_dirty: false,
-        target: online.clone(),
+    let mut l = Learner::new(
+        cfg,
+        arch,
+        training_device(),
+        online,
+        AdamConfig::new().init(),
         replay,
-        rng_explore: stream(1, 1),
-        rng_sample: stream(1, 2),
-        transitions: 0,
-        train_steps: 0,
-        since_train: 0,
-        episode: 0,
-        n_couriers: 0,
-        open: Vec::new(),
-        ws: Workspace::default(),
-        batch: Batch::default(),
-        tq: Vec::new(),
-        tscratch: Scratch::default(),
-        error: None,
-        loss_sum: 0.0,
-        loss_n: 0,
-        reward_sum: 0.0,
-        reward_n: 0,
-    }
+    );
+    l.rng_explore = stream(1, 1);
+    l.rng_sample = stream(1, 2);
+    l
 }
 
 /// Full DQN gradient steps per second (batch 128) for about `seconds`.
