@@ -355,7 +355,8 @@ impl Grid {
     /// A* with the octile heuristic scaled by `h_scale` (which must make it a lower bound of the
     /// move costs); `cost(cell, dir, neighbour)` is a move's cost, `None` when it is not allowed.
     /// Written by hand because the search needs the grid's own move costs and masks; it is a
-    /// textbook A* (Hart, Nilsson, Raphael 1968).
+    /// textbook A* (Hart, Nilsson, Raphael 1968). Per-cell labels live in a per-thread scratch
+    /// reset by a generation stamp, so a search allocates nothing but its path.
     fn astar(
         &self,
         a: CellId,
@@ -369,73 +370,124 @@ impl Grid {
                 moves: Vec::new(),
             });
         }
-        #[derive(PartialEq)]
-        struct Node {
-            f: f64,
-            g: f64,
-            cell: CellId,
-        }
-        impl Eq for Node {}
-        impl Ord for Node {
-            fn cmp(&self, o: &Self) -> Ordering {
-                o.f.total_cmp(&self.f).then_with(|| o.cell.cmp(&self.cell))
-            }
-        }
-        impl PartialOrd for Node {
-            fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-                Some(self.cmp(o))
-            }
-        }
-        // Per reached cell: best cost so far and the move that reached it.
-        let mut best: std::collections::HashMap<CellId, (f64, Option<Dir>)> =
-            std::collections::HashMap::new();
-        let mut heap = BinaryHeap::new();
-        best.insert(a, (0.0, None));
-        heap.push(Node {
-            f: self.octile(a, b) * h_scale,
-            g: 0.0,
-            cell: a,
-        });
-        while let Some(Node { g, cell, .. }) = heap.pop() {
-            let (gb, _) = best[&cell];
-            if g > gb + 1e-9 {
-                continue;
-            }
-            if cell == b {
-                let mut moves = Vec::new();
-                let mut c = b;
-                while let Some(d) = best[&c].1 {
-                    moves.push(d);
-                    let (dx, dy) = d.delta();
-                    let (x, y) = self.xy(c);
-                    c = self
-                        .cell(x - dx, y - dy)
-                        .expect("a path cell has its predecessor");
+        SEARCH.with_borrow_mut(|sc| {
+            sc.reset(self.len());
+            sc.set(a, 0.0, NO_MOVE);
+            sc.heap.push(Node {
+                f: self.octile(a, b) * h_scale,
+                g: 0.0,
+                cell: a,
+            });
+            while let Some(Node { g, cell, .. }) = sc.heap.pop() {
+                let (gb, _) = sc.get(cell).expect("a pushed cell has a label");
+                if g > gb + 1e-9 {
+                    continue;
                 }
-                moves.reverse();
-                return Some(GridPath { cost: g, moves });
-            }
-            for d in Dir::ALL {
-                let Some(n) = self.neighbour(cell, d) else {
-                    continue;
-                };
-                let Some(step) = cost(cell, d, n) else {
-                    continue;
-                };
-                let ng = g + step;
-                let better = best.get(&n).is_none_or(|&(og, _)| ng < og - 1e-9);
-                if better {
-                    best.insert(n, (ng, Some(d)));
-                    heap.push(Node {
-                        f: ng + self.octile(n, b) * h_scale,
-                        g: ng,
-                        cell: n,
-                    });
+                if cell == b {
+                    let mut moves = Vec::new();
+                    let mut c = b;
+                    while let Some((_, via)) = sc.get(c).filter(|&(_, v)| v != NO_MOVE) {
+                        let d = Dir::ALL[via as usize];
+                        moves.push(d);
+                        let (dx, dy) = d.delta();
+                        let (x, y) = self.xy(c);
+                        c = self
+                            .cell(x - dx, y - dy)
+                            .expect("a path cell has its predecessor");
+                    }
+                    moves.reverse();
+                    sc.heap.clear();
+                    return Some(GridPath { cost: g, moves });
+                }
+                for d in Dir::ALL {
+                    let Some(n) = self.neighbour(cell, d) else {
+                        continue;
+                    };
+                    let Some(step) = cost(cell, d, n) else {
+                        continue;
+                    };
+                    let ng = g + step;
+                    let better = sc.get(n).is_none_or(|(og, _)| ng < og - 1e-9);
+                    if better {
+                        sc.set(n, ng, d.index() as u8);
+                        sc.heap.push(Node {
+                            f: ng + self.octile(n, b) * h_scale,
+                            g: ng,
+                            cell: n,
+                        });
+                    }
                 }
             }
-        }
-        None
+            None
+        })
     }
+}
+
+/// An A* queue entry.
+#[derive(PartialEq)]
+struct Node {
+    f: f64,
+    g: f64,
+    cell: CellId,
+}
+
+impl Eq for Node {}
+
+impl Ord for Node {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.f.total_cmp(&self.f).then_with(|| o.cell.cmp(&self.cell))
+    }
+}
+
+impl PartialOrd for Node {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// `via` of the start cell.
+const NO_MOVE: u8 = u8::MAX;
+
+/// Per-thread A* labels: best cost and the move that reached each cell, valid when the cell's
+/// stamp equals the current search's.
+#[derive(Default)]
+struct Search {
+    g: Vec<f64>,
+    via: Vec<u8>,
+    stamp: Vec<u32>,
+    current: u32,
+    heap: BinaryHeap<Node>,
+}
+
+impl Search {
+    fn reset(&mut self, cells: usize) {
+        if self.stamp.len() != cells || self.current == u32::MAX {
+            self.g = vec![0.0; cells];
+            self.via = vec![NO_MOVE; cells];
+            self.stamp = vec![0; cells];
+            self.current = 0;
+        }
+        self.current += 1;
+        self.heap.clear();
+    }
+
+    #[inline]
+    fn get(&self, c: CellId) -> Option<(f64, u8)> {
+        let i = c as usize;
+        (self.stamp[i] == self.current).then(|| (self.g[i], self.via[i]))
+    }
+
+    #[inline]
+    fn set(&mut self, c: CellId, g: f64, via: u8) {
+        let i = c as usize;
+        self.stamp[i] = self.current;
+        self.g[i] = g;
+        self.via[i] = via;
+    }
+}
+
+thread_local! {
+    static SEARCH: std::cell::RefCell<Search> = std::cell::RefCell::new(Search::default());
 }
 
 #[cfg(test)]
