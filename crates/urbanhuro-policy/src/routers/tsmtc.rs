@@ -377,11 +377,13 @@ mod tests {
         sim.step(&mut model);
         let city = sim.city();
         assert!(!city.agent(0).orders.is_empty());
+        // No slack left: every move is masked, so the simulator drives the shortest path to the
+        // pickup itself (east along row 10) instead of asking the router.
         let m = mover(city, 0);
-        assert_eq!(
-            Tsmtc::default().route(city, &[m])[0],
-            step_to_next_stop(city, &m)
-        );
-        assert_eq!(step_to_next_stop(city, &m), Some(Dir::E));
+        assert!(m.mask.iter().all(|&ok| !ok), "{:?}", m.mask);
+        let (x0, _) = city.grid.xy(city.agent(0).cell);
+        sim.step(&mut model);
+        let (x1, y1) = sim.city().grid.xy(sim.city().agent(0).cell);
+        assert!(x1 > x0 && y1 == 10, "({x0}, 10) -> ({x1}, {y1})");
     }
 }
