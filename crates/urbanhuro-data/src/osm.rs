@@ -1088,6 +1088,16 @@ mod tests {
         s
     }
 
+    /// The extract's projection and a 1 km grid box centred on the square of [`xml`].
+    fn square_box(net: &RoadNetwork) -> (Equirectangular, Grid) {
+        let proj = net.centre_projection();
+        let mut grid = Grid::open(20, 20, 50.0);
+        let (cx, cy) = proj.project(31.2315, 121.4715);
+        grid.origin_x = cx - 500.0;
+        grid.origin_y = cy - 500.0;
+        (proj, grid)
+    }
+
     fn load(s: &str) -> Result<RoadNetwork, LoadError> {
         load_osm_bytes(Path::new("r.osm"), s.as_bytes())
     }
@@ -1148,12 +1158,7 @@ mod tests {
     #[test]
     fn cells_and_snapping() {
         let net = load(&xml()).unwrap();
-        let proj = net.centre_projection();
-        // A 1 km box centred on the square.
-        let mut grid = Grid::open(20, 20, 50.0);
-        let (cx, cy) = proj.project(31.2315, 121.4715);
-        grid.origin_x = cx - 500.0;
-        grid.origin_y = cy - 500.0;
+        let (proj, grid) = square_box(&net);
         let rc = net.road_cells(&grid, &|lat, lon| proj.project(lat, lon));
         assert!(rc.count() >= 8, "{}", rc.count());
         assert_eq!(rc.dropped_island_cells, 0);
@@ -1277,11 +1282,7 @@ mod tests {
     #[test]
     fn courier_roads_follow_edges_and_their_direction() {
         let net = load(&xml()).unwrap();
-        let proj = net.centre_projection();
-        let mut grid = Grid::open(20, 20, 50.0);
-        let (cx, cy) = proj.project(31.2315, 121.4715);
-        grid.origin_x = cx - 500.0;
-        grid.origin_y = cy - 500.0;
+        let (proj, mut grid) = square_box(&net);
         let to_m = |lat, lon| proj.project(lat, lon);
         let roads = net.courier_roads(&grid, &to_m);
         let residential = (class_speed_kmh("residential") * 1000.0 / 60.0) as f32;

@@ -6,7 +6,7 @@
 
 use crate::config::{RewardConfig, SimConfig};
 use crate::events::{AgentIdx, OrderIdx};
-use crate::grid::{CellId, Dir, Grid, DIAG};
+use crate::grid::{CellId, Dir, Grid};
 use crate::index::AgentIndex;
 use crate::scenario::{Environment, OrderSpec};
 use serde::{Deserialize, Serialize};
@@ -223,7 +223,7 @@ impl City {
                     .expect("a road path has roads");
                 Some((
                     d,
-                    d.len() * self.cfg.courier_speed_m_per_min / roads.move_speed(from, d),
+                    roads.move_cost(from, d, self.cfg.courier_speed_m_per_min),
                 ))
             }
             None => self.grid.open_next_step(from, to).map(|d| (d, d.len())),
@@ -242,7 +242,7 @@ impl City {
             (Some(p), Some(roads)) => {
                 let mut c = from;
                 for d in p.moves {
-                    let cost = d.len() * self.cfg.courier_speed_m_per_min / roads.move_speed(c, d);
+                    let cost = roads.move_cost(c, d, self.cfg.courier_speed_m_per_min);
                     c = self
                         .grid
                         .neighbour(c, d)
@@ -250,15 +250,7 @@ impl City {
                     f(c, cost);
                 }
             }
-            _ => {
-                let mut prev = from;
-                self.grid.for_each_open_path_cell(from, to, |c| {
-                    let (px, py) = self.grid.xy(prev);
-                    let (x, y) = self.grid.xy(c);
-                    f(c, if px != x && py != y { DIAG } else { 1.0 });
-                    prev = c;
-                });
-            }
+            _ => self.grid.for_each_open_path_step(from, to, f),
         }
     }
 
@@ -436,7 +428,8 @@ impl City {
     }
 
     /// Sensing weight of unsensed cells on the courier route `from -> via -> to` (open grid, or
-    /// roads when loaded), each cell once per leg (the direct sensing value of a courier's route, model-spec section 5).
+    /// roads when loaded), each cell once per leg (the direct sensing value of a courier's route,
+    /// model-spec section 5).
     pub fn unsensed_weight_on_route(&self, from: CellId, via: CellId, to: CellId) -> f64 {
         let mut w = 0.0;
         let mut add = |c: CellId| {

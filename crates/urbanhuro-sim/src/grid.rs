@@ -149,6 +149,13 @@ impl CourierRoads {
         f64::from(if v > 0.0 { v } else { self.offroad_m_per_min })
     }
 
+    /// Cost in cells at `ref_m_per_min` of the move out of `c` in direction `d`: its length
+    /// times `ref / speed` (see [`Grid::courier_path`]).
+    #[inline]
+    pub fn move_cost(&self, c: CellId, d: Dir, ref_m_per_min: f64) -> f64 {
+        d.len() * ref_m_per_min / self.move_speed(c, d)
+    }
+
     /// Number of (cell, direction) moves some road makes.
     pub fn road_moves(&self) -> usize {
         self.speed.iter().flatten().filter(|&&v| v > 0.0).count()
@@ -302,13 +309,19 @@ impl Grid {
 
     /// Calls `f` on every cell of the open-grid shortest path from `a` to `b`, excluding `a`.
     pub fn for_each_open_path_cell(&self, a: CellId, b: CellId, mut f: impl FnMut(CellId)) {
+        self.for_each_open_path_step(a, b, |c, _| f(c));
+    }
+
+    /// Like [`Grid::for_each_open_path_cell`], with the length in cells of the move into each
+    /// cell (1 straight, sqrt 2 diagonal).
+    pub fn for_each_open_path_step(&self, a: CellId, b: CellId, mut f: impl FnMut(CellId, f64)) {
         let mut c = a;
         while let Some(d) = self.open_next_step(c, b) {
             // The step stays inside the grid because it moves toward `b`.
             c = self
                 .neighbour(c, d)
                 .expect("a step toward a cell stays inside the grid");
-            f(c);
+            f(c, d.len());
         }
     }
 
@@ -348,7 +361,7 @@ impl Grid {
         let roads = self.courier_roads.as_ref()?;
         let h = ref_m_per_min / f64::from(roads.max_m_per_min);
         self.astar(a, b, h, |c, d, _| {
-            Some(d.len() * ref_m_per_min / roads.move_speed(c, d))
+            Some(roads.move_cost(c, d, ref_m_per_min))
         })
     }
 

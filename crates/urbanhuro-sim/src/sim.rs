@@ -495,7 +495,7 @@ impl Simulator {
                 if ag.budget < 1.0 || ag.busy_until > t {
                     continue;
                 }
-                let elapsed = ((speed_r - ag.budget) / speed_r).clamp(0.0, 1.0);
+                let elapsed = slot_elapsed(ag.budget, speed_r);
                 let mask = self.city.rv_move_mask(a, elapsed);
                 if !ag.orders.is_empty() && !mask.iter().any(|&m| m) {
                     // No deadline-safe move: follow the shortest path to the next stop.
@@ -549,7 +549,7 @@ impl Simulator {
                     }
                     None => {
                         let ag = self.city.agent(m.agent);
-                        let elapsed = ((speed_r - ag.budget) / speed_r).clamp(0.0, 1.0);
+                        let elapsed = slot_elapsed(ag.budget, speed_r);
                         if self.city.rv_stay_safe(m.agent, elapsed) {
                             None
                         } else {
@@ -702,4 +702,9 @@ impl Simulator {
                 .retain(|&o| orders[o as usize].state == OrderState::Pending);
         }
     }
+}
+
+/// The fraction of the slot a robot with move budget `budget` has used, at `speed` cells per slot.
+fn slot_elapsed(budget: f64, speed: f64) -> f64 {
+    ((speed - budget) / speed).clamp(0.0, 1.0)
 }

@@ -97,12 +97,8 @@ pub fn cost_to_go(city: &City, o: OrderIdx, c: &Candidate, gamma: f64, v_drop: f
     let mut visits: Vec<(CellId, f64)> = Vec::new();
     let mut t = c.plan_min;
     let mut walk = |from: CellId, to: CellId, t: &mut f64| {
-        let mut prev = city.grid.xy(from);
-        city.grid.for_each_open_path_cell(from, to, |cell| {
-            let xy = city.grid.xy(cell);
-            let diag = xy.0 != prev.0 && xy.1 != prev.1;
-            *t += if diag { std::f64::consts::SQRT_2 } else { 1.0 } / speed;
-            prev = xy;
+        city.grid.for_each_open_path_step(from, to, |cell, len| {
+            *t += len / speed;
             visits.push((cell, *t));
         });
     };
