@@ -4,18 +4,8 @@
 
 use urbanhuro_sim::*;
 
-struct AllToCourier;
-
-impl SensingValue for AllToCourier {}
-
-impl DispatchPolicy for AllToCourier {
-    fn dispatch(&mut self, city: &City, _v: &mut dyn SensingValue) -> Vec<Assignment> {
-        city.pending()
-            .iter()
-            .map(|&order| Assignment { order, agent: 0 })
-            .collect()
-    }
-}
+mod support;
+use support::{last_delivery, simulator, AllToAgentZero};
 
 struct Stay;
 
@@ -64,11 +54,7 @@ fn scenario(pickup: (i32, i32), dropoff: (i32, i32)) -> Scenario {
 
 /// Minute the order was delivered and the estimate made when it was dispatched.
 fn deliver(sc: &Scenario) -> (u32, f64) {
-    let cfg = SimConfig {
-        duration_min: 120,
-        ..Default::default()
-    };
-    let mut sim = Simulator::new(sc, 0, cfg, RewardConfig::default()).unwrap();
+    let mut sim = simulator(sc, 0, 120);
     let estimate = sim.city().travel_min(
         AgentKind::Courier,
         sc.orders[0].pickup,
@@ -76,18 +62,10 @@ fn deliver(sc: &Scenario) -> (u32, f64) {
     );
     let mut model = Model {
         name: "t".into(),
-        dispatch: Box::new(AllToCourier),
+        dispatch: Box::new(AllToAgentZero),
         routing: Box::new(Stay),
     };
-    let mut at = None;
-    while !sim.is_done() {
-        sim.step(&mut model);
-        for e in sim.events() {
-            if let Event::OrderDelivered { at: a, .. } = *e {
-                at = Some(a);
-            }
-        }
-    }
+    let at = last_delivery(&mut sim, &mut model);
     (at.expect("delivered"), estimate)
 }
 

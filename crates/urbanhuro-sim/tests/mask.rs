@@ -6,19 +6,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use urbanhuro_sim::*;
 
-/// Gives every pending order to robot 0 (the only agent).
-struct AllToRobot;
-
-impl SensingValue for AllToRobot {}
-
-impl DispatchPolicy for AllToRobot {
-    fn dispatch(&mut self, city: &City, _v: &mut dyn SensingValue) -> Vec<Assignment> {
-        city.pending()
-            .iter()
-            .map(|&order| Assignment { order, agent: 0 })
-            .collect()
-    }
-}
+mod support;
+use support::{last_delivery, simulator, AllToAgentZero};
 
 /// Picks uniformly among the allowed moves and staying put.
 struct Wander(ChaCha8Rng);
@@ -36,6 +25,15 @@ impl RoutingPolicy for Wander {
                 allowed.get(k).copied()
             })
             .collect()
+    }
+}
+
+/// Every order to the robot, moves at random inside the mask (stream `seed`).
+fn wander(seed: u64) -> Model {
+    Model {
+        name: "wander".into(),
+        dispatch: Box::new(AllToAgentZero),
+        routing: Box::new(Wander(ChaCha8Rng::seed_from_u64(seed))),
     }
 }
 
@@ -68,16 +66,8 @@ fn street() -> Scenario {
 fn wandering_robot_keeps_every_plan_deadline() {
     let sc = street();
     for seed in 0..32u64 {
-        let cfg = SimConfig {
-            duration_min: 60,
-            ..Default::default()
-        };
-        let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
-        let mut model = Model {
-            name: "wander".into(),
-            dispatch: Box::new(AllToRobot),
-            routing: Box::new(Wander(ChaCha8Rng::seed_from_u64(seed))),
-        };
+        let mut sim = simulator(&sc, 1, 60);
+        let mut model = wander(seed);
         let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
         assert_eq!(out.counts.total, 2);
         assert_eq!(
@@ -103,26 +93,10 @@ fn hopeless_order_is_delivered_by_the_shortest_path() {
         ready: 0,
     }];
     for seed in 0..16u64 {
-        let cfg = SimConfig {
-            duration_min: 60,
-            ..Default::default()
-        };
-        let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
-        let mut model = Model {
-            name: "wander".into(),
-            dispatch: Box::new(AllToRobot),
-            routing: Box::new(Wander(ChaCha8Rng::seed_from_u64(seed))),
-        };
-        let mut at = None;
-        while !sim.is_done() {
-            sim.step(&mut model);
-            for e in sim.events() {
-                if let Event::OrderDelivered { at: a, .. } = *e {
-                    at = Some(a);
-                }
-            }
-        }
-        let at = at.unwrap_or_else(|| panic!("seed {seed}: never delivered"));
+        let mut sim = simulator(&sc, 1, 60);
+        let mut model = wander(seed);
+        let at = last_delivery(&mut sim, &mut model)
+            .unwrap_or_else(|| panic!("seed {seed}: never delivered"));
         assert!(at <= 12, "seed {seed}: delivered at minute {at}");
     }
 }

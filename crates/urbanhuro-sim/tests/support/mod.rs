@@ -1,0 +1,40 @@
+//! Helpers shared by the simulator's integration tests (`mask.rs`, `courier_roads.rs`).
+
+use urbanhuro_sim::*;
+
+/// Gives every pending order to agent 0.
+pub struct AllToAgentZero;
+
+impl SensingValue for AllToAgentZero {}
+
+impl DispatchPolicy for AllToAgentZero {
+    fn dispatch(&mut self, city: &City, _v: &mut dyn SensingValue) -> Vec<Assignment> {
+        city.pending()
+            .iter()
+            .map(|&order| Assignment { order, agent: 0 })
+            .collect()
+    }
+}
+
+/// A simulator of `sc` with `rvs` robots for `duration_min` minutes, default parameters otherwise.
+pub fn simulator(sc: &Scenario, rvs: usize, duration_min: u32) -> Simulator {
+    let cfg = SimConfig {
+        duration_min,
+        ..Default::default()
+    };
+    Simulator::new(sc, rvs, cfg, RewardConfig::default()).unwrap()
+}
+
+/// Steps `sim` to the end; the minute (handover) of the last delivery, if any.
+pub fn last_delivery(sim: &mut Simulator, model: &mut Model) -> Option<u32> {
+    let mut at = None;
+    while !sim.is_done() {
+        sim.step(model);
+        for e in sim.events() {
+            if let Event::OrderDelivered { at: a, .. } = *e {
+                at = Some(a);
+            }
+        }
+    }
+    at
+}
