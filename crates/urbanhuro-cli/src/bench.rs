@@ -103,6 +103,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 "train_batch": 128,
                 "infer_batch": 4096,
                 "train_steps_per_s": b.train_steps_per_s,
+                "burn_adam_train_steps_per_s": b.burn_adam_train_steps_per_s,
                 "infer_states_per_s": b.infer_states_per_s,
                 "burn_infer_states_per_s": b.burn_infer_states_per_s,
                 "infer_path": format!("hand-written f32 MLP ({:?} kernel)", b.kernel),

@@ -1,4 +1,4 @@
-//! `cargo run --release -p urbanhuro-dsrqn --example bench_train [all|train|infer|burn] [seconds]`
+//! `cargo run --release -p urbanhuro-dsrqn --example bench_train [all|train|burn-adam|infer|burn] [seconds]`
 //! (or `fingerprint STEPS`):
 //! one part of `urbanhuro bench train` alone (for profiling).
 
@@ -12,6 +12,10 @@ fn main() {
     use urbanhuro_dsrqn::train::*;
     match part {
         "train" => println!("train_steps_per_s {:.1}", bench_train_steps(secs)),
+        "burn-adam" => println!(
+            "burn_adam_train_steps_per_s {:.1}",
+            bench_burn_adam_train_steps(secs)
+        ),
         "infer" => println!("infer_states_per_s {:.0}", bench_infer(secs)),
         "fingerprint" => println!("fingerprint {:016x}", bench_train_fingerprint(secs as u64)),
         "burn" => println!("burn_infer_states_per_s {:.0}", bench_burn_infer(secs)),

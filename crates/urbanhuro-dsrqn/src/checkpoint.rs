@@ -13,8 +13,8 @@
 //! ```
 //!
 //! Sections: `META` (text `key=value` lines: feature layout version, network sizes, config hash),
-//! `ONLN` (online weights, f32), and for a full checkpoint `TRGT` (target weights), `OPTM` (burn's
-//! Adam state, burnpack bytes), `RPLY` (the filled part of the replay buffer and its cursor),
+//! `ONLN` (online weights, f32), and for a full checkpoint `TRGT` (target weights), `ADAM` (the
+//! Adam step count and moments, [`AdamState::to_bytes`]), `RPLY` (the filled part of the replay buffer and its cursor),
 //! `RNGS` (seed, stream and word position of every ChaCha8 stream), `CNTR` (episodes done,
 //! transitions, gradient steps, the transitions since the last step), `CURV` (training curve
 //! rows so far, CSV).
@@ -24,6 +24,7 @@
 //! checksum, the trailer and the section set, and fails with a [`CheckpointError`] that names
 //! what is wrong; nothing is ever partially loaded.
 
+use crate::adam::AdamState;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{Arch, Mlp};
 use crate::replay::ReplayBuffer;
@@ -76,8 +77,8 @@ pub struct TrainState {
     pub online: Mlp,
     /// Target network.
     pub target: Mlp,
-    /// Adam state (burnpack bytes from `ModuleOptimizer::into_bytes`).
-    pub optimizer: Vec<u8>,
+    /// Adam state.
+    pub optimizer: AdamState,
     /// Replay buffer.
     pub replay: ReplayBuffer,
     /// Exploration stream.
@@ -370,7 +371,7 @@ impl TrainState {
                 (b"META", meta_text(&self.online.arch, self.config_hash)),
                 (b"ONLN", mlp_bytes(&self.online)),
                 (b"TRGT", mlp_bytes(&self.target)),
-                (b"OPTM", self.optimizer.clone()),
+                (b"ADAM", self.optimizer.to_bytes()),
                 (b"RPLY", self.replay.to_bytes()),
                 (b"RNGS", rngs),
                 (b"CNTR", cntr),
@@ -481,7 +482,16 @@ impl TrainState {
         }
         let online = mlp_from(&d.take(b"ONLN")?, &meta.arch).map_err(|e| format!("ONLN: {e}"))?;
         let target = mlp_from(&d.take(b"TRGT")?, &meta.arch).map_err(|e| format!("TRGT: {e}"))?;
-        let optimizer = d.take(b"OPTM")?;
+        if d.sections.contains_key(b"OPTM") {
+            return Err(
+                "MISMATCH:written by an earlier build, whose optimizer state (section OPTM, \
+                 burn's Adam) this build cannot resume from; start training afresh (its weights \
+                 still load for inference as `[dsrqn] checkpoint`)"
+                    .into(),
+            );
+        }
+        let optimizer =
+            AdamState::from_bytes(&d.take(b"ADAM")?, &online).map_err(|e| format!("ADAM: {e}"))?;
         let replay =
             ReplayBuffer::from_bytes(&d.take(b"RPLY")?).map_err(|e| format!("RPLY: {e}"))?;
         if replay.state_len() != meta.arch.input {
@@ -606,4 +616,58 @@ pub fn load_any_train_state(path: &Path) -> Result<TrainState, CheckpointError> 
     )
     .map_err(|r| classify(path, r))?;
     TrainState::from_decoded(&mut d, meta.config_hash).map_err(|r| classify(path, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::Arch;
+    use rand::SeedableRng;
+
+    fn state() -> TrainState {
+        let online = Mlp::init(
+            Arch {
+                input: N_FEATURES,
+                hidden: 8,
+            },
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
+        TrainState {
+            config_hash: 7,
+            target: online.clone(),
+            optimizer: AdamState::new(&online),
+            online,
+            replay: ReplayBuffer::new(4, N_FEATURES),
+            rng_explore: ChaCha8Rng::seed_from_u64(2),
+            rng_sample: ChaCha8Rng::seed_from_u64(3),
+            episodes_done: 1,
+            transitions: 2,
+            train_steps: 3,
+            since_train: 0,
+            curve: vec![],
+        }
+    }
+
+    #[test]
+    fn state_round_trips() {
+        let s = state();
+        let mut d = decode(&s.to_bytes()).unwrap();
+        let back = TrainState::from_decoded(&mut d, 7).unwrap();
+        assert_eq!(back.optimizer, s.optimizer);
+        assert_eq!(back.to_bytes(), s.to_bytes());
+    }
+
+    /// A full checkpoint of a build that kept burn's optimizer state (section `OPTM`) is refused
+    /// with a message that says so, not read as a damaged file.
+    #[test]
+    fn earlier_optimizer_section_is_named() {
+        let mut d = decode(&state().to_bytes()).unwrap();
+        let adam = d.sections.remove(b"ADAM").unwrap();
+        d.sections.insert(*b"OPTM", adam);
+        let err = TrainState::from_decoded(&mut d, 7).unwrap_err();
+        assert!(
+            err.starts_with("MISMATCH:") && err.contains("OPTM"),
+            "{err}"
+        );
+    }
 }

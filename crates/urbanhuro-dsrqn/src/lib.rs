@@ -6,6 +6,7 @@
 //! epsilon-greedy) on simulated days with the dispatch layer active, and the sensing value
 //! `v_s(o, d) = V_reg(drop-off) - V_reg(current)` it feeds back to dispatch.
 //!
+//! - [`adam`]: the Adam step and global-norm clipping on the plain weights;
 //! - [`features`]: the state vector of one robot;
 //! - [`network`]: the MLP on burn and the same MLP as plain matrices with a hand-written forward;
 //! - [`replay`]: the replay buffer;
@@ -16,6 +17,7 @@
 //! Architecture invariant: this crate depends on the simulator and burn only; the dispatch layer
 //! comes in as a `DispatchPolicy` factory, so `urbanhuro-policy` can depend on this crate.
 
+pub mod adam;
 pub mod checkpoint;
 pub mod config;
 pub mod features;

@@ -19,7 +19,8 @@
 //!    transitions: a uniform batch from the replay buffer, target `r + gamma max_{a' in mask'}
 //!    Q_target(s', a')` (hand-written forward of the target weights), Huber loss on
 //!    `Q(s, a)`, gradients by burn's autodiff, clipped by their global norm over all parameters
-//!    (computed here: burn's own clipping is per tensor), an Adam step; the target weights are a
+//!    and an Adam step, both on the plain weights ([`crate::adam`]: burn's clipping is per
+//!    tensor, and its optimizer cost a quarter of a step at this size); the target weights are a
 //!    hard copy every `target_sync_steps` steps.
 //! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
@@ -36,14 +37,15 @@
 //! Outputs in the output directory: `train.ckpt` (full state), `curve.csv` (one row per episode)
 //! and `curve.svg` (its plot).
 
+use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_max, Arch, Kernel, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::router::{late_order_step, Workspace};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -97,9 +99,6 @@ pub enum TrainError {
         /// Cause.
         message: String,
     },
-    /// burn failed to (de)serialize the optimizer state.
-    #[error("optimizer state: {0}")]
-    Optimizer(String),
 }
 
 /// Where training writes and whether it resumes.
@@ -254,10 +253,11 @@ struct Learner {
     cfg: DsrqnConfig,
     arch: Arch,
     device: Device,
-    net: Option<QNet>,
-    optim: ModuleOptimizer,
-    acting: Mlp,
-    acting_dirty: bool,
+    /// The online weights: acting reads them, each gradient step builds burn's module from them
+    /// and writes the Adam update back.
+    online: Mlp,
+    adam: AdamState,
+    grads: [Vec<f32>; 6],
     target: Mlp,
     replay: ReplayBuffer,
     rng_explore: ChaCha8Rng,
@@ -287,19 +287,18 @@ impl Learner {
         arch: Arch,
         device: Device,
         online: Mlp,
-        optim: ModuleOptimizer,
+        adam: AdamState,
         replay: ReplayBuffer,
     ) -> Learner {
         let seed = cfg.seed;
         Learner {
             cfg,
             arch,
-            net: Some(QNet::from_mlp(&online, &device)),
             device,
-            optim,
-            acting: online.clone(),
-            acting_dirty: false,
-            target: online,
+            adam,
+            grads: Default::default(),
+            target: online.clone(),
+            online,
             replay,
             rng_explore: stream(seed, 1),
             rng_sample: stream(seed, 2),
@@ -332,13 +331,6 @@ impl Learner {
         }
     }
 
-    fn refresh_acting(&mut self) {
-        if self.acting_dirty {
-            self.acting = self.net.as_ref().expect("network").to_mlp(&self.arch);
-            self.acting_dirty = false;
-        }
-    }
-
     fn slot_of(&self, a: AgentIdx) -> usize {
         a as usize - self.n_couriers
     }
@@ -347,8 +339,7 @@ impl Learner {
         if self.error.is_some() {
             return vec![None; movers.len()];
         }
-        self.refresh_acting();
-        self.ws.q_of_movers(&self.acting, city, movers);
+        self.ws.q_of_movers(&self.online, city, movers);
         if !self.ws.x.iter().all(|v| v.is_finite()) {
             self.non_finite("observation");
             return vec![None; movers.len()];
@@ -441,26 +432,63 @@ impl Learner {
         }
     }
 
-    /// One DQN gradient step.
+    /// One DQN gradient step: burn's gradients of the loss, clipped by their global norm, and
+    /// an Adam step of the online weights ([`crate::adam`]).
     fn train_step(&mut self) {
+        let Some((loss, net, mut gp)) = self.loss_gradients() else {
+            return;
+        };
+        for (i, &id) in net.param_ids().iter().enumerate() {
+            let g = if i % 2 == 0 {
+                gp.remove::<2>(id).map(Tensor::into_data)
+            } else {
+                gp.remove::<1>(id).map(Tensor::into_data)
+            };
+            let len = self.online.params[i].len();
+            self.grads[i] = match g {
+                Some(d) => d.try_into_vec::<f32>().expect("f32 gradient"),
+                // A parameter that did not reach the loss has a zero gradient.
+                None => vec![0.0; len],
+            };
+        }
+        if self.cfg.max_grad_norm > 0.0 {
+            clip_global_norm(&mut self.grads, self.cfg.max_grad_norm);
+        }
+        self.adam
+            .step(&mut self.online.params, &self.grads, self.cfg.lr as f32);
+        self.step_done(loss);
+    }
+
+    /// Counters and the target copy after a gradient step with loss `loss`.
+    fn step_done(&mut self, loss: f64) {
+        self.train_steps += 1;
+        self.loss_sum += loss;
+        self.loss_n += 1;
+        if self.train_steps.is_multiple_of(self.cfg.target_sync_steps) {
+            self.target = self.online.clone();
+        }
+    }
+
+    /// Samples a batch, computes the TD targets with the target weights and the Huber loss of
+    /// the online weights as a burn module, and runs burn's backward pass: the loss, the module
+    /// and its gradients, or `None` after recording a non-finite loss.
+    fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
         let b = self.cfg.batch_size;
         self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
         let gamma = self.cfg.gamma as f32;
         let dev = &self.device;
-        let net = self.net.take().expect("network");
+        let net = QNet::from_mlp(&self.online, dev);
         let x = Tensor::<2>::from_data(
             TensorData::new(self.batch.state.clone(), [b, N_FEATURES]),
             dev,
         );
-        let a =
-            Tensor::<2, Int>::from_data(TensorData::new(self.batch.action.clone(), [b, 1]), dev);
         // Targets from the target network (no gradient, hand-written forward) on a pool thread
         // while burn runs the online forward on this one; both only read the batch, so the
         // result is the same as one after the other.
         let (target, batch) = (&self.target, &self.batch);
         let (tscratch, tq) = (&mut self.tscratch, &mut self.tq);
         let mut y: Vec<f32> = Vec::with_capacity(b);
-        let qa = rayon::in_place_scope(|s| {
+        let q = rayon::in_place_scope(|s| {
             s.spawn(|_| {
                 target.forward_serial(&batch.next, b, tscratch, tq);
                 y.extend((0..b).map(|i| {
@@ -473,47 +501,50 @@ impl Learner {
                     batch.reward[i] + gamma * next
                 }));
             });
-            net.forward(x).gather(1, a)
+            net.forward(x)
         });
-        let y = Tensor::<2>::from_data(TensorData::new(y, [b, 1]), dev);
-        // Huber: 0.5 d^2 for |d| <= delta, delta (|d| - delta / 2) beyond.
+        let qv = q
+            .clone()
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 Q-values");
+        // Huber loss of d = Q(s, a) - y: 0.5 d^2 for |d| <= delta, delta (|d| - delta / 2)
+        // beyond, averaged over the batch. Its gradient with respect to Q(s_i, a_i) is
+        // clamp(d_i, -delta, delta) / b (zero for the other actions); burn back-propagates it
+        // through the network as the gradient of sum(Q * C), with C that gradient as a constant.
+        // The same gradients as writing the loss in tensor operations, in 2 operations instead
+        // of 9 plus a gather.
         let delta = self.cfg.huber_delta;
-        let abs = (qa - y).abs();
-        let quad = abs.clone().clamp_max(delta);
-        let lin = abs - quad.clone();
-        let loss = (quad.square().mul_scalar(0.5) + lin.mul_scalar(delta)).mean();
-        let loss_v = loss.clone().into_scalar::<f32>() as f64;
-        if !loss_v.is_finite() {
-            self.net = Some(net);
+        let mut loss = 0.0f64;
+        let mut c = vec![0.0f32; b * N_ACTIONS];
+        for i in 0..b {
+            let a = self.batch.action[i] as usize;
+            let d = qv[i * N_ACTIONS + a] - y[i];
+            let ad = d.abs() as f64;
+            loss += if ad <= delta {
+                0.5 * ad * ad
+            } else {
+                delta * (ad - 0.5 * delta)
+            };
+            let bound = delta as f32;
+            c[i * N_ACTIONS + a] = d.clamp(-bound, bound) / b as f32;
+        }
+        let loss = loss / b as f64;
+        if !loss.is_finite() {
             self.non_finite("loss");
-            return;
+            return None;
         }
-        let grads = loss.backward();
-        let mut gp = GradientsParams::from_grads(grads, &net);
-        if self.cfg.max_grad_norm > 0.0 {
-            clip_global_norm(&mut gp, &net, self.cfg.max_grad_norm);
-        }
-        let net = self.optim.step(self.cfg.lr, net, gp);
-        self.net = Some(net);
-        self.train_steps += 1;
-        self.acting_dirty = true;
-        self.loss_sum += loss_v;
-        self.loss_n += 1;
-        if self.train_steps.is_multiple_of(self.cfg.target_sync_steps) {
-            self.target = self.net.as_ref().expect("network").to_mlp(&self.arch);
-        }
+        let c = Tensor::<2>::from_data(TensorData::new(c, [b, N_ACTIONS]), dev);
+        let gp = GradientsParams::from_grads((q * c).sum().backward(), &net);
+        Some((loss, net, gp))
     }
 
     fn state(&self, config_hash: u64, curve: &[CurveRow]) -> Result<TrainState, TrainError> {
-        let optimizer = self
-            .optim
-            .into_bytes()
-            .map_err(|e| TrainError::Optimizer(e.to_string()))?;
         Ok(TrainState {
             config_hash,
-            online: self.net.as_ref().expect("network").to_mlp(&self.arch),
+            online: self.online.clone(),
             target: self.target.clone(),
-            optimizer: optimizer.to_vec(),
+            optimizer: self.adam.clone(),
             replay: self.replay.clone(),
             rng_explore: self.rng_explore.clone(),
             rng_sample: self.rng_sample.clone(),
@@ -526,44 +557,14 @@ impl Learner {
     }
 }
 
-/// Scales all gradients so that their global L2 norm is at most `max` (fixed parameter order).
-fn clip_global_norm(gp: &mut GradientsParams, net: &QNet, max: f64) {
-    let ids = net.param_ids();
-    let mut sq = 0.0f64;
-    for (i, &id) in ids.iter().enumerate() {
-        let s = if i % 2 == 0 {
-            gp.get::<2>(id)
-                .map(|g| g.square().sum().into_scalar::<f32>())
-        } else {
-            gp.get::<1>(id)
-                .map(|g| g.square().sum().into_scalar::<f32>())
-        };
-        sq += s.unwrap_or(0.0) as f64;
-    }
-    let norm = sq.sqrt();
-    if norm > max {
-        let scale = (max / (norm + 1e-6)) as f32;
-        for (i, &id) in ids.iter().enumerate() {
-            if i % 2 == 0 {
-                if let Some(g) = gp.remove::<2>(id) {
-                    gp.register::<2>(id, g.mul_scalar(scale));
-                }
-            } else if let Some(g) = gp.remove::<1>(id) {
-                gp.register::<1>(id, g.mul_scalar(scale));
-            }
-        }
-    }
-}
-
 /// The routing policy the simulator sees during training.
 struct TrainRouter(Arc<Mutex<Learner>>);
 
 impl SensingValue for TrainRouter {
     fn rv_sensing_values(&mut self, city: &City, pairs: &[(AgentIdx, OrderIdx)]) -> Vec<f64> {
         let mut l = self.0.lock().expect("learner lock");
-        l.refresh_acting();
         let l = &mut *l;
-        let v = l.ws.sensing_values(&l.acting, city, pairs);
+        let v = l.ws.sensing_values(&l.online, city, pairs);
         if v.iter().all(|x| x.is_finite()) {
             v
         } else {
@@ -625,18 +626,13 @@ pub fn train(
     } else {
         (None, None)
     };
-    let optim_cfg = AdamConfig::new();
-    let (online, target, optim, replay, rng_e, rng_s, ep0, tr, ts, st, mut curve) = match resumed {
+    let (online, target, adam, replay, rng_e, rng_s, ep0, tr, ts, st, mut curve) = match resumed {
         Some(s) => {
-            let optim = optim_cfg
-                .init()
-                .from_bytes(Bytes::from_bytes_vec(s.optimizer.clone()))
-                .map_err(|e| TrainError::Optimizer(e.to_string()))?;
             let curve: Vec<CurveRow> = s.curve.iter().filter_map(|l| CurveRow::parse(l)).collect();
             (
                 s.online,
                 s.target,
-                optim,
+                s.optimizer,
                 s.replay,
                 s.rng_explore,
                 s.rng_sample,
@@ -649,10 +645,11 @@ pub fn train(
         }
         None => {
             let online = Mlp::init(arch.clone(), &mut stream(cfg.seed, 0));
+            let adam = AdamState::new(&online);
             (
                 online.clone(),
                 online,
-                optim_cfg.init(),
+                adam,
                 ReplayBuffer::new(cfg.replay_capacity, N_FEATURES),
                 stream(cfg.seed, 1),
                 stream(cfg.seed, 2),
@@ -664,7 +661,7 @@ pub fn train(
             )
         }
     };
-    let mut l = Learner::new(cfg.clone(), arch.clone(), device, online, optim, replay);
+    let mut l = Learner::new(cfg.clone(), arch.clone(), device, online, adam, replay);
     l.target = target;
     l.rng_explore = rng_e;
     l.rng_sample = rng_s;
@@ -774,7 +771,7 @@ pub fn train(
     }
     write_curve(&opts.out_dir, &curve)?;
     Ok(TrainOutcome {
-        online: l.net.as_ref().expect("network").to_mlp(&arch),
+        online: l.online.clone(),
         curve,
         checkpoint: ckpt,
         resumed_from: ep0,
@@ -864,6 +861,8 @@ pub struct TrainBench {
     /// Gradient steps per second at batch 128 (sampling, target values, burn forward/backward,
     /// global-norm clipping, Adam).
     pub train_steps_per_s: f64,
+    /// The same with burn's `Adam` and tensor clipping (the baseline, [`bench_burn_adam_train_steps`]).
+    pub burn_adam_train_steps_per_s: f64,
     /// States per second through the hand-written forward, batch 4,096.
     pub infer_states_per_s: f64,
     /// States per second through burn's forward (flex, no autodiff), batch 4,096.
@@ -878,10 +877,12 @@ pub struct TrainBench {
 /// Measures [`TrainBench`] for about `seconds` per part.
 pub fn bench_train(seconds: f64) -> TrainBench {
     let cfg = DsrqnConfig::default();
+    let (train_steps_per_s, burn_adam_train_steps_per_s) = bench_train_steps_side_by_side(seconds);
     TrainBench {
         n_features: N_FEATURES,
         hidden: cfg.hidden,
-        train_steps_per_s: bench_train_steps(seconds),
+        train_steps_per_s,
+        burn_adam_train_steps_per_s,
         infer_states_per_s: bench_infer(seconds),
         burn_infer_states_per_s: bench_burn_infer(seconds),
         threads: rayon::current_num_threads(),
@@ -892,8 +893,14 @@ pub fn bench_train(seconds: f64) -> TrainBench {
 /// A learner with the default configuration (replay capacity 50,000, filled with random
 /// transitions) for the benchmarks.
 fn bench_learner() -> Learner {
+    random_learner(50_000)
+}
+
+/// A learner with the default configuration and a full replay buffer of `capacity` random
+/// transitions (seed 1).
+fn random_learner(capacity: usize) -> Learner {
     let cfg = DsrqnConfig {
-        replay_capacity: 50_000,
+        replay_capacity: capacity,
         ..DsrqnConfig::default()
     };
     let arch = Arch {
@@ -902,6 +909,7 @@ fn bench_learner() -> Learner {
     };
     let mut rng = stream(1, 9);
     let online = Mlp::init(arch.clone(), &mut stream(1, 0));
+    let adam = AdamState::new(&online);
     let mut replay = ReplayBuffer::new(cfg.replay_capacity, N_FEATURES);
     for _ in 0..cfg.replay_capacity {
         let s: Vec<f32> = (0..N_FEATURES)
@@ -914,14 +922,7 @@ fn bench_learner() -> Learner {
         let a = rng.random_range(0..8u8);
         replay.push(&s, a, rng.random_range(0.0..1.5), &s2, &mask, false);
     }
-    let mut l = Learner::new(
-        cfg,
-        arch,
-        training_device(),
-        online,
-        AdamConfig::new().init(),
-        replay,
-    );
+    let mut l = Learner::new(cfg, arch, training_device(), online, adam, replay);
     l.rng_explore = stream(1, 1);
     l.rng_sample = stream(1, 2);
     l
@@ -929,20 +930,104 @@ fn bench_learner() -> Learner {
 
 /// Full DQN gradient steps per second (batch 128) for about `seconds`.
 pub fn bench_train_steps(seconds: f64) -> f64 {
-    use std::time::Instant;
     let mut l = bench_learner();
-    for _ in 0..20 {
-        l.train_step();
+    steps_per_s(&mut [&mut || l.train_step()], seconds)[0]
+}
+
+/// As [`bench_train_steps`] with burn's `Adam` (its defaults, as [`crate::adam`]) and clipping
+/// by burn tensor operations in place of [`crate::adam`]: the baseline that shows what the
+/// hand-written update saves.
+pub fn bench_burn_adam_train_steps(seconds: f64) -> f64 {
+    let (mut l, mut optim) = (bench_learner(), burn_adam());
+    steps_per_s(&mut [&mut || burn_adam_step(&mut l, &mut optim)], seconds)[0]
+}
+
+/// Both of the above, interleaved in slices of a quarter of a second so that both see the
+/// same machine load: `(train_steps_per_s, burn_adam_train_steps_per_s)`, about `seconds` each.
+pub fn bench_train_steps_side_by_side(seconds: f64) -> (f64, f64) {
+    let mut l = bench_learner();
+    let (mut lb, mut optim) = (bench_learner(), burn_adam());
+    let r = steps_per_s(
+        &mut [&mut || l.train_step(), &mut || {
+            burn_adam_step(&mut lb, &mut optim)
+        }],
+        seconds,
+    );
+    (r[0], r[1])
+}
+
+fn burn_adam() -> burn::optim::ModuleOptimizer {
+    burn::optim::AdamConfig::new().init()
+}
+
+/// One gradient step of the baseline.
+fn burn_adam_step(l: &mut Learner, optim: &mut burn::optim::ModuleOptimizer) {
+    let Some((loss, net, mut gp)) = l.loss_gradients() else {
+        return;
+    };
+    if l.cfg.max_grad_norm > 0.0 {
+        burn_clip_global_norm(&mut gp, &net, l.cfg.max_grad_norm);
     }
-    let t0 = Instant::now();
-    let mut steps = 0u64;
-    while t0.elapsed().as_secs_f64() < seconds {
-        for _ in 0..50 {
-            l.train_step();
+    let net = optim.step(l.cfg.lr, net, gp);
+    l.online = net.to_mlp(&l.arch);
+    l.step_done(loss);
+}
+
+/// The baseline's clipping with burn tensor operations: scales all gradients so that their global
+/// L2 norm is at most `max` (how training clipped before [`crate::adam`]).
+fn burn_clip_global_norm(gp: &mut GradientsParams, net: &QNet, max: f64) {
+    let ids = net.param_ids();
+    let mut sq = 0.0f64;
+    for (i, &id) in ids.iter().enumerate() {
+        let s = if i % 2 == 0 {
+            gp.get::<2>(id)
+                .map(|g| g.square().sum().into_scalar::<f32>())
+        } else {
+            gp.get::<1>(id)
+                .map(|g| g.square().sum().into_scalar::<f32>())
+        };
+        sq += s.unwrap_or(0.0) as f64;
+    }
+    let norm = sq.sqrt();
+    if norm > max {
+        let scale = (max / (norm + 1e-6)) as f32;
+        for (i, &id) in ids.iter().enumerate() {
+            if i % 2 == 0 {
+                if let Some(g) = gp.remove::<2>(id) {
+                    gp.register::<2>(id, g.mul_scalar(scale));
+                }
+            } else if let Some(g) = gp.remove::<1>(id) {
+                gp.register::<1>(id, g.mul_scalar(scale));
+            }
         }
-        steps += 50;
     }
-    steps as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// Calls each of `steps` 20 times to warm up, then in turn for slices of a quarter of a
+/// second (50 calls at a time) until each has run about `seconds`: calls per second of each.
+fn steps_per_s<const N: usize>(steps: &mut [&mut dyn FnMut(); N], seconds: f64) -> [f64; N] {
+    use std::time::{Duration, Instant};
+    for step in steps.iter_mut() {
+        for _ in 0..20 {
+            step();
+        }
+    }
+    let mut calls = [0u64; N];
+    let mut spent = [Duration::ZERO; N];
+    let slice = 0.25f64.min(seconds);
+    while spent.iter().any(|d| d.as_secs_f64() < seconds) {
+        for (k, step) in steps.iter_mut().enumerate() {
+            let t0 = Instant::now();
+            while t0.elapsed().as_secs_f64() < slice {
+                for _ in 0..50 {
+                    step();
+                }
+                calls[k] += 50;
+            }
+            spent[k] += t0.elapsed();
+        }
+    }
+    std::array::from_fn(|k| calls[k] as f64 / spent[k].as_secs_f64())
 }
 
 /// Random inputs and weights of the inference benchmarks (batch 4,096).
@@ -1005,7 +1090,7 @@ pub fn bench_train_fingerprint(steps: u64) -> u64 {
     for _ in 0..steps {
         l.train_step();
     }
-    let online = l.net.as_ref().expect("network").to_mlp(&l.arch);
+    let online = &l.online;
     let mut bytes = Vec::new();
     for p in online.params.iter().chain(l.target.params.iter()) {
         for v in p {
@@ -1014,4 +1099,91 @@ pub fn bench_train_fingerprint(steps: u64) -> u64 {
     }
     bytes.extend_from_slice(&l.loss_sum.to_le_bytes());
     xxh3_64(&bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Int;
+
+    /// The closed-form Huber gradient back-propagated as `sum(Q * C)` gives burn's gradients of
+    /// the Huber loss written in tensor operations (gather, abs, clamp, square, mean), and the
+    /// same loss value.
+    #[test]
+    fn huber_surrogate_matches_the_tensor_loss() {
+        let mut l = random_learner(512);
+        // Make some errors exceed delta so that both branches of the loss are used.
+        l.cfg.huber_delta = 0.3;
+        l.target = Mlp::init(l.arch.clone(), &mut stream(7, 0));
+        let (loss, net, mut gp) = l.loss_gradients().expect("finite loss");
+        // The reference, on the batch the step sampled.
+        let b = l.cfg.batch_size;
+        let dev = &l.device;
+        let batch = &l.batch;
+        let mut tq = Vec::new();
+        l.target
+            .forward_serial(&batch.next, b, &mut Scratch::default(), &mut tq);
+        let y: Vec<f32> = (0..b)
+            .map(|i| {
+                let next = if batch.done[i] {
+                    0.0
+                } else {
+                    masked_max(&tq[i * N_ACTIONS..(i + 1) * N_ACTIONS], &batch.mask[i])
+                        .unwrap_or(0.0)
+                };
+                batch.reward[i] + l.cfg.gamma as f32 * next
+            })
+            .collect();
+        let rnet = QNet::from_mlp(&l.online, dev);
+        let x = Tensor::<2>::from_data(TensorData::new(batch.state.clone(), [b, N_FEATURES]), dev);
+        let a = Tensor::<2, Int>::from_data(TensorData::new(batch.action.clone(), [b, 1]), dev);
+        let qa = rnet.forward(x).gather(1, a);
+        let qa_v = qa.clone().into_data().try_to_vec::<f32>().unwrap();
+        let delta = l.cfg.huber_delta;
+        let beyond = qa_v
+            .iter()
+            .zip(&y)
+            .filter(|(q, y)| ((*q - *y).abs() as f64) > delta)
+            .count();
+        assert!(
+            beyond > 0 && beyond < b,
+            "both branches of the loss: {beyond} of {b} beyond delta"
+        );
+        let y = Tensor::<2>::from_data(TensorData::new(y, [b, 1]), dev);
+        let abs = (qa - y).abs();
+        let quad = abs.clone().clamp_max(delta);
+        let lin = abs - quad.clone();
+        let rloss = (quad.square().mul_scalar(0.5) + lin.mul_scalar(delta)).mean();
+        let rloss_v = rloss.clone().into_scalar::<f32>() as f64;
+        let mut rgp = GradientsParams::from_grads(rloss.backward(), &rnet);
+        assert!(
+            (loss - rloss_v).abs() <= 1e-5 * rloss_v.abs().max(1.0),
+            "{loss} vs {rloss_v}"
+        );
+        for (i, (&id, &rid)) in net.param_ids().iter().zip(&rnet.param_ids()).enumerate() {
+            let (g, r) = if i % 2 == 0 {
+                (
+                    gp.remove::<2>(id).unwrap().into_data(),
+                    rgp.remove::<2>(rid).unwrap().into_data(),
+                )
+            } else {
+                (
+                    gp.remove::<1>(id).unwrap().into_data(),
+                    rgp.remove::<1>(rid).unwrap().into_data(),
+                )
+            };
+            let (g, r) = (
+                g.try_to_vec::<f32>().unwrap(),
+                r.try_to_vec::<f32>().unwrap(),
+            );
+            let scale = r.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0, "parameter {i} has no gradient");
+            for (k, (u, v)) in g.iter().zip(&r).enumerate() {
+                assert!(
+                    (u - v).abs() <= 1e-4 * scale,
+                    "parameter {i}[{k}]: {u} vs {v}"
+                );
+            }
+        }
+    }
 }

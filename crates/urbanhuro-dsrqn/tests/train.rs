@@ -130,11 +130,11 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert_eq!(sa.transitions, sb.transitions);
     assert_eq!(sa.rng_sample, sb.rng_sample);
     assert_eq!(sa.rng_explore, sb.rng_explore);
+    assert_eq!(sa.optimizer, sb.optimizer);
     // Round trip: the bytes of a loaded state are the file's bytes.
     assert_eq!(sa.to_bytes(), fa);
-    // (The optimizer section's bytes may differ in layout after a reload — burn writes its
-    // per-parameter map in hash order — while the state it holds is the same: the weights above.)
-    assert!(!fb.is_empty());
+    // The resumed run's checkpoint is the uninterrupted run's, byte for byte.
+    assert!(fa == fb, "checkpoint files differ after resume");
 
     // Another configuration refuses the checkpoint.
     let other = DsrqnConfig {
