@@ -39,13 +39,12 @@ fn state(dir: &Path) -> TrainState {
     load_any_train_state(&dir.join("train.ckpt")).expect("final checkpoint loads")
 }
 
-/// Everything of a training state that a resumed run must reproduce exactly. The optimizer
-/// section is compared by its effect (see `continue_one_more`): burn writes its per-parameter
-/// map in hash order, so its bytes may differ while the state is the same.
+/// Everything of a training state that a resumed run must reproduce exactly.
 fn assert_same(a: &TrainState, b: &TrainState, what: &str) {
     assert_eq!(a.config_hash, b.config_hash, "{what}: config hash");
     assert_eq!(a.online, b.online, "{what}: online weights");
     assert_eq!(a.target, b.target, "{what}: target weights");
+    assert!(a.optimizer == b.optimizer, "{what}: Adam state");
     assert!(a.replay == b.replay, "{what}: replay buffer");
     assert_eq!(a.rng_explore, b.rng_explore, "{what}: exploration rng");
     assert_eq!(a.rng_sample, b.rng_sample, "{what}: sampling rng");
@@ -55,19 +54,6 @@ fn assert_same(a: &TrainState, b: &TrainState, what: &str) {
         "{what}: counters"
     );
     assert_eq!(a.curve, b.curve, "{what}: training curve");
-}
-
-/// One more episode from each final checkpoint: equal weights afterwards show that the Adam
-/// moments (and everything else) were restored exactly.
-fn continue_one_more(a: &Path, b: &Path, what: &str) {
-    for d in [a, b] {
-        finish(d, true, &["--set", "dsrqn.episodes=25", "-q"]);
-    }
-    assert_eq!(
-        state(a).online,
-        state(b).online,
-        "{what}: one episode later"
-    );
 }
 
 fn reference() -> (tempfile::TempDir, Duration) {
@@ -123,7 +109,12 @@ fn sigkill_at_random_points_then_resume_is_bit_identical() {
             .any(|e| e.file_name().to_string_lossy().contains(".tmp-")),
         "temporary files left behind"
     );
-    continue_one_more(full.path(), dir.path(), "after 5 kills");
+    // The checkpoint files are the same bytes too.
+    assert!(
+        std::fs::read(full.path().join("train.ckpt")).unwrap()
+            == std::fs::read(dir.path().join("train.ckpt")).unwrap(),
+        "after 5 kills: checkpoint files differ"
+    );
 }
 
 /// Stops a fresh run after `episodes` episodes (a clean stop, as after a kill between episodes).
