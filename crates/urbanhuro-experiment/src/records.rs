@@ -5,7 +5,9 @@
 //!   the hour by any agent (cell-hours); `coverage_normalized` (C_N) = that of the run divided by
 //!   the `urbanhuro` run of the same fleet size and seed, empty when that run is not in the sweep;
 //!   `courier_income_per_hour` = couriers' Eq. (1) income / courier-hours on duty.
-//!   Columns after `wall_s` are extra metrics. `wall_s` is the only non-deterministic column.
+//!   Columns after `wall_s` are extra metrics (`overdue_by_couriers`, `overdue_by_rvs`,
+//!   `overdue_unassigned`: who held each overdue order when its deadline passed). `wall_s` is the
+//!   only non-deterministic column.
 //! * `hourly.csv`: one row per run and hour.
 //! * `timing.csv`: per run, dispatch and routing wall time per slot (mean, p50, p99), in ms.
 //! * `heatmap.csv`: per run and block of 10 x 10 cells, the cell-hours sensed (for heat maps).
@@ -53,6 +55,9 @@ pub const SUMMARY_COLUMNS: &[&str] = &[
     "coverage_cells_distinct",
     "delivered_by_couriers",
     "delivered_by_rvs",
+    "overdue_by_couriers",
+    "overdue_by_rvs",
+    "overdue_unassigned",
     "mean_delay_min",
     "rv_idle_share",
     "rejected_decisions",
@@ -184,6 +189,9 @@ fn summary_to<W: std::io::Write>(
             m.coverage_cells_distinct.to_string(),
             m.delivered_by_couriers.to_string(),
             m.delivered_by_rvs.to_string(),
+            m.overdue_by_couriers.to_string(),
+            m.overdue_by_rvs.to_string(),
+            m.overdue_unassigned.to_string(),
             format!("{:.4}", m.mean_delay_min()),
             format!("{:.4}", m.rv_idle_share()),
             m.rejected.to_string(),

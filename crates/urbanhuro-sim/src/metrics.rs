@@ -1,6 +1,7 @@
 //! Metrics computed from events only (model-spec section 4; paper Sec. IV-A.2).
 //!
-//! * overdue orders: [`Event::OrderOverdue`], counted once in the hour the deadline passes;
+//! * overdue orders: [`Event::OrderOverdue`], counted once in the hour the deadline passes, and
+//!   split by who held the order then (a courier, a robot, nobody);
 //! * sensing coverage: distinct cells sensed in each hour (by any agent; robots alone are kept
 //!   too), summed over hours for the run total (`coverage_cells`, cell-hours) and distinct over
 //!   the whole run (`coverage_cells_distinct`);
@@ -55,6 +56,12 @@ pub struct RunMetrics {
     pub cancelled: u64,
     /// Overdue orders (deadline passed undelivered).
     pub overdue: u64,
+    /// Of those, held by a courier when the deadline passed.
+    pub overdue_by_couriers: u64,
+    /// Held by a robot.
+    pub overdue_by_rvs: u64,
+    /// Not assigned to anyone.
+    pub overdue_unassigned: u64,
     /// Sum over hours of distinct cells sensed in the hour.
     pub coverage_cells: u64,
     /// Same, robots only.
@@ -235,7 +242,12 @@ impl MetricsCollector {
                         hm.courier_income += reward;
                     }
                 }
-                Event::OrderOverdue { t, .. } => {
+                Event::OrderOverdue { t, agent, .. } => {
+                    match agent {
+                        None => self.run.overdue_unassigned += 1,
+                        Some(a) if self.is_courier(a) => self.run.overdue_by_couriers += 1,
+                        Some(_) => self.run.overdue_by_rvs += 1,
+                    }
                     self.run.overdue += 1;
                     self.hour(t).overdue += 1;
                 }
@@ -294,5 +306,36 @@ impl MetricsCollector {
     /// The per-hour metrics so far.
     pub fn hours(&self) -> &[HourMetrics] {
         &self.hours
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each overdue order is counted once, under whoever held it when its deadline passed.
+    #[test]
+    fn overdue_orders_are_split_by_holder() {
+        let grid = crate::Grid::open(4, 4, 50.0);
+        // Two couriers (agents 0 and 1), robots from agent 2 on; four orders.
+        let mut m = MetricsCollector::new(2, &grid, vec![5, 5, 5, 5]);
+        let overdue = |order, agent| Event::OrderOverdue { t: 5, order, agent };
+        m.observe(&[
+            overdue(0, Some(1)),
+            overdue(1, Some(2)),
+            overdue(2, None),
+            overdue(3, Some(3)),
+        ]);
+        let r = m.run();
+        assert_eq!(r.overdue, 4);
+        assert_eq!(
+            (
+                r.overdue_by_couriers,
+                r.overdue_by_rvs,
+                r.overdue_unassigned
+            ),
+            (1, 2, 1)
+        );
+        assert_eq!(m.hours()[0].overdue, 4);
     }
 }
