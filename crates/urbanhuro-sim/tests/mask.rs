@@ -100,3 +100,66 @@ fn hopeless_order_is_delivered_by_the_shortest_path() {
         assert!(at <= 12, "seed {seed}: delivered at minute {at}");
     }
 }
+
+/// `City::plan_slack_with` walks the whole plan with the new order added: alone, it is the new
+/// order's own slack; beside a held order with a later deadline and the other way along the
+/// street, the new order is served first (earliest deadline) and the held order loses slack.
+#[test]
+fn plan_slack_with_judges_the_whole_plan() {
+    let mut sc = street();
+    sc.orders = vec![
+        OrderSpec {
+            id: 0,
+            created: 0,
+            pickup: 21,
+            dropoff: 39,
+            deadline: 40,
+            fee: 5.0,
+            ready: 0,
+        },
+        OrderSpec {
+            id: 1,
+            created: 5,
+            pickup: 21,
+            dropoff: 0,
+            deadline: 30,
+            fee: 5.0,
+            ready: 5,
+        },
+    ];
+    // Idle robot: the new order's own slack.
+    let sim = simulator(&sc, 1, 60);
+    let city = sim.city();
+    let alone = 40.0
+        - (city.now as f64
+            + city.estimated_delivery_min(0, 0)
+            + city.cfg.dropoff_service_min as f64);
+    assert!((city.plan_slack_with(0, 0) - alone).abs() < 1e-9);
+    // Holding order 0, order 1 not yet created: its addition costs order 0 the detour west.
+    let mut sim = simulator(&sc, 1, 60);
+    let mut model = Model {
+        name: "all-to-robot".into(),
+        dispatch: Box::new(support::AllToAgentZero),
+        routing: Box::new(NoRouting),
+    };
+    sim.step(&mut model);
+    let city = sim.city();
+    assert_eq!(city.agent(0).orders, vec![0]);
+    let held_alone = 40.0 - (city.now as f64 + city.finish_plan(0).1);
+    let with_new = city.plan_slack_with(0, 1);
+    assert!(
+        with_new < held_alone - 10.0,
+        "slack {with_new} with the new order, {held_alone} without"
+    );
+}
+
+/// Leaves every robot to the simulator's default step.
+struct NoRouting;
+
+impl SensingValue for NoRouting {}
+
+impl RoutingPolicy for NoRouting {
+    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        vec![None; movers.len()]
+    }
+}

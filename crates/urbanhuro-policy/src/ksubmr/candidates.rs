@@ -18,7 +18,9 @@
 //!   ("RVs with delivery tasks follow sensing actions under deadlines"), so by default an order
 //!   keeps only the candidates expected to hand over at least `deadline_guard_min` minutes before
 //!   its deadline, and sensing is maximised within that slack; an order with no such candidate
-//!   keeps only its soonest one. A negative guard restores the literal objective.
+//!   keeps only its soonest one. A negative guard restores the literal objective. With
+//!   `robot_plan_slack`, a robot candidate's slack is the least over its whole plan with the
+//!   order added (the new order can be served first and delay held ones).
 //!
 //! Agents are renumbered densely for the instance; `agents[i]` maps instance agent `i` back.
 
@@ -98,8 +100,11 @@ pub fn build_instance(
             let minutes = city.estimated_delivery_from(a, o, end, t0);
             let r_d = city.delivery_reward_at(o, minutes);
             let handover = city.now as f64 + minutes + city.cfg.dropoff_service_min as f64;
-            let slack = city.order(o).spec.deadline as f64 - handover;
             let ag = city.agent(a);
+            let mut slack = city.order(o).spec.deadline as f64 - handover;
+            if ag.kind == AgentKind::Robot && cfg.robot_plan_slack {
+                slack = slack.min(city.plan_slack_with(a, o));
+            }
             let v_s = match ag.kind {
                 AgentKind::Courier => {
                     let from = if ag.orders.is_empty() { ag.cell } else { end };

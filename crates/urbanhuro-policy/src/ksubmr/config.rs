@@ -69,6 +69,12 @@ pub struct KsubmrConfig {
     /// where lateness costs only the `beta^delay` discount of Eq. 1). See the module doc of
     /// `candidates` for why this is on by default.
     pub deadline_guard_min: f64,
+    /// For robot candidates, the deadline guard's slack is the least slack over the robot's
+    /// whole plan with the order added (`City::plan_slack_with`: the earliest-deadline walk of
+    /// the robot mask), not only the new order's slack when served after the held ones. Off by
+    /// default until the shipped results are rerun with it (see the README, "DSRQN against other
+    /// routers").
+    pub robot_plan_slack: bool,
 }
 
 impl Default for KsubmrConfig {
@@ -89,6 +95,7 @@ impl Default for KsubmrConfig {
             candidates: 12,
             max_candidate_minutes: 30.0,
             deadline_guard_min: 3.0,
+            robot_plan_slack: false,
         }
     }
 }
