@@ -303,7 +303,7 @@ impl City {
     /// The least slack (deadline minus handover, minutes) over the agent's held orders and `o`
     /// if `o` were added to its plan now, following the plan as [`City::finish_plan`] does
     /// (earliest deadline first, every stop of a cell served at once). The dispatch layer's
-    /// whole-plan deadline check for robot candidates (`ksubmr.robot_plan_slack`).
+    /// whole-plan deadline check for robot candidates (`ksubmr.plan_slack`).
     pub fn plan_slack_with(&self, a: AgentIdx, o: OrderIdx) -> f64 {
         let ag = self.agent(a);
         let t = (ag.busy_until.saturating_sub(self.now)) as f64;

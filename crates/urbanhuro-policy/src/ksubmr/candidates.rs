@@ -19,8 +19,9 @@
 //!   keeps only the candidates expected to hand over at least `deadline_guard_min` minutes before
 //!   its deadline, and sensing is maximised within that slack; an order with no such candidate
 //!   keeps only its soonest one. A negative guard restores the literal objective. With
-//!   `robot_plan_slack`, a robot candidate's slack is the least over its whole plan with the
-//!   order added (the new order can be served first and delay held ones).
+//!   `plan_slack` (`all` by default), a candidate's slack is the least over its whole plan with
+//!   the order added: agents serve earliest deadline first, so a new order can be served first
+//!   and delay the held ones.
 //!
 //! Agents are renumbered densely for the instance; `agents[i]` maps instance agent `i` back.
 
@@ -102,7 +103,7 @@ pub fn build_instance(
             let handover = city.now as f64 + minutes + city.cfg.dropoff_service_min as f64;
             let ag = city.agent(a);
             let mut slack = city.order(o).spec.deadline as f64 - handover;
-            if ag.kind == AgentKind::Robot && cfg.robot_plan_slack {
+            if cfg.plan_slack.covers(ag.kind == AgentKind::Robot) {
                 slack = slack.min(city.plan_slack_with(a, o));
             }
             let v_s = match ag.kind {
@@ -166,5 +167,129 @@ pub fn build_instance(
         },
         orders,
         agents,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ksubmr::config::PlanSlack;
+    use std::sync::{Arc, Mutex};
+    use urbanhuro_sim::{
+        Assignment, CourierSpec, Dir, DispatchPolicy, Environment, Grid, Model, Mover, OrderSpec,
+        RewardConfig, RoutingPolicy, Scenario, SimConfig, Simulator,
+    };
+
+    /// What the probe saw at minute 1: the two slacks of courier 0 for order 1, and the couriers
+    /// the guard kept for order 1 under `plan_slack = off` and `all`.
+    #[derive(Default)]
+    struct Seen {
+        own_slack: f64,
+        plan_slack: f64,
+        kept_off: Vec<AgentIdx>,
+        kept_all: Vec<AgentIdx>,
+    }
+
+    /// Minute 0: order 0 to courier 0. Minute 1: builds the instance of order 1 twice, with the
+    /// guard set between courier 0's two slacks, and assigns nothing.
+    struct Probe(Arc<Mutex<Seen>>);
+
+    impl DispatchPolicy for Probe {
+        fn dispatch(&mut self, city: &City, value: &mut dyn SensingValue) -> Vec<Assignment> {
+            if city.now == 0 {
+                return vec![Assignment { order: 0, agent: 0 }];
+            }
+            if city.now != 1 {
+                return vec![];
+            }
+            let mut seen = self.0.lock().unwrap();
+            let minutes = city.estimated_delivery_min(0, 1);
+            let handover = city.now as f64 + minutes + city.cfg.dropoff_service_min as f64;
+            seen.own_slack = city.order(1).spec.deadline as f64 - handover;
+            seen.plan_slack = city.plan_slack_with(0, 1);
+            for plan_slack in [PlanSlack::Off, PlanSlack::All] {
+                let cfg = KsubmrConfig {
+                    deadline_guard_min: (seen.own_slack + seen.plan_slack) / 2.0,
+                    plan_slack,
+                    ..Default::default()
+                };
+                let ci = build_instance(city, value, &cfg);
+                let kept: Vec<AgentIdx> = ci
+                    .inst
+                    .pairs
+                    .iter()
+                    .filter(|p| ci.orders[p.order as usize] == 1)
+                    .map(|p| ci.agents[p.agent as usize])
+                    .collect();
+                match plan_slack {
+                    PlanSlack::Off => seen.kept_off = kept,
+                    _ => seen.kept_all = kept,
+                }
+            }
+            vec![]
+        }
+    }
+
+    struct Still;
+    impl SensingValue for Still {}
+    impl RoutingPolicy for Still {
+        fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+            vec![None; movers.len()]
+        }
+    }
+
+    /// A 200 x 1 street. Courier 0 at x = 170 holds order 0 (170 -> 190, deadline 1,001);
+    /// order 1 (0 -> 5, deadline 1,000) is due first, so the courier would serve it first, going
+    /// west and back, and hand order 0 over about 25 minutes later than if it served order 1
+    /// second. Courier 1 idles at x = 3. Under `off` the guard judges courier 0 by order 1's own
+    /// slack (served after order 0) and keeps it; under `all` by its whole plan, and drops it.
+    #[test]
+    fn whole_plan_slack_guards_a_courier_s_held_order() {
+        let order = |id: u64, pickup: u32, dropoff: u32, deadline: u32| OrderSpec {
+            id,
+            created: 0,
+            pickup,
+            dropoff,
+            deadline,
+            fee: 5.0,
+            ready: 0,
+        };
+        let courier = |id: u64, start: u32| CourierSpec {
+            id,
+            on: 0,
+            off: 600,
+            start,
+        };
+        let sc = Scenario {
+            name: "street".into(),
+            grid: Grid::open(200, 1, 50.0),
+            orders: vec![order(0, 170, 190, 1001), order(1, 0, 5, 1000)],
+            couriers: vec![courier(0, 170), courier(1, 3)],
+            rv_starts: vec![],
+            environment: Environment::default(),
+        };
+        let cfg = SimConfig {
+            duration_min: 5,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(&sc, 0, cfg, RewardConfig::default()).unwrap();
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let mut model = Model {
+            name: "probe".into(),
+            dispatch: Box::new(Probe(seen.clone())),
+            routing: Box::new(Still),
+        };
+        sim.step(&mut model);
+        assert_eq!(sim.city().agent(0).orders, vec![0]);
+        sim.step(&mut model);
+        let seen = seen.lock().unwrap();
+        assert!(
+            seen.plan_slack < seen.own_slack - 10.0,
+            "plan slack {} against own slack {}",
+            seen.plan_slack,
+            seen.own_slack
+        );
+        assert_eq!(seen.kept_off, vec![1, 0], "nearest first, both safe");
+        assert_eq!(seen.kept_all, vec![1]);
     }
 }

@@ -20,6 +20,29 @@ pub enum Kernel {
     Exponential,
 }
 
+/// Which candidates the deadline guard judges by their whole plan (`plan_slack`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanSlack {
+    /// Every candidate by the new order's slack when served after what it holds.
+    Off,
+    /// Robot candidates by their whole plan, couriers as `off`.
+    Robots,
+    /// Every candidate by its whole plan.
+    All,
+}
+
+impl PlanSlack {
+    /// Whether candidates of this kind are judged by their whole plan.
+    pub fn covers(self, robot: bool) -> bool {
+        match self {
+            PlanSlack::Off => false,
+            PlanSlack::Robots => robot,
+            PlanSlack::All => true,
+        }
+    }
+}
+
 /// KSubMR parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -69,12 +92,13 @@ pub struct KsubmrConfig {
     /// where lateness costs only the `beta^delay` discount of Eq. 1). See the module doc of
     /// `candidates` for why this is on by default.
     pub deadline_guard_min: f64,
-    /// For robot candidates, the deadline guard's slack is the least slack over the robot's
-    /// whole plan with the order added (`City::plan_slack_with`: the earliest-deadline walk of
-    /// the robot mask), not only the new order's slack when served after the held ones. Off by
-    /// default until the shipped results are rerun with it (see the README, "DSRQN against other
-    /// routers").
-    pub robot_plan_slack: bool,
+    /// Which candidates the deadline guard judges by their whole plan: `off` (the new order's
+    /// slack when served after the held ones), `robots` or `all`. Judged by the whole plan, a
+    /// candidate's slack is the least over its held orders and the new one with the order added
+    /// (`City::plan_slack_with`: the earliest-deadline walk that agents follow), so a new
+    /// earlier-deadline order cannot make the held ones late. See the README, "DSRQN against
+    /// other routers".
+    pub plan_slack: PlanSlack,
 }
 
 impl Default for KsubmrConfig {
@@ -95,7 +119,7 @@ impl Default for KsubmrConfig {
             candidates: 12,
             max_candidate_minutes: 30.0,
             deadline_guard_min: 3.0,
-            robot_plan_slack: false,
+            plan_slack: PlanSlack::All,
         }
     }
 }
@@ -172,6 +196,9 @@ mod tests {
         let c: KsubmrConfig = toml::from_str("top_n = 7\nkernel = \"exponential\"").unwrap();
         assert_eq!(c.top_n, 7);
         assert_eq!(c.kernel, Kernel::Exponential);
+        let c: KsubmrConfig = toml::from_str("plan_slack = \"robots\"").unwrap();
+        assert!(c.plan_slack.covers(true) && !c.plan_slack.covers(false));
+        assert!(toml::from_str::<KsubmrConfig>("plan_slack = \"some\"").is_err());
         assert!(toml::from_str::<KsubmrConfig>("topn = 7").is_err());
         assert_eq!(KsubmrConfig::default().threshold_rounds(), 22);
     }

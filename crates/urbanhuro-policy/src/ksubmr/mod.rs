@@ -30,7 +30,7 @@ pub mod threshold;
 pub mod top_n;
 
 pub use bench::{bench_dispatch, sweep_top_n, BenchReport, TopNPoint};
-pub use config::{Kernel, KsubmrConfig};
+pub use config::{Kernel, KsubmrConfig, PlanSlack};
 pub use exact::{exact_modular, ExactSolution};
 pub use instance::{InstOrder, Instance, Pair};
 pub use objective::Objective;
