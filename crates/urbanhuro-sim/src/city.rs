@@ -297,20 +297,20 @@ impl City {
     pub fn finish_plan(&self, a: AgentIdx) -> (CellId, f64) {
         let ag = self.agent(a);
         let t = (ag.busy_until.saturating_sub(self.now)) as f64;
-        self.walk_plan(a, ag.cell, t, None, |_, _| {})
+        self.walk_plan(a, ag.cell, t, &[], |_, _| {})
     }
 
-    /// The least slack (deadline minus handover, minutes) over the agent's held orders and `o`
-    /// if `o` were added to its plan now, following the plan as [`City::finish_plan`] does
-    /// (earliest deadline first, every stop of a cell served at once). The dispatch layer's
-    /// whole-plan deadline check for robot candidates (`ksubmr.plan_slack`).
-    pub fn plan_slack_with(&self, a: AgentIdx, o: OrderIdx) -> f64 {
+    /// The least slack (deadline minus handover, minutes) over the agent's held orders and
+    /// `new` (pending orders, not yet its own) if they were added to its plan now, following the
+    /// plan as [`City::finish_plan`] does (earliest deadline first, every stop of a cell served
+    /// at once). The dispatch layer's whole-plan deadline check (`ksubmr.plan_slack`).
+    pub fn plan_slack_with(&self, a: AgentIdx, new: &[OrderIdx]) -> f64 {
         let ag = self.agent(a);
         let t = (ag.busy_until.saturating_sub(self.now)) as f64;
         let n = ag.orders.len();
         let mut slack = f64::INFINITY;
-        self.walk_plan(a, ag.cell, t, Some(o), |i, done| {
-            let oi = if i < n { ag.orders[i] } else { o };
+        self.walk_plan(a, ag.cell, t, new, |i, done| {
+            let oi = if i < n { ag.orders[i] } else { new[i - n] };
             let s = self.order(oi).spec.deadline as f64 - (self.now as f64 + done);
             slack = slack.min(s);
         });
@@ -319,15 +319,15 @@ impl City {
 
     /// Walks the agent's plan (the [`City::next_stop`] rule: earliest deadline first, ties to the
     /// nearer stop) as if it stood in `cell` at `t` minutes from now, with service and ready
-    /// times, and with `extra` (not yet picked up) added to its orders when given. Calls
-    /// `delivered(i, t)` for each order (`i` indexes the agent's order list, `extra` last) with
+    /// times, and with the orders of `extra` (not yet picked up) added to its own. Calls
+    /// `delivered(i, t)` for each order (`i` indexes the agent's order list, then `extra`) with
     /// the minute from now its drop-off service ends; returns the end cell and minute.
     fn walk_plan(
         &self,
         a: AgentIdx,
         cell: CellId,
         t: f64,
-        extra: Option<OrderIdx>,
+        extra: &[OrderIdx],
         mut delivered: impl FnMut(usize, f64),
     ) -> (CellId, f64) {
         let ag = self.agent(a);
@@ -338,7 +338,7 @@ impl City {
             .orders
             .iter()
             .map(|&o| (o, matches!(self.order(o).state, OrderState::PickedUp(_))))
-            .chain(extra.map(|o| (o, false)))
+            .chain(extra.iter().map(|&o| (o, false)))
             .collect();
         let mut done = vec![false; picked.len()];
         loop {
@@ -525,7 +525,7 @@ impl City {
     fn rv_plan_on_time(&self, a: AgentIdx, cell: CellId, t: f64) -> bool {
         let ag = self.agent(a);
         let mut ok = true;
-        self.walk_plan(a, cell, t, None, |i, done| {
+        self.walk_plan(a, cell, t, &[], |i, done| {
             ok &= self.now as f64 + done <= self.order(ag.orders[i]).spec.deadline as f64 + 1e-9;
         });
         ok

@@ -134,7 +134,7 @@ fn plan_slack_with_judges_the_whole_plan() {
         - (city.now as f64
             + city.estimated_delivery_min(0, 0)
             + city.cfg.dropoff_service_min as f64);
-    assert!((city.plan_slack_with(0, 0) - alone).abs() < 1e-9);
+    assert!((city.plan_slack_with(0, &[0]) - alone).abs() < 1e-9);
     // Holding order 0, order 1 not yet created: its addition costs order 0 the detour west.
     let mut sim = simulator(&sc, 1, 60);
     let mut model = Model {
@@ -146,7 +146,7 @@ fn plan_slack_with_judges_the_whole_plan() {
     let city = sim.city();
     assert_eq!(city.agent(0).orders, vec![0]);
     let held_alone = 40.0 - (city.now as f64 + city.finish_plan(0).1);
-    let with_new = city.plan_slack_with(0, 1);
+    let with_new = city.plan_slack_with(0, &[1]);
     assert!(
         with_new < held_alone - 10.0,
         "slack {with_new} with the new order, {held_alone} without"

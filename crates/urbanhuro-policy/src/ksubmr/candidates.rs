@@ -104,7 +104,7 @@ pub fn build_instance(
             let ag = city.agent(a);
             let mut slack = city.order(o).spec.deadline as f64 - handover;
             if cfg.plan_slack.covers(ag.kind == AgentKind::Robot) {
-                slack = slack.min(city.plan_slack_with(a, o));
+                slack = slack.min(city.plan_slack_with(a, &[o]));
             }
             let v_s = match ag.kind {
                 AgentKind::Courier => {
@@ -170,6 +170,60 @@ pub fn build_instance(
     }
 }
 
+/// The deadline guard for agents given several orders in one slot (`ksubmr.joint_guard`).
+/// Candidates are judged one order at a time, so two orders that are each safe for an agent may
+/// not be safe together. For each agent with more than one chosen pair, in pending order (oldest
+/// order first), an order is kept if the agent's whole plan with it and the orders kept before it
+/// (`City::plan_slack_with`) has at least the slack it was judged by alone, capped at the guard;
+/// otherwise it is left pending for the next slot, where it is dispatched again. Returns the kept
+/// pairs (ascending) and the number left pending. Only agents whose kind `plan_slack` covers.
+pub fn joint_guard(
+    city: &City,
+    inst: &Instance,
+    orders: &[OrderIdx],
+    agents: &[AgentIdx],
+    chosen: &[usize],
+    cfg: &KsubmrConfig,
+) -> (Vec<usize>, usize) {
+    if cfg.deadline_guard_min < 0.0 {
+        return (chosen.to_vec(), 0);
+    }
+    let mut by_agent: Vec<(u32, u32, usize)> = chosen
+        .iter()
+        .map(|&p| {
+            let q = &inst.pairs[p];
+            (q.agent, q.order, p)
+        })
+        .collect();
+    by_agent.sort_unstable();
+    let mut kept = Vec::with_capacity(chosen.len());
+    let mut left = 0;
+    for group in by_agent.chunk_by(|a, b| a.0 == b.0) {
+        let a = agents[group[0].0 as usize];
+        let covered = cfg
+            .plan_slack
+            .covers(city.agent(a).kind == AgentKind::Robot);
+        if group.len() == 1 || !covered {
+            kept.extend(group.iter().map(|g| g.2));
+            continue;
+        }
+        let mut plan: Vec<OrderIdx> = Vec::with_capacity(group.len());
+        for &(_, order, p) in group {
+            let o = orders[order as usize];
+            let alone = city.plan_slack_with(a, &[o]);
+            plan.push(o);
+            if city.plan_slack_with(a, &plan) >= alone.min(cfg.deadline_guard_min) {
+                kept.push(p);
+            } else {
+                plan.pop();
+                left += 1;
+            }
+        }
+    }
+    kept.sort_unstable();
+    (kept, left)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,7 +260,7 @@ mod tests {
             let minutes = city.estimated_delivery_min(0, 1);
             let handover = city.now as f64 + minutes + city.cfg.dropoff_service_min as f64;
             seen.own_slack = city.order(1).spec.deadline as f64 - handover;
-            seen.plan_slack = city.plan_slack_with(0, 1);
+            seen.plan_slack = city.plan_slack_with(0, &[1]);
             for plan_slack in [PlanSlack::Off, PlanSlack::All] {
                 let cfg = KsubmrConfig {
                     deadline_guard_min: (seen.own_slack + seen.plan_slack) / 2.0,
@@ -291,5 +345,90 @@ mod tests {
         );
         assert_eq!(seen.kept_off, vec![1, 0], "nearest first, both safe");
         assert_eq!(seen.kept_all, vec![1]);
+    }
+
+    /// Minute 0: builds the instance and asks `joint_guard` about courier 0 taking every order
+    /// it is a candidate for; records (kept orders, left pending) under `joint_guard`.
+    struct JointProbe(Arc<Mutex<Option<(Vec<OrderIdx>, usize)>>>);
+
+    impl DispatchPolicy for JointProbe {
+        fn dispatch(&mut self, city: &City, value: &mut dyn SensingValue) -> Vec<Assignment> {
+            if city.now == 0 {
+                let cfg = KsubmrConfig::default();
+                let ci = build_instance(city, value, &cfg);
+                let chosen: Vec<usize> = (0..ci.inst.pairs.len())
+                    .filter(|&p| ci.agents[ci.inst.pairs[p].agent as usize] == 0)
+                    .collect();
+                let (kept, left) =
+                    joint_guard(city, &ci.inst, &ci.orders, &ci.agents, &chosen, &cfg);
+                let kept = kept
+                    .iter()
+                    .map(|&p| ci.orders[ci.inst.pairs[p].order as usize])
+                    .collect();
+                *self.0.lock().unwrap() = Some((kept, left));
+            }
+            vec![]
+        }
+    }
+
+    /// Two couriers at x = 100 of a 200 x 1 street, two orders picked up there at minute 0, one
+    /// going 50 cells east, one 50 cells west, both due at minute 20: either alone is on time
+    /// with about 7 minutes to spare, but one courier serving both hands the second over about
+    /// 30 minutes in. The joint guard keeps the older order for courier 0 and leaves the other
+    /// pending; KSubMR with the guard delivers both on time, without it one late.
+    #[test]
+    fn joint_guard_keeps_one_agent_s_orders_of_a_slot_on_time_together() {
+        let order = |id: u64, dropoff: u32| OrderSpec {
+            id,
+            created: 0,
+            pickup: 100,
+            dropoff,
+            deadline: 20,
+            fee: 5.0,
+            ready: 0,
+        };
+        let courier = |id: u64| CourierSpec {
+            id,
+            on: 0,
+            off: 600,
+            start: 100,
+        };
+        let sc = Scenario {
+            name: "street".into(),
+            grid: Grid::open(200, 1, 50.0),
+            orders: vec![order(0, 150), order(1, 50)],
+            couriers: vec![courier(0), courier(1)],
+            rv_starts: vec![],
+            environment: Environment::default(),
+        };
+        let cfg = SimConfig {
+            duration_min: 60,
+            ..Default::default()
+        };
+        let seen = Arc::new(Mutex::new(None));
+        let mut sim = Simulator::new(&sc, 0, cfg.clone(), RewardConfig::default()).unwrap();
+        let mut model = Model {
+            name: "probe".into(),
+            dispatch: Box::new(JointProbe(seen.clone())),
+            routing: Box::new(Still),
+        };
+        sim.step(&mut model);
+        assert_eq!(*seen.lock().unwrap(), Some((vec![0], 1)));
+        for joint_guard in [true, false] {
+            let mut sim = Simulator::new(&sc, 0, cfg.clone(), RewardConfig::default()).unwrap();
+            let mut model = Model {
+                name: "ksubmr".into(),
+                dispatch: Box::new(crate::ksubmr::Ksubmr::new(KsubmrConfig {
+                    joint_guard,
+                    ..Default::default()
+                })),
+                routing: Box::new(Still),
+            };
+            let out = urbanhuro_sim::run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
+            assert_eq!(out.counts.total, 2);
+            // Without the guard, KSubMR gives both to one courier and one is late.
+            let late = if joint_guard { 0 } else { 1 };
+            assert_eq!(out.counts.delivered_late, late, "{:?}", out.counts);
+        }
     }
 }

@@ -99,6 +99,10 @@ pub struct KsubmrConfig {
     /// earlier-deadline order cannot make the held ones late. See the README, "DSRQN against
     /// other routers".
     pub plan_slack: PlanSlack,
+    /// After the solve, an agent given several orders in one slot keeps only those that its
+    /// whole plan can take together without losing the slack each was judged by alone
+    /// (`candidates::joint_guard`); the others stay pending for the next slot.
+    pub joint_guard: bool,
 }
 
 impl Default for KsubmrConfig {
@@ -120,6 +124,7 @@ impl Default for KsubmrConfig {
             max_candidate_minutes: 30.0,
             deadline_guard_min: 3.0,
             plan_slack: PlanSlack::All,
+            joint_guard: true,
         }
     }
 }

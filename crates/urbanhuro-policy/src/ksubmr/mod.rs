@@ -105,8 +105,21 @@ impl DispatchPolicy for Ksubmr {
             Some(s) => s.solve_round(Arc::clone(&inst), &self.cfg),
             None => solve(&inst, &self.cfg),
         };
-        let mut out: Vec<Assignment> = sol
-            .pairs
+        let chosen = if self.cfg.joint_guard {
+            let (kept, left) =
+                candidates::joint_guard(city, &inst, &ci.orders, &ci.agents, &sol.pairs, &self.cfg);
+            if left > 0 {
+                tracing::debug!(
+                    t = city.now,
+                    left,
+                    "joint deadline guard left orders pending"
+                );
+            }
+            kept
+        } else {
+            sol.pairs
+        };
+        let mut out: Vec<Assignment> = chosen
             .iter()
             .map(|&p| {
                 let q = &inst.pairs[p];
