@@ -22,6 +22,9 @@
 //!   `plan_slack` (`all` by default), a candidate's slack is the least over its whole plan with
 //!   the order added: agents serve earliest deadline first, so a new order can be served first
 //!   and delay the held ones.
+//! * joint guard (`joint_guard`, after the solve): the guard judges pairs one at a time, so an
+//!   agent given two orders in one slot may be unable to serve both on time; [`joint_guard`]
+//!   keeps, oldest first, those its whole plan can take together and leaves the rest pending.
 //!
 //! Agents are renumbered densely for the instance; `agents[i]` maps instance agent `i` back.
 
