@@ -350,9 +350,12 @@ mod tests {
         assert_eq!(seen.kept_all, vec![1]);
     }
 
+    /// Orders `joint_guard` kept for courier 0, and how many it left pending.
+    type JointSeen = Option<(Vec<OrderIdx>, usize)>;
+
     /// Minute 0: builds the instance and asks `joint_guard` about courier 0 taking every order
-    /// it is a candidate for; records (kept orders, left pending) under `joint_guard`.
-    struct JointProbe(Arc<Mutex<Option<(Vec<OrderIdx>, usize)>>>);
+    /// it is a candidate for; records what it kept and left.
+    struct JointProbe(Arc<Mutex<JointSeen>>);
 
     impl DispatchPolicy for JointProbe {
         fn dispatch(&mut self, city: &City, value: &mut dyn SensingValue) -> Vec<Assignment> {
