@@ -5,17 +5,7 @@
 use urbanhuro_sim::*;
 
 mod support;
-use support::{last_delivery, simulator, AllToAgentZero};
-
-struct Stay;
-
-impl SensingValue for Stay {}
-
-impl RoutingPolicy for Stay {
-    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        vec![None; movers.len()]
-    }
-}
+use support::{last_delivery, simulator, AllToAgentZero, Stay};
 
 /// A 10 x 3 grid with a 600 m/min one-way road east along row 1; off-road moves at 30 m/min.
 fn scenario(pickup: (i32, i32), dropoff: (i32, i32)) -> Scenario {

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use urbanhuro_sim::*;
 
 mod support;
-use support::{last_delivery, simulator, AllToAgentZero};
+use support::{last_delivery, simulator, AllToAgentZero, Stay};
 
 /// Picks uniformly among the allowed moves and staying put.
 struct Wander(ChaCha8Rng);
@@ -140,7 +140,7 @@ fn plan_slack_with_judges_the_whole_plan() {
     let mut model = Model {
         name: "all-to-robot".into(),
         dispatch: Box::new(support::AllToAgentZero),
-        routing: Box::new(NoRouting),
+        routing: Box::new(Stay),
     };
     sim.step(&mut model);
     let city = sim.city();
@@ -151,15 +151,4 @@ fn plan_slack_with_judges_the_whole_plan() {
         with_new < held_alone - 10.0,
         "slack {with_new} with the new order, {held_alone} without"
     );
-}
-
-/// Leaves every robot to the simulator's default step.
-struct NoRouting;
-
-impl SensingValue for NoRouting {}
-
-impl RoutingPolicy for NoRouting {
-    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        vec![None; movers.len()]
-    }
 }

@@ -177,8 +177,8 @@ pub fn build_instance(
 /// Candidates are judged one order at a time, so two orders that are each safe for an agent may
 /// not be safe together. For each agent with more than one chosen pair, in pending order (oldest
 /// order first), an order is kept if the agent's whole plan with it and the orders kept before it
-/// (`City::plan_slack_with`) has at least the slack it was judged by alone, capped at the guard;
-/// otherwise it is left pending for the next slot, where it is dispatched again. Returns the kept
+/// (`City::plan_slack_with`) has at least the slack of the plan with that order alone, capped at
+/// the guard; otherwise it is left pending for the next slot, where it is dispatched again. Returns the kept
 /// pairs (ascending) and the number left pending. Only agents whose kind `plan_slack` covers.
 pub fn joint_guard(
     city: &City,
@@ -231,11 +231,47 @@ pub fn joint_guard(
 mod tests {
     use super::*;
     use crate::ksubmr::config::PlanSlack;
+    use crate::routers::shortest::ShortestPath;
     use std::sync::{Arc, Mutex};
     use urbanhuro_sim::{
-        Assignment, CourierSpec, Dir, DispatchPolicy, Environment, Grid, Model, Mover, OrderSpec,
-        RewardConfig, RoutingPolicy, Scenario, SimConfig, Simulator,
+        Assignment, CourierSpec, DispatchPolicy, Environment, Grid, Model, OrderSpec, RewardConfig,
+        Scenario, SimConfig, Simulator,
     };
+
+    /// An order created at minute 0, ready at once, fee 5.
+    fn order(id: u64, pickup: u32, dropoff: u32, deadline: u32) -> OrderSpec {
+        OrderSpec {
+            id,
+            created: 0,
+            pickup,
+            dropoff,
+            deadline,
+            fee: 5.0,
+            ready: 0,
+        }
+    }
+
+    /// A 200 x 1 street with these orders and one courier on shift (minutes 0-600) per start cell;
+    /// no robots.
+    fn street(orders: Vec<OrderSpec>, courier_starts: &[u32]) -> Scenario {
+        Scenario {
+            name: "street".into(),
+            grid: Grid::open(200, 1, 50.0),
+            orders,
+            couriers: courier_starts
+                .iter()
+                .enumerate()
+                .map(|(i, &start)| CourierSpec {
+                    id: i as u64,
+                    on: 0,
+                    off: 600,
+                    start,
+                })
+                .collect(),
+            rv_starts: vec![],
+            environment: Environment::default(),
+        }
+    }
 
     /// What the probe saw at minute 1: the two slacks of courier 0 for order 1, and the couriers
     /// the guard kept for order 1 under `plan_slack = off` and `all`.
@@ -287,14 +323,6 @@ mod tests {
         }
     }
 
-    struct Still;
-    impl SensingValue for Still {}
-    impl RoutingPolicy for Still {
-        fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-            vec![None; movers.len()]
-        }
-    }
-
     /// A 200 x 1 street. Courier 0 at x = 170 holds order 0 (170 -> 190, deadline 1,001);
     /// order 1 (0 -> 5, deadline 1,000) is due first, so the courier would serve it first, going
     /// west and back, and hand order 0 over about 25 minutes later than if it served order 1
@@ -302,29 +330,10 @@ mod tests {
     /// slack (served after order 0) and keeps it; under `all` by its whole plan, and drops it.
     #[test]
     fn whole_plan_slack_guards_a_courier_s_held_order() {
-        let order = |id: u64, pickup: u32, dropoff: u32, deadline: u32| OrderSpec {
-            id,
-            created: 0,
-            pickup,
-            dropoff,
-            deadline,
-            fee: 5.0,
-            ready: 0,
-        };
-        let courier = |id: u64, start: u32| CourierSpec {
-            id,
-            on: 0,
-            off: 600,
-            start,
-        };
-        let sc = Scenario {
-            name: "street".into(),
-            grid: Grid::open(200, 1, 50.0),
-            orders: vec![order(0, 170, 190, 1001), order(1, 0, 5, 1000)],
-            couriers: vec![courier(0, 170), courier(1, 3)],
-            rv_starts: vec![],
-            environment: Environment::default(),
-        };
+        let sc = street(
+            vec![order(0, 170, 190, 1001), order(1, 0, 5, 1000)],
+            &[170, 3],
+        );
         let cfg = SimConfig {
             duration_min: 5,
             ..Default::default()
@@ -334,7 +343,7 @@ mod tests {
         let mut model = Model {
             name: "probe".into(),
             dispatch: Box::new(Probe(seen.clone())),
-            routing: Box::new(Still),
+            routing: Box::new(ShortestPath),
         };
         sim.step(&mut model);
         assert_eq!(sim.city().agent(0).orders, vec![0]);
@@ -384,29 +393,10 @@ mod tests {
     /// pending; KSubMR with the guard delivers both on time, without it one late.
     #[test]
     fn joint_guard_keeps_one_agent_s_orders_of_a_slot_on_time_together() {
-        let order = |id: u64, dropoff: u32| OrderSpec {
-            id,
-            created: 0,
-            pickup: 100,
-            dropoff,
-            deadline: 20,
-            fee: 5.0,
-            ready: 0,
-        };
-        let courier = |id: u64| CourierSpec {
-            id,
-            on: 0,
-            off: 600,
-            start: 100,
-        };
-        let sc = Scenario {
-            name: "street".into(),
-            grid: Grid::open(200, 1, 50.0),
-            orders: vec![order(0, 150), order(1, 50)],
-            couriers: vec![courier(0), courier(1)],
-            rv_starts: vec![],
-            environment: Environment::default(),
-        };
+        let sc = street(
+            vec![order(0, 100, 150, 20), order(1, 100, 50, 20)],
+            &[100, 100],
+        );
         let cfg = SimConfig {
             duration_min: 60,
             ..Default::default()
@@ -416,7 +406,7 @@ mod tests {
         let mut model = Model {
             name: "probe".into(),
             dispatch: Box::new(JointProbe(seen.clone())),
-            routing: Box::new(Still),
+            routing: Box::new(ShortestPath),
         };
         sim.step(&mut model);
         assert_eq!(*seen.lock().unwrap(), Some((vec![0], 1)));
@@ -428,7 +418,7 @@ mod tests {
                     joint_guard,
                     ..Default::default()
                 })),
-                routing: Box::new(Still),
+                routing: Box::new(ShortestPath),
             };
             let out = urbanhuro_sim::run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
             assert_eq!(out.counts.total, 2);

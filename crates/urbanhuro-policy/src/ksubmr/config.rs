@@ -100,8 +100,9 @@ pub struct KsubmrConfig {
     /// other routers".
     pub plan_slack: PlanSlack,
     /// After the solve, an agent given several orders in one slot keeps only those that its
-    /// whole plan can take together without losing the slack each was judged by alone
-    /// (`candidates::joint_guard`); the others stay pending for the next slot.
+    /// whole plan can take together without losing the slack its plan has with each of them
+    /// alone, capped at the guard (`candidates::joint_guard`); the others stay pending for the
+    /// next slot.
     pub joint_guard: bool,
 }
 

@@ -16,6 +16,17 @@ impl DispatchPolicy for AllToAgentZero {
     }
 }
 
+/// Leaves every robot where it is (the simulator still steps robots the mask forces).
+pub struct Stay;
+
+impl SensingValue for Stay {}
+
+impl RoutingPolicy for Stay {
+    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        vec![None; movers.len()]
+    }
+}
+
 /// A simulator of `sc` with `rvs` robots for `duration_min` minutes, default parameters otherwise.
 pub fn simulator(sc: &Scenario, rvs: usize, duration_min: u32) -> Simulator {
     let cfg = SimConfig {
