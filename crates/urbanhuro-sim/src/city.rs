@@ -521,12 +521,14 @@ impl City {
     }
 
     /// Whether robot `a`, following its plan from `cell` at `t` minutes from now, delivers every
-    /// held order by its deadline.
+    /// held order at least `sim.rv_mask_margin_min` minutes before its deadline.
     fn rv_plan_on_time(&self, a: AgentIdx, cell: CellId, t: f64) -> bool {
         let ag = self.agent(a);
+        let margin = self.cfg.rv_mask_margin_min;
         let mut ok = true;
         self.walk_plan(a, cell, t, &[], |i, done| {
-            ok &= self.now as f64 + done <= self.order(ag.orders[i]).spec.deadline as f64 + 1e-9;
+            ok &= self.now as f64 + done + margin
+                <= self.order(ag.orders[i]).spec.deadline as f64 + 1e-9;
         });
         ok
     }

@@ -31,6 +31,12 @@ pub struct SimConfig {
     pub late_discount: f64,
     /// Sensing memory: a cell sensed within this many minutes is not "unsensed" (paper: one hour).
     pub sensing_memory_min: u32,
+    /// Minutes of slack the robot move mask keeps in hand (deviation, not in the paper or the
+    /// spec): a move is deadline-safe only if every held order would still be delivered this many
+    /// minutes before its deadline. The plan walk is exact to the cell, but a robot's next stop
+    /// can be a few sub-steps off a straight line and drop-offs land in whole slots, so a plan
+    /// with zero margin was late by under a minute now and then. 0 gives the spec's plain mask.
+    pub rv_mask_margin_min: f64,
 }
 
 impl Default for SimConfig {
@@ -47,6 +53,7 @@ impl Default for SimConfig {
             max_wait_min: 30,
             late_discount: 0.98,
             sensing_memory_min: 60,
+            rv_mask_margin_min: 1.0,
         }
     }
 }
@@ -141,6 +148,11 @@ impl SimConfig {
             self.sensing_memory_min > 0,
             "sim.sensing_memory_min",
             "must be at least 1",
+        )?;
+        check(
+            self.rv_mask_margin_min.is_finite() && self.rv_mask_margin_min >= 0.0,
+            "sim.rv_mask_margin_min",
+            "must be a finite number of minutes >= 0",
         )?;
         Ok(())
     }

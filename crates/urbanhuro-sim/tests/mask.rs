@@ -152,3 +152,45 @@ fn plan_slack_with_judges_the_whole_plan() {
         "slack {with_new} with the new order, {held_alone} without"
     );
 }
+
+/// Per seed, the least minutes to spare at handover (deadline minus handover minute) over the
+/// street's orders, for a wandering robot under mask margin `margin`.
+fn least_spare(margin: f64, seeds: std::ops::Range<u64>) -> Vec<i64> {
+    let sc = street();
+    seeds
+        .map(|seed| {
+            let cfg = SimConfig {
+                duration_min: 60,
+                rv_mask_margin_min: margin,
+                ..Default::default()
+            };
+            let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
+            let mut model = wander(seed);
+            let mut spare = i64::MAX;
+            let mut delivered = 0;
+            while !sim.is_done() {
+                sim.step(&mut model);
+                for e in sim.events() {
+                    if let Event::OrderDelivered { order, at, .. } = *e {
+                        delivered += 1;
+                        spare = spare.min(sc.orders[order as usize].deadline as i64 - at as i64);
+                    }
+                }
+            }
+            assert_eq!(delivered, 2, "seed {seed}");
+            spare
+        })
+        .collect()
+}
+
+/// `sim.rv_mask_margin_min` keeps minutes in hand: with a 3-minute margin a wandering robot hands
+/// every order over at least 2 minutes early (the plan walk is exact to the cell; handovers land
+/// in whole slots, so up to a minute of the margin can go), while the plain mask lets it spend
+/// more of the slack.
+#[test]
+fn mask_margin_keeps_minutes_in_hand() {
+    let with = least_spare(3.0, 0..16);
+    let without = least_spare(0.0, 0..16);
+    assert!(with.iter().all(|&s| s >= 2), "spare minutes {with:?}");
+    assert!(without.iter().any(|&s| s < 2), "spare minutes {without:?}");
+}
