@@ -56,7 +56,7 @@ pub struct DsrqnConfig {
     pub late_orders_shortest_path: bool,
     /// Probability of a uniformly random allowed move at inference (0 = greedy, Eq. 9). A small
     /// value breaks the herding of robots that share one deterministic policy (default 0.05:
-    /// full-day robot coverage 2.51 M cell-hours vs 2.26 M greedy with the shipped checkpoint,
+    /// full-day robot coverage 2.49 M cell-hours vs 2.21 M greedy with the shipped checkpoint,
     /// mean of seeds 1-10 of experiments/dsrqn-eval.toml, 2026-12-13).
     pub infer_epsilon: f64,
 }
