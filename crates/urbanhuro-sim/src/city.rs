@@ -490,7 +490,8 @@ impl City {
     /// order's slack on a detour that the other order, served after it, needed. When some held
     /// order cannot be on time even on the plan from here ("no slack left"), every move is masked
     /// and the simulator takes the shortest path to the next stop, so late orders are delivered
-    /// as soon as possible instead of imposing nothing.
+    /// as soon as possible instead of imposing nothing. "On time" keeps `sim.rv_mask_margin_min`
+    /// minutes in hand (a deviation; see [`SimConfig::rv_mask_margin_min`]).
     pub fn rv_move_mask(&self, a: AgentIdx, elapsed: f64) -> [bool; 8] {
         let ag = self.agent(a);
         let mut mask = [false; 8];
