@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use urbanhuro_sim::*;
 
 mod support;
-use support::{last_delivery, simulator, AllToAgentZero, Stay};
+use support::{deliveries, last_delivery, simulator, AllToAgentZero, Stay};
 
 /// Picks uniformly among the allowed moves and staying put.
 struct Wander(ChaCha8Rng);
@@ -165,20 +165,12 @@ fn least_spare(margin: f64, seeds: std::ops::Range<u64>) -> Vec<i64> {
                 ..Default::default()
             };
             let mut sim = Simulator::new(&sc, 1, cfg, RewardConfig::default()).unwrap();
-            let mut model = wander(seed);
-            let mut spare = i64::MAX;
-            let mut delivered = 0;
-            while !sim.is_done() {
-                sim.step(&mut model);
-                for e in sim.events() {
-                    if let Event::OrderDelivered { order, at, .. } = *e {
-                        delivered += 1;
-                        spare = spare.min(sc.orders[order as usize].deadline as i64 - at as i64);
-                    }
-                }
-            }
-            assert_eq!(delivered, 2, "seed {seed}");
-            spare
+            let done = deliveries(&mut sim, &mut wander(seed));
+            assert_eq!(done.len(), 2, "seed {seed}");
+            done.iter()
+                .map(|&(order, at)| sc.orders[order as usize].deadline as i64 - at as i64)
+                .min()
+                .unwrap()
         })
         .collect()
 }

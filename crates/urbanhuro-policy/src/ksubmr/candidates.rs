@@ -178,8 +178,9 @@ pub fn build_instance(
 /// not be safe together. For each agent with more than one chosen pair, in pending order (oldest
 /// order first), an order is kept if the agent's whole plan with it and the orders kept before it
 /// (`City::plan_slack_with`) has at least the slack of the plan with that order alone, capped at
-/// the guard; otherwise it is left pending for the next slot, where it is dispatched again. Returns the kept
-/// pairs (ascending) and the number left pending. Only agents whose kind `plan_slack` covers.
+/// the guard; otherwise it is left pending for the next slot, where it is dispatched again.
+/// Returns the kept pairs (ascending) and the number left pending. Only agents whose kind
+/// `plan_slack` covers.
 pub fn joint_guard(
     city: &City,
     inst: &Instance,

@@ -36,16 +36,21 @@ pub fn simulator(sc: &Scenario, rvs: usize, duration_min: u32) -> Simulator {
     Simulator::new(sc, rvs, cfg, RewardConfig::default()).unwrap()
 }
 
-/// Steps `sim` to the end; the minute (handover) of the last delivery, if any.
-pub fn last_delivery(sim: &mut Simulator, model: &mut Model) -> Option<u32> {
-    let mut at = None;
+/// Steps `sim` to the end; every delivery as (order, handover minute), in event order.
+pub fn deliveries(sim: &mut Simulator, model: &mut Model) -> Vec<(OrderIdx, u32)> {
+    let mut out = Vec::new();
     while !sim.is_done() {
         sim.step(model);
         for e in sim.events() {
-            if let Event::OrderDelivered { at: a, .. } = *e {
-                at = Some(a);
+            if let Event::OrderDelivered { order, at, .. } = *e {
+                out.push((order, at));
             }
         }
     }
-    at
+    out
+}
+
+/// Steps `sim` to the end; the minute (handover) of the last delivery, if any.
+pub fn last_delivery(sim: &mut Simulator, model: &mut Model) -> Option<u32> {
+    deliveries(sim, model).last().map(|&(_, at)| at)
 }
