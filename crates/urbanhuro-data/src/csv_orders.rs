@@ -355,6 +355,9 @@ pub struct LoadedOrders {
     pub orders: Vec<OrderSpec>,
     /// Accepted courier shifts in file order, when a couriers file was given.
     pub couriers: Option<Vec<CourierSpec>>,
+    /// Whether the source gives ready times (a CSV `ready` column, MDRPLIB); without them the
+    /// experiment draws preparation times (`urbanhuro_data::preparation`).
+    pub has_ready_times: bool,
     /// Report of the orders file.
     pub orders_report: LoadReport,
     /// Report of the couriers file, when given.
@@ -453,6 +456,7 @@ pub fn load_orders_csv_bytes(
         u32::try_from(m).ok().filter(|&m| m <= MAX_MINUTE)
     };
 
+    let has_ready_times = raw_orders.iter().any(|r| r.ready.is_some());
     let orders = accept_orders(raw_orders, &place, &resolve, &mut orders_report);
     let couriers = couriers_part
         .as_mut()
@@ -467,6 +471,7 @@ pub fn load_orders_csv_bytes(
         reference_date: ref_day.map(CivilDate::from_days_since_epoch),
         orders,
         couriers,
+        has_ready_times,
         orders_report,
         couriers_report,
     })

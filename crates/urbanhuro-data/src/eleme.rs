@@ -23,7 +23,7 @@
 //!   rejected). Degrees are projected with [`crate::csv_orders::Equirectangular`] about the box's
 //!   centre; the grid is built exactly as in [`crate::csv_orders`].
 //! * No couriers: the export has none; the scenario synthesizes them (see
-//!   `urbanhuro_data::synthetic::couriers_near_cells`).
+//!   `urbanhuro_data::supply::CourierSupply`, `[scenario.couriers]`).
 //!
 //! # Faults of real exports and their rules
 //!
@@ -519,6 +519,7 @@ pub fn load_eleme_bytes(
         reference_date: ref_day.map(CivilDate::from_days_since_epoch),
         orders,
         couriers: None,
+        has_ready_times: false,
         orders_report: report,
         couriers_report: None,
     })

@@ -1,7 +1,7 @@
 //! # urbanhuro-data
 //!
 //! Scenarios for the UrbanHuRo simulator (paper Sec. IV-A.3; `model-spec.md` sections 1-3):
-//! the synthetic Shanghai-like default city and loaders for real data, each with a load report
+//! the synthetic Shanghai-like default city, loaders for real data, courier supply by hour (`supply`) and food preparation (`preparation`), each with a load report
 //! that accounts for every input row.
 //!
 //! Architecture invariant: this crate builds `urbanhuro_sim::Scenario` values and knows nothing of
@@ -12,6 +12,8 @@ pub mod eleme;
 pub mod mdrplib;
 pub mod osm;
 pub mod overrides;
+pub mod preparation;
 pub mod report;
+pub mod supply;
 pub mod synthetic;
 pub mod weather;

@@ -716,6 +716,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
             reference_date: None,
             orders,
             couriers: Some(couriers),
+            has_ready_times: true,
             orders_report: orep,
             couriers_report: Some(crep),
         },

@@ -3,41 +3,37 @@
 //! `shared/data/README.md`). Fully determined by its seed; needs no data file.
 //!
 //! * City: a `width_m x height_m` box (default 20 km x 20 km), every cell open to robots.
-//! * Restaurants: `restaurants` shops (default 2,250) scattered around `hotspots` hot spots
-//!   (default 40) whose centres follow a normal law around the city centre (sd
-//!   `hotspot_spread_m`), each shop within `restaurant_spread_m` (sd) of its hot spot; shop
-//!   popularity is log-normal (sd 1), so a few shops get many orders.
+//! * Restaurants: `restaurants` shops (default 2,250). A share `tail_share` (default 2 %) lies
+//!   uniformly over the whole box (the long tail of a real day, out to the edge); the others are
+//!   scattered around `hotspots` hot spots (default 40) whose centres follow a normal law around
+//!   the city centre (sd `hotspot_spread_m`, default 350 m), each shop within
+//!   `restaurant_spread_m` (sd, default 250 m) of its hot spot. With the real trip lengths this
+//!   puts 89 % of pickups and drop-offs in the central 3.3 km x 3.5 km, as in a real
+//!   one-day export of central Shanghai (`shared/docs/paper-regime.md` section 3; test
+//!   `demand_is_concentrated_like_a_real_day`). Shop popularity is log-normal (sd 1), so a few
+//!   shops get many orders.
 //! * Orders: `orders_per_day` (default 23,000) split over hours by the real hourly profile
 //!   (largest-remainder rounding, so the day total is exact), minute uniform in the hour; pickup =
 //!   a shop by popularity; drop-off at a straight-line distance drawn from the real distance
 //!   quantiles in a uniform direction (redrawn up to 10 times if it leaves the box, then clamped);
 //!   fee and promised duration drawn from their real quantiles (piecewise-linear inverse CDFs);
-//!   food is ready at creation.
-//! * Couriers: shifts synthesized so that the number on duty follows [`COURIER_PROFILE`] times
-//!   `couriers_at_noon` (default 2,200): at each hour, enough new shifts start (minute uniform in
-//!   the first half hour, length uniform in 4-9 h) to reach the hour's target; shifts start near a
-//!   random shop. Because shifts are not cut short, supply can exceed the target after a peak.
+//!   food is ready at creation here (the preparation time is drawn afterwards for every source
+//!   without ready times, [`crate::preparation`]).
+//! * Couriers: `[scenario.couriers]` ([`crate::supply::CourierSupply`]: by default the paper's
+//!   authors' hourly on-duty counts, 2,192 at 11:00), shifts starting near a random shop.
 //! * Robots: start cells uniform over the open cells; the first `n` of the list form the fleet of a
 //!   run with `n` robots, so smaller fleets are subsets of larger ones.
 
+use crate::supply::{normal, CourierSupply};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-use urbanhuro_sim::{CourierSpec, Environment, Grid, OrderSpec, Scenario};
+use urbanhuro_sim::{Environment, Grid, OrderSpec, Scenario};
 
 /// Orders per hour 0..23 of the real one-day Ele.me export (28,194 orders).
 pub const HOURLY_ORDERS: [f64; 24] = [
     148.0, 109.0, 67.0, 43.0, 22.0, 23.0, 78.0, 271.0, 712.0, 819.0, 2808.0, 7735.0, 3659.0,
     1874.0, 1321.0, 1008.0, 1109.0, 1753.0, 1729.0, 1199.0, 785.0, 431.0, 329.0, 162.0,
-];
-
-/// Couriers on duty by hour as a fraction of the noon peak (a documented assumption: the real
-/// export has no shifts; supply follows demand with a floor at night).
-pub const COURIER_PROFILE: [f64; 24] = [
-    0.12, 0.08, 0.06, 0.05, 0.05, 0.06, 0.12, 0.30, 0.55, 0.65, 0.85, 1.00, 1.00, 0.80, 0.60, 0.55,
-    0.60, 0.80, 0.85, 0.75, 0.55, 0.40, 0.28, 0.18,
 ];
 
 /// Straight-line pickup-to-drop-off distance quantiles (probability, metres).
@@ -95,8 +91,8 @@ pub struct SyntheticConfig {
     pub restaurants: u32,
     /// Standard deviation of a shop around its hot spot, metres.
     pub restaurant_spread_m: f64,
-    /// Couriers on duty at the noon peak.
-    pub couriers_at_noon: u32,
+    /// Share of the shops placed uniformly over the whole box (the tail of a real day).
+    pub tail_share: f64,
 }
 
 impl Default for SyntheticConfig {
@@ -107,10 +103,10 @@ impl Default for SyntheticConfig {
             days: 1,
             orders_per_day: 23_000,
             hotspots: 40,
-            hotspot_spread_m: 3_500.0,
+            hotspot_spread_m: 350.0,
             restaurants: 2_250,
-            restaurant_spread_m: 400.0,
-            couriers_at_noon: 2_200,
+            restaurant_spread_m: 250.0,
+            tail_share: 0.02,
         }
     }
 }
@@ -174,16 +170,13 @@ impl SyntheticConfig {
                 1,
                 MAX_RESTAURANTS,
             ),
-            (
-                "synthetic.couriers_at_noon",
-                self.couriers_at_noon,
-                0,
-                MAX_COURIERS_AT_NOON,
-            ),
         ] {
             if !(lo..=hi).contains(&v) {
                 return err(k, format!("must be in {lo}..={hi}, got {v}"));
             }
+        }
+        if !(self.tail_share.is_finite() && (0.0..=1.0).contains(&self.tail_share)) {
+            return err("synthetic.tail_share", "must be a share in [0, 1]".into());
         }
         let orders = u64::from(self.days) * u64::from(self.orders_per_day);
         if orders > MAX_ORDERS {
@@ -201,7 +194,7 @@ impl SyntheticConfig {
 enum Stream {
     Restaurants = 1,
     Orders = 2,
-    Couriers = 3,
+    // 3 is the courier stream, [`crate::supply::COURIER_STREAM`].
     Robots = 4,
 }
 
@@ -209,13 +202,6 @@ fn rng(seed: u64, s: Stream) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
     r.set_stream(s as u64);
     r
-}
-
-/// A standard normal draw (Box-Muller; written out because it is two lines and avoids a crate).
-fn normal(r: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = r.random::<f64>().max(1e-300);
-    let u2: f64 = r.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// Piecewise-linear inverse CDF through `(p, value)` knots.
@@ -251,83 +237,10 @@ fn apportion(total: u32, w: &[f64]) -> Vec<u32> {
     n
 }
 
-/// Courier shifts whose number on duty follows `profile[hour] * at_noon` over `days` days (see the
-/// module doc): at each hour, enough new shifts start (minute uniform in the first half hour,
-/// length uniform in 4-9 h) to reach the hour's target at its half hour; `start` draws each shift's
-/// start cell. Ids are 0, 1, 2, ... in creation order.
-pub fn synthesize_couriers(
-    profile: &[f64; 24],
-    at_noon: u32,
-    days: u32,
-    r: &mut ChaCha8Rng,
-    mut start: impl FnMut(&mut ChaCha8Rng) -> urbanhuro_sim::CellId,
-) -> Vec<CourierSpec> {
-    let mut couriers: Vec<CourierSpec> = Vec::new();
-    // Ends of the shifts on duty, earliest first. Every shift made so far started before this
-    // hour's probe, so the shifts on duty at the probe are those ending after it; probes only
-    // grow, so an ended shift never comes back.
-    let mut ends: BinaryHeap<Reverse<u32>> = BinaryHeap::new();
-    // Hours whose shifts end within u32 minutes (a longer span cannot be simulated anyway).
-    let hours = days.saturating_mul(24).min((u32::MAX - 600) / 60);
-    for hour in 0..hours {
-        let probe = hour * 60 + 30;
-        while ends.peek().is_some_and(|&Reverse(off)| off <= probe) {
-            ends.pop();
-        }
-        let target = (f64::from(at_noon) * profile[(hour % 24) as usize])
-            .round()
-            .max(0.0) as usize;
-        for _ in ends.len()..target {
-            let on = hour * 60 + r.random_range(0..30);
-            let len = r.random_range(240..=540);
-            let start = start(r);
-            couriers.push(CourierSpec {
-                id: couriers.len() as u64,
-                on,
-                off: on + len,
-                start,
-            });
-            ends.push(Reverse(on + len));
-        }
-    }
-    couriers
-}
-
-/// Courier shifts for a loaded scenario without a courier file: [`synthesize_couriers`] with
-/// [`COURIER_PROFILE`], each shift starting near a cell drawn uniformly from `near` (normal offset
-/// of sd 300 m per axis, clamped to the grid; the grid's centre cell when `near` is empty). The
-/// random stream is the synthetic city's courier stream of `seed`.
-pub fn couriers_near_cells(
-    grid: &Grid,
-    near: &[urbanhuro_sim::CellId],
-    at_noon: u32,
-    days: u32,
-    seed: u64,
-) -> Vec<CourierSpec> {
-    let mut r = rng(seed, Stream::Couriers);
-    let centre = grid
-        .cell(grid.width as i32 / 2, grid.height as i32 / 2)
-        .unwrap_or(0);
-    synthesize_couriers(&COURIER_PROFILE, at_noon, days, &mut r, |r| {
-        let Some(&c) = near.get(r.random_range(0..near.len().max(1))) else {
-            return centre;
-        };
-        let (x, y) = grid.xy(c);
-        let dx = (normal(r) * 300.0 / grid.cell_m).round() as i32;
-        let dy = (normal(r) * 300.0 / grid.cell_m).round() as i32;
-        let cx = x
-            .saturating_add(dx)
-            .clamp(0, (grid.width as i32 - 1).max(0));
-        let cy = y
-            .saturating_add(dy)
-            .clamp(0, (grid.height as i32 - 1).max(0));
-        grid.cell(cx, cy).unwrap_or(c)
-    })
-}
-
-/// Generates the synthetic city with `rvs` robot start cells.
+/// Generates the synthetic city with `rvs` robot start cells and couriers from `supply`.
 pub fn generate(
     cfg: &SyntheticConfig,
+    supply: &CourierSupply,
     cell_m: f64,
     seed: u64,
     rvs: usize,
@@ -356,11 +269,15 @@ pub fn generate(
     let mut cum = Vec::with_capacity(cfg.restaurants as usize);
     let mut acc = 0.0;
     for _ in 0..cfg.restaurants {
-        let (sx, sy) = spots[r.random_range(0..spots.len())];
-        shops.push(clamp(
-            sx + normal(&mut r) * cfg.restaurant_spread_m,
-            sy + normal(&mut r) * cfg.restaurant_spread_m,
-        ));
+        if r.random::<f64>() < cfg.tail_share {
+            shops.push(clamp(r.random::<f64>() * w, r.random::<f64>() * h));
+        } else {
+            let (sx, sy) = spots[r.random_range(0..spots.len())];
+            shops.push(clamp(
+                sx + normal(&mut r) * cfg.restaurant_spread_m,
+                sy + normal(&mut r) * cfg.restaurant_spread_m,
+            ));
+        }
         acc += normal(&mut r).exp();
         cum.push(acc);
     }
@@ -409,18 +326,10 @@ pub fn generate(
         o.id = i as u64;
     }
 
-    // Courier shifts following the on-duty profile.
-    let mut r = rng(seed, Stream::Couriers);
-    let couriers = synthesize_couriers(
-        &COURIER_PROFILE,
-        cfg.couriers_at_noon,
-        cfg.days,
-        &mut r,
-        |r| {
-            let (sx, sy) = shops[r.random_range(0..shops.len())];
-            cell_at(sx + normal(r) * 300.0, sy + normal(r) * 300.0)
-        },
-    );
+    // Courier shifts near the shops.
+    let peak = per_hour.iter().copied().max().unwrap_or(0);
+    let shop_cells: Vec<urbanhuro_sim::CellId> = shops.iter().map(|&(x, y)| cell_at(x, y)).collect();
+    let couriers = supply.shifts(&grid, &shop_cells, peak, cfg.days, seed);
 
     // Robots.
     let mut r = rng(seed, Stream::Robots);
@@ -447,26 +356,61 @@ mod tests {
             width_m: 5_000.0,
             height_m: 5_000.0,
             orders_per_day: 2_000,
-            couriers_at_noon: 200,
             restaurants: 100,
             hotspots: 5,
-            hotspot_spread_m: 1_000.0,
+            hotspot_spread_m: 350.0,
             ..Default::default()
         }
     }
 
+    fn supply() -> CourierSupply {
+        CourierSupply {
+            couriers_at_noon: Some(200),
+            ..Default::default()
+        }
+    }
+
+    fn gen(cfg: &SyntheticConfig, cell_m: f64, seed: u64, rvs: usize) -> Result<Scenario, SyntheticError> {
+        generate(cfg, &supply(), cell_m, seed, rvs)
+    }
+
+    #[test]
+    fn demand_is_concentrated_like_a_real_day() {
+        // paper-regime.md section 3: 90 % of pickups and drop-offs of a real day in a central
+        // 3.3 km x 3.5 km, a tail out to the edge of the box.
+        let cfg = SyntheticConfig::default();
+        let s = gen(&cfg, 50.0, 3, 0).unwrap();
+        let (cx, cy) = (cfg.width_m / 2.0, cfg.height_m / 2.0);
+        let mut inside = 0usize;
+        let mut far = 0usize;
+        for o in &s.orders {
+            for c in [o.pickup, o.dropoff] {
+                let (x, y) = s.grid.centre(c);
+                if (x - cx).abs() <= 1_650.0 && (y - cy).abs() <= 1_750.0 {
+                    inside += 1;
+                }
+                if (x - cx).abs().max((y - cy).abs()) > 6_000.0 {
+                    far += 1;
+                }
+            }
+        }
+        let share = inside as f64 / (2 * s.orders.len()) as f64;
+        assert!((0.87..=0.93).contains(&share), "core share {share}");
+        assert!(far > 100, "{far} points more than 6 km out");
+    }
+
     #[test]
     fn same_seed_same_city_other_seed_other_city() {
-        let a = generate(&small(), 50.0, 7, 10).unwrap();
-        let b = generate(&small(), 50.0, 7, 10).unwrap();
-        let c = generate(&small(), 50.0, 8, 10).unwrap();
+        let a = gen(&small(), 50.0, 7, 10).unwrap();
+        let b = gen(&small(), 50.0, 7, 10).unwrap();
+        let c = gen(&small(), 50.0, 8, 10).unwrap();
         assert_eq!(a, b);
         assert_ne!(a.orders, c.orders);
     }
 
     #[test]
     fn exact_daily_total_and_valid_scenario() {
-        let s = generate(&small(), 50.0, 1, 10).unwrap();
+        let s = gen(&small(), 50.0, 1, 10).unwrap();
         assert_eq!(s.orders.len(), 2_000);
         s.validate(10).unwrap();
         // The noon hour is the busiest.
@@ -477,26 +421,26 @@ mod tests {
 
     #[test]
     fn noon_supply_matches_target() {
-        let s = generate(&small(), 50.0, 1, 0).unwrap();
+        let s = gen(&small(), 50.0, 1, 0).unwrap();
         let probe = 11 * 60 + 30;
         let on = s
             .couriers
             .iter()
             .filter(|c| c.on <= probe && probe < c.off)
             .count();
-        assert!((200..=240).contains(&on), "{on} couriers on duty at noon");
+        assert_eq!(on, 200, "couriers on duty at 11:30");
     }
 
     #[test]
     fn smaller_fleet_is_a_prefix() {
-        let a = generate(&small(), 50.0, 3, 5).unwrap();
-        let b = generate(&small(), 50.0, 3, 9).unwrap();
+        let a = gen(&small(), 50.0, 3, 5).unwrap();
+        let b = gen(&small(), 50.0, 3, 9).unwrap();
         assert_eq!(a.rv_starts[..], b.rv_starts[..5]);
     }
 
     #[test]
     fn distances_follow_the_real_median() {
-        let s = generate(&SyntheticConfig::default(), 50.0, 2, 0).unwrap();
+        let s = gen(&SyntheticConfig::default(), 50.0, 2, 0).unwrap();
         let mut d: Vec<f64> = s
             .orders
             .iter()
@@ -514,11 +458,11 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            generate(&bad, 50.0, 1, 1).unwrap_err().key,
+            gen(&bad, 50.0, 1, 1).unwrap_err().key,
             "synthetic.width_m"
         );
         assert_eq!(
-            generate(&SyntheticConfig::default(), 0.0, 1, 1)
+            gen(&SyntheticConfig::default(), 0.0, 1, 1)
                 .unwrap_err()
                 .key,
             "cell_m"
@@ -561,10 +505,10 @@ mod tests {
             ),
             (
                 SyntheticConfig {
-                    couriers_at_noon: MAX_COURIERS_AT_NOON + 1,
+                    tail_share: 1.5,
                     ..small()
                 },
-                "synthetic.couriers_at_noon",
+                "synthetic.tail_share",
             ),
             (
                 SyntheticConfig {
@@ -575,7 +519,7 @@ mod tests {
             ),
         ];
         for (cfg, key) in cases {
-            let e = generate(&cfg, 50.0, 1, 1).unwrap_err();
+            let e = gen(&cfg, 50.0, 1, 1).unwrap_err();
             assert_eq!(e.key, key, "{e}");
             assert!(e.to_string().contains(&format!("`scenario.{key}`")), "{e}");
         }
@@ -585,56 +529,5 @@ mod tests {
             ..small()
         };
         assert!(at_limit.validate(50.0).is_ok());
-    }
-
-    /// The first version of [`synthesize_couriers`]: counts the shifts on duty by a scan.
-    fn synthesize_couriers_by_scan(
-        at_noon: u32,
-        days: u32,
-        r: &mut ChaCha8Rng,
-    ) -> Vec<CourierSpec> {
-        let mut couriers: Vec<CourierSpec> = Vec::new();
-        for hour in 0..days * 24 {
-            let probe = hour * 60 + 30;
-            let target = (f64::from(at_noon) * COURIER_PROFILE[(hour % 24) as usize])
-                .round()
-                .max(0.0) as usize;
-            let active = couriers
-                .iter()
-                .filter(|c| c.on <= probe && probe < c.off)
-                .count();
-            for _ in active..target {
-                let on = hour * 60 + r.random_range(0..30);
-                let len = r.random_range(240..=540);
-                let start = r.random_range(0..100);
-                couriers.push(CourierSpec {
-                    id: couriers.len() as u64,
-                    on,
-                    off: on + len,
-                    start,
-                });
-            }
-        }
-        couriers
-    }
-
-    #[test]
-    fn courier_shifts_equal_the_scan_version() {
-        for (at_noon, days, seed) in [(0, 1, 1), (1, 3, 2), (37, 2, 3), (500, 1, 4)] {
-            let mut a = rng(seed, Stream::Couriers);
-            let mut b = rng(seed, Stream::Couriers);
-            let fast = synthesize_couriers(&COURIER_PROFILE, at_noon, days, &mut a, |r| {
-                r.random_range(0..100)
-            });
-            assert_eq!(fast, synthesize_couriers_by_scan(at_noon, days, &mut b));
-        }
-    }
-
-    #[test]
-    fn courier_shifts_of_an_absurd_span_stay_in_u32_minutes() {
-        // A loaded scenario's span sets `days`; u32::MAX days must neither overflow nor hang.
-        let mut r = rng(1, Stream::Couriers);
-        let c = synthesize_couriers(&COURIER_PROFILE, 0, u32::MAX, &mut r, |_| 0);
-        assert!(c.is_empty());
     }
 }

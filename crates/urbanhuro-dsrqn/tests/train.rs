@@ -47,13 +47,16 @@ fn scenario() -> Scenario {
         width_m: 3_000.0,
         height_m: 3_000.0,
         orders_per_day: 2_000,
-        couriers_at_noon: 30,
         restaurants: 40,
         hotspots: 4,
         hotspot_spread_m: 600.0,
         ..Default::default()
     };
-    generate(&cfg, 50.0, 7, 20).expect("tiny city")
+    let supply = urbanhuro_data::supply::CourierSupply {
+        couriers_at_noon: Some(30),
+        ..Default::default()
+    };
+    generate(&cfg, &supply, 50.0, 7, 20).expect("tiny city")
 }
 
 fn tiny_cfg(episodes: u32) -> DsrqnConfig {

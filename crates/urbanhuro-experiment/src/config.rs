@@ -21,8 +21,11 @@
 //! | `sweep.rvs` | each at most [`MAX_FLEET`] robots |
 //! | `scenario.<kind>` | present when `scenario.kind` names a file source |
 //! | `scenario.{csv,eleme,mdrplib}.margin_m` | a finite number >= 0 |
-//! | `scenario.{csv,eleme}.couriers_at_noon` | at most `MAX_COURIERS_AT_NOON` (1,000,000) |
-//! | `scenario.{csv,eleme}.orders_per_courier_at_peak` | in [0.1, 10^6] (a smaller value asks for billions of couriers) |
+//! | `scenario.couriers.on_duty_by_hour` | 24 finite counts >= 0 |
+//! | `scenario.couriers.couriers_at_noon` | at most `MAX_COURIERS_AT_NOON` (1,000,000) |
+//! | `scenario.couriers.orders_per_courier_at_peak` | in [0.1, 10^6] (a smaller value asks for billions of couriers) |
+//! | `scenario.preparation.reach_min` | a finite number of minutes >= 0 |
+//! | `scenario.preparation.quantiles_min` | `[p, minutes]` knots of an inverse CDF: p from 0 to 1, minutes finite, >= 0, not falling |
 //! | `scenario.road_options.max_snap_m` | a number >= 0 |
 //! | `scenario.weather.date` | a date `YYYY-MM-DD` |
 
@@ -30,7 +33,6 @@ pub use crate::scenario_source::{ScenarioConfig, ScenarioKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use urbanhuro_data::csv_orders::MAX_MINUTE;
-use urbanhuro_data::synthetic::MAX_COURIERS_AT_NOON;
 use urbanhuro_data::weather::{parse_date, WeatherOptions};
 use urbanhuro_policy::{ModelKind, PolicyConfig};
 use urbanhuro_sim::{RewardConfig, SimConfig};
@@ -281,19 +283,9 @@ impl ExperimentConfig {
                     .map_err(|e| (format!("scenario.{}", e.key), e.reason))
                     .and_then(|_| self.validate_extras());
             }
-            ScenarioKind::Csv => sc.csv.as_ref().map(|c| {
-                (
-                    c.margin_m,
-                    Some((c.couriers_at_noon, c.orders_per_courier_at_peak)),
-                )
-            }),
-            ScenarioKind::Eleme => sc.eleme.as_ref().map(|c| {
-                (
-                    c.margin_m,
-                    Some((c.couriers_at_noon, c.orders_per_courier_at_peak)),
-                )
-            }),
-            ScenarioKind::Mdrplib => sc.mdrplib.as_ref().map(|c| (c.margin_m, None)),
+            ScenarioKind::Csv => sc.csv.as_ref().map(|c| c.margin_m),
+            ScenarioKind::Eleme => sc.eleme.as_ref().map(|c| c.margin_m),
+            ScenarioKind::Mdrplib => sc.mdrplib.as_ref().map(|c| c.margin_m),
         };
         let name = match sc.kind {
             ScenarioKind::Synthetic => "synthetic",
@@ -301,7 +293,7 @@ impl ExperimentConfig {
             ScenarioKind::Eleme => "eleme",
             ScenarioKind::Mdrplib => "mdrplib",
         };
-        let Some((margin_m, fleet)) = section else {
+        let Some(margin_m) = section else {
             return fail(
                 &format!("scenario.{name}"),
                 &format!("`scenario.kind = \"{name}\"` needs a `[scenario.{name}]` section"),
@@ -313,26 +305,18 @@ impl ExperimentConfig {
                 "must be a finite number of metres >= 0",
             );
         }
-        if let Some((at_noon, per)) = fleet {
-            if at_noon.is_some_and(|n| n > MAX_COURIERS_AT_NOON) {
-                return fail(
-                    &format!("scenario.{name}.couriers_at_noon"),
-                    &format!("must be at most {MAX_COURIERS_AT_NOON}"),
-                );
-            }
-            if !(0.1..=1e6).contains(&per) {
-                return fail(
-                    &format!("scenario.{name}.orders_per_courier_at_peak"),
-                    "must be in [0.1, 10^6]",
-                );
-            }
-        }
         self.validate_extras()
     }
 
-    /// Roads and weather, for any kind.
+    /// Couriers, preparation, roads and weather, for any kind.
     fn validate_extras(&self) -> Result<(), (String, String)> {
         let sc = &self.scenario;
+        sc.couriers
+            .validate()
+            .map_err(|e| (e.key.to_string(), e.reason))?;
+        sc.preparation
+            .validate()
+            .map_err(|e| (e.key.to_string(), e.reason))?;
         let snap = sc.road_options.max_snap_m;
         if snap.is_nan() || snap < 0.0 {
             return Err((

@@ -21,11 +21,13 @@
 //! # What a file-based scenario gets
 //!
 //! * Couriers: from the file when it has them (MDRPLIB, CSV with a couriers file); otherwise
-//!   synthesized with `urbanhuro_data::synthetic::couriers_near_cells` (the hourly on-duty profile
-//!   `COURIER_PROFILE`, shifts starting near the pickups, random stream of the seed) with
-//!   `couriers_at_noon` on duty at the peak, by default `ceil(orders in the busiest hour /
-//!   orders_per_courier_at_peak)` (default 3.5: the real export's 7,735 orders in its peak hour
-//!   against ~2,200 couriers at noon).
+//!   from `[scenario.couriers]` (`urbanhuro_data::supply::CourierSupply`: couriers on duty by
+//!   hour, by default the paper's authors' hourly counts, scaled by `couriers_at_noon` or by
+//!   `orders_per_courier_at_peak`), the same section the synthetic city uses; shifts start near
+//!   the pickups, random stream of the seed.
+//! * Food preparation: `[scenario.preparation]` (`urbanhuro_data::preparation`): ready times from
+//!   the data where the source has them (MDRPLIB, a CSV `ready` column), drawn from the MDRPLIB
+//!   preparation quantiles otherwise, after the roads have placed the orders.
 //! * Robot start cells: uniform (with replacement) over the robot-open cells, from a ChaCha8
 //!   stream keyed by the seed; the first `n` form a fleet of `n`. (The synthetic city keeps its
 //!   own starts unless roads are loaded, which re-draws them on road cells.)
@@ -59,6 +61,8 @@ use urbanhuro_data::mdrplib::{self, MdrpFee, MdrpOptions};
 use urbanhuro_data::osm;
 use urbanhuro_data::overrides::SimOverrides;
 use urbanhuro_data::report::LoadReport;
+use urbanhuro_data::preparation::Preparation;
+use urbanhuro_data::supply::CourierSupply;
 use urbanhuro_data::synthetic::SyntheticConfig;
 use urbanhuro_data::weather::{self, WeatherOptions, WeatherSeries};
 use urbanhuro_sim::{CellId, Scenario};
@@ -79,10 +83,6 @@ pub enum ScenarioKind {
 
 fn default_margin() -> f64 {
     DEFAULT_MARGIN_M
-}
-
-fn default_per_courier() -> f64 {
-    3.5
 }
 
 /// `[scenario.csv]`: the generic orders CSV.
@@ -106,12 +106,6 @@ pub struct CsvSourceConfig {
     /// Explicit box in degrees, `[south, west, north, east]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bbox_deg: Option<[f64; 4]>,
-    /// Couriers on duty at the peak when synthesized (default: from the busiest hour).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub couriers_at_noon: Option<u32>,
-    /// Orders per courier in the busiest hour, to size a synthesized fleet.
-    #[serde(default = "default_per_courier")]
-    pub orders_per_courier_at_peak: f64,
 }
 
 /// `[scenario.eleme]`: an Ele.me-format export (rules in `urbanhuro_data::eleme`).
@@ -144,12 +138,6 @@ pub struct ElemeSourceConfig {
     /// Trips longer than this straight line (metres) are far outliers.
     #[serde(default = "ElemeSourceConfig::d_trip")]
     pub max_trip_m: f64,
-    /// Couriers on duty at the peak (default: from the busiest hour).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub couriers_at_noon: Option<u32>,
-    /// Orders per courier in the busiest hour, to size the synthesized fleet.
-    #[serde(default = "default_per_courier")]
-    pub orders_per_courier_at_peak: f64,
 }
 
 impl ElemeSourceConfig {
@@ -292,6 +280,10 @@ pub struct ScenarioConfig {
     pub roads: Option<PathBuf>,
     /// Parameters of the synthetic city (`[scenario.synthetic]`).
     pub synthetic: SyntheticConfig,
+    /// Couriers on duty by hour, for every source without a courier file (`[scenario.couriers]`).
+    pub couriers: CourierSupply,
+    /// Food preparation times (`[scenario.preparation]`).
+    pub preparation: Preparation,
     /// The generic CSV source (`[scenario.csv]`, required when `kind = "csv"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub csv: Option<CsvSourceConfig>,
@@ -315,6 +307,8 @@ impl Default for ScenarioConfig {
             cell_m: 50.0,
             roads: None,
             synthetic: SyntheticConfig::default(),
+            couriers: CourierSupply::default(),
+            preparation: Preparation::default(),
             csv: None,
             eleme: None,
             mdrplib: None,
@@ -433,46 +427,22 @@ fn box_spec(
     }
 }
 
-/// Couriers on duty at the peak for a synthesized fleet.
-fn fleet_at_noon(orders: &[urbanhuro_sim::OrderSpec], given: Option<u32>, per: f64) -> u32 {
-    if let Some(n) = given {
-        return n;
-    }
+/// Adds couriers from `[scenario.couriers]` to a loaded scenario that has none.
+fn synthesize_fleet(s: &mut Scenario, supply: &CourierSupply, seed: u64, notes: &mut Vec<String>) {
     let mut per_hour: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
-    for o in orders {
+    for o in &s.orders {
         *per_hour.entry(o.created / 60).or_insert(0) += 1;
     }
     let peak = per_hour.values().copied().max().unwrap_or(0);
-    let per = if per.is_finite() && per > 0.0 {
-        per
-    } else {
-        3.5
-    };
-    ((f64::from(peak) / per).ceil() as u32).max(1)
-}
-
-/// Adds synthesized couriers to a loaded scenario that has none.
-fn synthesize_fleet(
-    s: &mut Scenario,
-    given: Option<u32>,
-    per: f64,
-    seed: u64,
-    notes: &mut Vec<String>,
-) {
-    let at_noon = fleet_at_noon(&s.orders, given, per);
     let days = s.orders.iter().map(|o| o.created / 1440).max().unwrap_or(0) + 1;
     let near: Vec<CellId> = s.orders.iter().map(|o| o.pickup).collect();
-    s.couriers =
-        urbanhuro_data::synthetic::couriers_near_cells(&s.grid, &near, at_noon, days, seed);
+    s.couriers = supply.shifts(&s.grid, &near, peak, days, seed);
+    let targets = supply.targets(peak);
     notes.push(format!(
-        "couriers synthesized: {} shifts over {days} day(s), {at_noon} on duty at the peak{} \
-         (hourly profile COURIER_PROFILE, starts near pickups, seed {seed})",
+        "couriers synthesized from [scenario.couriers]: {} shifts over {days} day(s), {} on duty \
+         at the peak hour (busiest hour: {peak} orders), starts near pickups, seed {seed}",
         s.couriers.len(),
-        if given.is_some() {
-            " (couriers_at_noon)".to_string()
-        } else {
-            format!(" (busiest hour / {per} orders per courier)")
-        }
+        targets.iter().max().unwrap_or(&0),
     ));
 }
 
@@ -493,6 +463,8 @@ pub fn build_scenario_with_report(
     // Projection of degree data (None: metres).
     let mut projection = None;
     let mut own_starts = false;
+    // Whether the source gives ready times of its own.
+    let mut has_ready = false;
     let missing = |k: &str| {
         fail(format!(
             "`scenario.kind = \"{k}\"` needs a `[scenario.{k}]` section"
@@ -501,7 +473,7 @@ pub fn build_scenario_with_report(
     let mut scenario = match sc.kind {
         ScenarioKind::Synthetic => {
             own_starts = true;
-            urbanhuro_data::synthetic::generate(&sc.synthetic, cell_m, seed, rvs)
+            urbanhuro_data::synthetic::generate(&sc.synthetic, &sc.couriers, cell_m, seed, rvs)
                 .map_err(|e| fail(e.to_string()))?
         }
         ScenarioKind::Csv => {
@@ -518,15 +490,10 @@ pub fn build_scenario_with_report(
             projection = l.projection;
             inputs.reports.extend(l.reports().into_iter().cloned());
             let has_couriers = l.couriers.is_some();
+            has_ready = l.has_ready_times;
             let mut s = orders_scenario(l, format!("csv({})", c.orders.display()));
             if !has_couriers {
-                synthesize_fleet(
-                    &mut s,
-                    c.couriers_at_noon,
-                    c.orders_per_courier_at_peak,
-                    seed,
-                    &mut inputs.notes,
-                );
+                synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
             }
             s
         }
@@ -553,13 +520,7 @@ pub fn build_scenario_with_report(
             }
             inputs.reports.push(l.orders_report.clone());
             let mut s = orders_scenario(l, format!("eleme({})", c.orders.display()));
-            synthesize_fleet(
-                &mut s,
-                c.couriers_at_noon,
-                c.orders_per_courier_at_peak,
-                seed,
-                &mut inputs.notes,
-            );
+            synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
             s
         }
         ScenarioKind::Mdrplib => {
@@ -582,6 +543,7 @@ pub fn build_scenario_with_report(
             if c.use_instance_parameters {
                 inputs.sim_overrides.merge(&l.overrides);
             }
+            has_ready = l.loaded.has_ready_times;
             orders_scenario(l.loaded, format!("mdrplib({})", c.instance.display()))
         }
     };
@@ -688,6 +650,25 @@ pub fn build_scenario_with_report(
         scenario.environment = series.environment();
         inputs.reports.push(report);
         inputs.weather = Some(series);
+    }
+
+    // Food preparation, after the roads have placed the pickups and drop-offs.
+    if sc.preparation.draws_for(has_ready) {
+        let mut sim = cfg.sim.clone();
+        inputs.sim_overrides.apply(&mut sim);
+        let service = f64::from(sim.pickup_service_min + sim.dropoff_service_min);
+        let st = sc.preparation.draw(
+            &mut scenario.orders,
+            &scenario.grid,
+            sim.courier_speed_m_per_min,
+            service,
+            seed,
+        );
+        inputs.notes.push(format!(
+            "preparation drawn ([scenario.preparation]): {} orders, mean {:.1} min, {} capped so \
+             that a courier waiting at the shop meets the promise",
+            st.drawn, st.mean_min, st.capped
+        ));
     }
 
     // Robot starts.
@@ -861,7 +842,7 @@ mod tests {
             "id,created,pickup_x,pickup_y,dropoff_x,dropoff_y,deadline,fee\n1,600,0,0,900,900,640,5\n2,610,100,100,300,300,650,5\n",
         );
         let c = cfg(&format!(
-            "[scenario]\nkind = \"csv\"\n[scenario.csv]\norders = {:?}\ncouriers_at_noon = 10\n",
+            "[scenario]\nkind = \"csv\"\n[scenario.csv]\norders = {:?}\n[scenario.couriers]\ncouriers_at_noon = 10\n",
             csv.display().to_string()
         ));
         let b = build_scenario_with_report(&c, 2, 4).unwrap();
@@ -914,12 +895,26 @@ mod tests {
     }
 
     #[test]
-    fn synthetic_default_is_unchanged() {
-        let c = cfg("[scenario.synthetic]\nwidth_m = 3000.0\nheight_m = 3000.0\norders_per_day = 300\ncouriers_at_noon = 20\nrestaurants = 20\nhotspots = 3\n");
+    fn synthetic_city_is_the_generator_plus_drawn_preparation() {
+        let city = "[scenario.synthetic]\nwidth_m = 3000.0\nheight_m = 3000.0\norders_per_day = 300\nrestaurants = 20\nhotspots = 3\n[scenario.couriers]\ncouriers_at_noon = 20\n";
+        let c = cfg(&format!("{city}[scenario.preparation]\nmode = \"none\"\n"));
         let b = build_scenario_with_report(&c, 4, 6).unwrap();
-        let direct =
-            urbanhuro_data::synthetic::generate(&c.scenario.synthetic, 50.0, 4, 6).unwrap();
+        let direct = urbanhuro_data::synthetic::generate(
+            &c.scenario.synthetic,
+            &c.scenario.couriers,
+            50.0,
+            4,
+            6,
+        )
+        .unwrap();
         assert_eq!(b.scenario, direct);
         assert!(b.inputs.reports.is_empty());
+        // By default the synthetic city (no ready times of its own) gets drawn preparation.
+        let d = build_scenario_with_report(&cfg(city), 4, 6).unwrap();
+        assert_eq!(d.scenario.couriers, direct.couriers);
+        let waits = d.scenario.orders.iter().filter(|o| o.ready > o.created).count();
+        assert!(waits > 200, "{waits} of 300 orders wait for their food");
+        assert!(d.scenario.orders.iter().all(|o| o.ready <= o.deadline));
+        assert!(d.inputs.notes.iter().any(|n| n.contains("preparation drawn")));
     }
 }

@@ -249,8 +249,24 @@ fn impossible_values_name_the_key() {
             "scenario.synthetic.width_m",
         ),
         (
-            "scenario.synthetic.couriers_at_noon=4000000000",
-            "scenario.synthetic.couriers_at_noon",
+            "scenario.couriers.couriers_at_noon=4000000000",
+            "scenario.couriers.couriers_at_noon",
+        ),
+        (
+            "scenario.couriers.on_duty_by_hour=[1,2,3]",
+            "scenario.couriers.on_duty_by_hour",
+        ),
+        (
+            "scenario.couriers.on_duty_by_hour=[1,2,3,4,5,6,7,8,9,10,11,-12,13,14,15,16,17,18,19,20,21,22,23,24]",
+            "scenario.couriers.on_duty_by_hour",
+        ),
+        (
+            "scenario.preparation.quantiles_min=[[0.0,nan],[1.0,5.0]]",
+            "scenario.preparation.quantiles_min",
+        ),
+        (
+            "scenario.preparation.mode=\"sometimes\"",
+            "scenario.preparation.mode",
         ),
         (
             "scenario.road_options.max_snap_m=-1",
@@ -291,20 +307,20 @@ fn impossible_values_name_the_key() {
     );
     fails_naming(
         &format!("{MIN}{csv}"),
-        &["scenario.csv.orders_per_courier_at_peak=0"],
-        "scenario.csv.orders_per_courier_at_peak",
+        &["scenario.couriers.orders_per_courier_at_peak=0"],
+        "scenario.couriers.orders_per_courier_at_peak",
         true,
     );
     fails_naming(
         &format!("{MIN}{csv}"),
-        &["scenario.csv.orders_per_courier_at_peak=1e-300"],
-        "scenario.csv.orders_per_courier_at_peak",
+        &["scenario.couriers.orders_per_courier_at_peak=1e-300"],
+        "scenario.couriers.orders_per_courier_at_peak",
         true,
     );
     fails_naming(
         &format!("{MIN}{csv}"),
-        &["scenario.csv.couriers_at_noon=2000000"],
-        "scenario.csv.couriers_at_noon",
+        &["scenario.couriers.couriers_at_noon=2000000"],
+        "scenario.couriers.couriers_at_noon",
         true,
     );
     let weather = "[scenario.weather]\nfile = \"w.csv\"\ndate = \"2013-07-08\"\n";

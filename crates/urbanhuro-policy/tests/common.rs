@@ -11,13 +11,16 @@ pub fn tiny_scenario(seed: u64, rvs: usize) -> Scenario {
         width_m: 4_000.0,
         height_m: 4_000.0,
         orders_per_day: 1_500,
-        couriers_at_noon: 120,
         restaurants: 80,
         hotspots: 6,
         hotspot_spread_m: 800.0,
         ..Default::default()
     };
-    generate(&cfg, 50.0, seed, rvs).expect("valid tiny config")
+    let supply = urbanhuro_data::supply::CourierSupply {
+        couriers_at_noon: Some(120),
+        ..Default::default()
+    };
+    generate(&cfg, &supply, 50.0, seed, rvs).expect("valid tiny config")
 }
 
 /// Simulates `minutes` from 10:00 with the given model.
