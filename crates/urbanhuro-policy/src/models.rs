@@ -175,7 +175,7 @@ pub fn build(kind: ModelKind, cfg: &PolicyConfig, seed: u64) -> Result<Model, Bu
     Ok(match kind {
         ModelKind::HighS => Model {
             name: kind.name().into(),
-            dispatch: Box::new(HighS::new(b.dispatch.clone())),
+            dispatch: Box::new(HighS::new(b.effective_dispatch())),
             routing: Box::new(Tsmtc::new(b.tsmtc.clone())),
         },
         ModelKind::FastD => Model {
@@ -185,17 +185,17 @@ pub fn build(kind: ModelKind, cfg: &PolicyConfig, seed: u64) -> Result<Model, Bu
         },
         ModelKind::JointDs => Model {
             name: kind.name().into(),
-            dispatch: Box::new(JointDs::new(b.dispatch.clone())),
+            dispatch: Box::new(JointDs::new(b.effective_dispatch())),
             routing: Box::new(Reassign::new(b.reassign.clone())),
         },
         ModelKind::LstAlloc => Model {
             name: kind.name().into(),
-            dispatch: Box::new(LstAlloc::new(b.lstalloc.clone(), b.dispatch.clone())),
+            dispatch: Box::new(LstAlloc::new(b.lstalloc.clone(), b.effective_dispatch())),
             routing: Box::new(Sdpr::new(b.sdpr.clone())),
         },
         ModelKind::Ajrp => Model {
             name: kind.name().into(),
-            dispatch: Box::new(Ajrp::new(b.ajrp.clone(), b.dispatch.clone())),
+            dispatch: Box::new(Ajrp::new(b.ajrp.clone(), b.effective_dispatch())),
             routing: Box::new(Sdpr::new(b.sdpr.clone())),
         },
         ModelKind::UrbanhuroKsubmr

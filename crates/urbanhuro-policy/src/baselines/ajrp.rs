@@ -27,7 +27,7 @@
 //!   [`crate::baselines::candidates`].
 //!
 //! Parameters: `[baselines.ajrp]` (`gamma_per_min` = 0.98, `value_radius` = 3 cells) and
-//! `[baselines.dispatch]` (`candidates` = 10, `max_pickup_min` = 20).
+//! `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
 use crate::baselines::candidates::{best_by, dispatch_each, Candidate, DispatchConfig, SlotPlans};
 use serde::{Deserialize, Serialize};

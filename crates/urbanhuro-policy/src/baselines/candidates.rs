@@ -15,7 +15,8 @@
 //! - **Plan-aware estimates**: each candidate's estimated arrival at the pickup and at the
 //!   drop-off is computed after the orders it already holds ([`City::finish_plan`]) *and* after
 //!   the orders given to it earlier in the same slot (served in sequence after its plan).
-//! - **Reach bound**: a candidate whose estimated arrival at the pickup is later than
+//! - **Reach bound** (only under `[baselines] rules = "guarded"`; the paper's rules have none,
+//!   see [`super`]): a candidate whose estimated arrival at the pickup is later than
 //!   `max_pickup_min` minutes from now is skipped, and so is a robot that cannot reach the
 //!   pickup or the drop-off at all (closed cells).
 //! - **No order starves**: when no candidate passes the bound (in any tier a baseline tries, e.g.

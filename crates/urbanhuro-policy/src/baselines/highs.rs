@@ -16,7 +16,7 @@
 //!   coverage the earlier estimated drop-off wins, so in a fully sensed area HighS behaves like a
 //!   nearest-agent rule instead of an arbitrary one.
 //!
-//! Parameters: `[baselines.dispatch]` (`candidates` = 10, `max_pickup_min` = 20).
+//! Parameters: `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
 use crate::baselines::candidates::{
     best_by, dispatch_each, route_gains, DispatchConfig, SlotPlans,

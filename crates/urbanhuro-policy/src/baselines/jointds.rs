@@ -17,7 +17,7 @@
 //!   and tie rules are those of [`crate::baselines::candidates`] (couriers and robots together);
 //!   with no unsensed cell around, every ratio is 0 and the earlier estimated drop-off wins.
 //!
-//! Parameters: `[baselines.dispatch]` (`candidates` = 10, `max_pickup_min` = 20).
+//! Parameters: `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
 use crate::baselines::candidates::{
     best_by, dispatch_each, route_gains, DispatchConfig, SlotPlans,

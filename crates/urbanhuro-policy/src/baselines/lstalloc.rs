@@ -27,7 +27,7 @@
 //! [`crate::baselines::candidates`].
 //!
 //! Parameters: `[baselines.lstalloc]` (`income_weight` = 0.5) and `[baselines.dispatch]`
-//! (`candidates` = 10, `max_pickup_min` = 20).
+//! (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
 use crate::baselines::candidates::{best_by, dispatch_each, Candidate, DispatchConfig, SlotPlans};
 use serde::{Deserialize, Serialize};
