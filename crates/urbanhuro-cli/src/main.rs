@@ -171,8 +171,10 @@ impl RunObserver for Bars {
             seed = r.spec.seed,
             orders = r.outcome.counts.total,
             overdue = m.overdue,
+            overdue_per_hour = format!("{:.1}", m.overdue_per_hour()),
             coverage = m.coverage_cells,
             income_per_hour = format!("{:.2}", m.courier_income_per_hour()),
+            revenue_per_hour = format!("{:.2}", m.courier_revenue_per_hour()),
             wall_s = format!("{:.1}", r.wall_s),
             "run finished"
         );

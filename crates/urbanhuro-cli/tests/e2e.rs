@@ -65,7 +65,7 @@ fn run_writes_every_record_and_conserves_orders() {
         "defaults are filled in"
     );
     let hourly = std::fs::read_to_string(out.path().join("hourly.csv")).unwrap();
-    assert!(hourly.starts_with("model,rvs,seed,hour,overdue,coverage_cells,courier_income_per_hour,orders_created,orders_delivered"));
+    assert!(hourly.starts_with("model,rvs,seed,hour,overdue,coverage_cells,courier_income_per_hour,courier_revenue_per_hour,orders_created,orders_delivered"));
 }
 
 #[test]

@@ -117,7 +117,10 @@ impl Preparation {
             })
         };
         if q.len() < 2 {
-            return bad(format!("needs at least two [p, minutes] knots, got {}", q.len()));
+            return bad(format!(
+                "needs at least two [p, minutes] knots, got {}",
+                q.len()
+            ));
         }
         if !(self.reach_min.is_finite() && self.reach_min >= 0.0) {
             return Err(PreparationError {
@@ -186,9 +189,10 @@ impl Preparation {
             let mut prep = self.minutes_at(r.random::<f64>()).round();
             if self.fit_promise {
                 let trip = grid.octile(o.pickup, o.dropoff) * grid.cell_m / courier_m_per_min;
-                let room = (f64::from(o.deadline - o.created) - trip - service_min - self.reach_min)
-                    .floor()
-                    .max(0.0);
+                let room =
+                    (f64::from(o.deadline - o.created) - trip - service_min - self.reach_min)
+                        .floor()
+                        .max(0.0);
                 if prep > room {
                     prep = room;
                     st.capped += 1;

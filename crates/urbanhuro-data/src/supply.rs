@@ -135,7 +135,9 @@ impl CourierSupply {
         };
         let mut out = [0u32; 24];
         for (o, v) in out.iter_mut().zip(&self.on_duty_by_hour) {
-            *o = (v * scale).round().clamp(0.0, f64::from(MAX_COURIERS_AT_NOON)) as u32;
+            *o = (v * scale)
+                .round()
+                .clamp(0.0, f64::from(MAX_COURIERS_AT_NOON)) as u32;
         }
         out
     }
@@ -233,7 +235,9 @@ mod tests {
     use super::*;
 
     fn on_duty_at(c: &[CourierSpec], minute: u32) -> usize {
-        c.iter().filter(|s| s.on <= minute && minute < s.off).count()
+        c.iter()
+            .filter(|s| s.on <= minute && minute < s.off)
+            .count()
     }
 
     #[test]

@@ -328,7 +328,8 @@ pub fn generate(
 
     // Courier shifts near the shops.
     let peak = per_hour.iter().copied().max().unwrap_or(0);
-    let shop_cells: Vec<urbanhuro_sim::CellId> = shops.iter().map(|&(x, y)| cell_at(x, y)).collect();
+    let shop_cells: Vec<urbanhuro_sim::CellId> =
+        shops.iter().map(|&(x, y)| cell_at(x, y)).collect();
     let couriers = supply.shifts(&grid, &shop_cells, peak, cfg.days, seed);
 
     // Robots.
@@ -370,7 +371,12 @@ mod tests {
         }
     }
 
-    fn gen(cfg: &SyntheticConfig, cell_m: f64, seed: u64, rvs: usize) -> Result<Scenario, SyntheticError> {
+    fn gen(
+        cfg: &SyntheticConfig,
+        cell_m: f64,
+        seed: u64,
+        rvs: usize,
+    ) -> Result<Scenario, SyntheticError> {
         generate(cfg, &supply(), cell_m, seed, rvs)
     }
 
@@ -457,14 +463,9 @@ mod tests {
             width_m: -1.0,
             ..Default::default()
         };
+        assert_eq!(gen(&bad, 50.0, 1, 1).unwrap_err().key, "synthetic.width_m");
         assert_eq!(
-            gen(&bad, 50.0, 1, 1).unwrap_err().key,
-            "synthetic.width_m"
-        );
-        assert_eq!(
-            gen(&SyntheticConfig::default(), 0.0, 1, 1)
-                .unwrap_err()
-                .key,
+            gen(&SyntheticConfig::default(), 0.0, 1, 1).unwrap_err().key,
             "cell_m"
         );
     }

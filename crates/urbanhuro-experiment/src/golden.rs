@@ -39,9 +39,11 @@ pub fn golden_summary(cfg: &ExperimentConfig, jobs: usize) -> anyhow::Result<Str
     Ok(deterministic_summary(&summary_csv(&records)))
 }
 
-/// Compares `actual` with the stored `expected` text, matching rows by (model, rvs, seed);
-/// `Err` lists rows only in one of them and every differing field as
-/// `model,rvs,seed column: expected -> actual` (the first 60 lines, then a count).
+/// Compares `actual` with the stored `expected` text, matching rows by (model, rvs, seed) and
+/// columns by name; `Err` names the columns only in one of them (a stored file from before a
+/// column was added or renamed fails: re-bless it), rows only in one of them and every differing
+/// field of the columns both have as `model,rvs,seed column: expected -> actual` (the first 60
+/// lines, then a count).
 pub fn compare(expected: &str, actual: &str) -> Result<(), String> {
     if expected == actual {
         return Ok(());
@@ -59,18 +61,41 @@ pub fn compare(expected: &str, actual: &str) -> Result<(), String> {
     };
     let ((he, re), (ha, ra)) = (split(expected), split(actual));
     let mut out: Vec<String> = Vec::new();
+    let (cols_e, cols_a): (Vec<&str>, Vec<&str>) =
+        (he.split(',').collect(), ha.split(',').collect());
     if he != ha {
+        let only = |a: &[&str], b: &[&str]| {
+            a.iter()
+                .filter(|c| !b.contains(c))
+                .copied()
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let (gone, new) = (only(&cols_e, &cols_a), only(&cols_a, &cols_e));
         out.push(format!("columns differ:\n  expected {he}\n  actual   {ha}"));
+        if !gone.is_empty() {
+            out.push(format!("  columns missing from this run: {gone}"));
+        }
+        if !new.is_empty() {
+            out.push(format!("  new columns, not in the stored summary: {new}"));
+        }
     }
-    let header: Vec<&str> = ha.split(',').collect();
+    // (index in expected, index in actual, name) of every column both have.
+    let shared: Vec<(usize, usize, &str)> = cols_e
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| cols_a.iter().position(|x| x == c).map(|j| (i, j, *c)))
+        .collect();
     for (key, fe) in &re {
         match ra.iter().find(|(k, _)| k == key) {
             None => out.push(format!("  {key}: row missing from this run")),
             Some((_, fa)) => {
-                for (i, (x, y)) in fe.iter().zip(fa).enumerate() {
+                for &(i, j, col) in &shared {
+                    let (x, y) = (fe.get(i), fa.get(j));
                     if x != y {
-                        let col = header.get(i).copied().unwrap_or("?");
-                        out.push(format!("  {key} {col}: {x} -> {y}"));
+                        let show =
+                            |v: Option<&String>| v.map_or("(none)", |v| v.as_str()).to_string();
+                        out.push(format!("  {key} {col}: {} -> {}", show(x), show(y)));
                     }
                 }
             }
@@ -140,5 +165,25 @@ mod tests {
         assert!(err.contains("fastd,20,1: row missing"), "{err}");
         let err = compare(&da, &format!("{da}highs,20,1,0\n")).unwrap_err();
         assert!(err.contains("highs,20,1: new row"), "{err}");
+    }
+
+    /// Columns are matched by name: a new column is named as such, and the fields of the
+    /// columns both files have are compared where they are, not by position.
+    #[test]
+    fn new_and_moved_columns_are_named_and_shared_ones_compared() {
+        let stored = "model,rvs,seed,overdue,income\nfastd,20,1,3,5.0\n";
+        let now = "model,rvs,seed,income,overdue,overdue_per_hour\nfastd,20,1,4.5,3,1.5\n";
+        let err = compare(stored, now).unwrap_err();
+        assert!(
+            err.contains("new columns, not in the stored summary: overdue_per_hour"),
+            "{err}"
+        );
+        assert!(err.contains("fastd,20,1 income: 5.0 -> 4.5"), "{err}");
+        assert!(!err.contains("overdue: "), "{err}");
+        let err = compare(now, stored).unwrap_err();
+        assert!(
+            err.contains("columns missing from this run: overdue_per_hour"),
+            "{err}"
+        );
     }
 }

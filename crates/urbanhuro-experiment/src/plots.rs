@@ -1,9 +1,11 @@
 //! The paper's figures from records (Sec. IV-B), each as SVG and PNG (plotters; text in DejaVu
 //! Sans embedded from the `dejavu` crate, so no system font is needed):
 //!
-//! * `fig3_overdue_by_hour_rv<N>`: overdue orders by hour per model, morning (7-9), noon (11-13)
-//!   and evening (17-19) peaks shaded (Fig. 3);
-//! * `fig4_income_by_rvs`: courier income per courier-hour by fleet size (Fig. 4);
+//! * `fig3_overdue_by_hour_rv<N>`: overdue orders per hour, hour by hour, per model, morning
+//!   (7-9), noon (11-13) and evening (17-19) peaks shaded (Fig. 3);
+//! * `fig4_income_by_rvs`: courier income as the paper defines it (couriers' Eq. (1) revenue
+//!   minus `sim.overdue_penalty` per courier-held overdue order, per courier-hour; summary.csv's
+//!   `courier_income_per_hour`) by fleet size (Fig. 4);
 //! * `fig5_ablation_{overdue,coverage}_rv<N>`: UrbanHuRo and its ablations by hour (Fig. 5), when
 //!   ablation runs are present;
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
@@ -60,10 +62,13 @@ where
     let e = err(path);
     root.fill(&WHITE).map_err(&e)?;
     let pts = s.series.iter().flat_map(|(_, p)| p.iter());
-    let (mut x0, mut x1, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    // The y axis starts at 0, or lower when a value is negative (courier income after overdue
+    // penalties can be).
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0.0f64);
     for &(x, y) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
+        y0 = y0.min(y);
         y1 = y1.max(y);
     }
     if !x0.is_finite() {
@@ -73,18 +78,19 @@ where
         x1 = x0 + 1.0;
     }
     let y1 = if y1 > 0.0 { y1 * 1.1 } else { 1.0 };
+    let y0 = y0 * 1.1;
     let mut chart = ChartBuilder::on(&root)
         .caption(&s.title, ("sans-serif", 22))
         .margin(14)
         .x_label_area_size(44)
         .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, 0.0..y1)
+        .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(&e)?;
     for &(a, b) in &s.shade {
         if b >= x0 && a <= x1 {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(a.max(x0), 0.0), (b.min(x1), y1)],
+                    [(a.max(x0), y0), (b.min(x1), y1)],
                     RGBColor(235, 235, 235).filled(),
                 )))
                 .map_err(&e)?;
@@ -258,7 +264,7 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
     let rvs = rec.fleet_sizes();
     for &r in &rvs {
         let spec = LineSpec {
-            title: format!("Overdue orders by hour, {r} RVs (peaks shaded)"),
+            title: format!("Overdue orders per hour, {r} RVs (peaks shaded)"),
             x_label: "hour of the day".into(),
             y_label: "overdue orders per hour".into(),
             series: by_hour(rec, &models, r, |h| h.overdue),
@@ -321,9 +327,9 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
         })
         .collect();
     let spec = LineSpec {
-        title: "Average courier income by fleet size".into(),
+        title: "Average courier income (revenue minus overdue penalties) by fleet size".into(),
         x_label: "number of RVs".into(),
-        y_label: "courier income per courier-hour (CNY/h)".into(),
+        y_label: "courier income per courier-hour, after overdue penalties (CNY/h)".into(),
         series: income,
         shade: Vec::new(),
     };

@@ -4,11 +4,20 @@
 //! * `summary.csv`: one row per run. `coverage_cells` = sum over hours of distinct cells sensed in
 //!   the hour by any agent (cell-hours); `coverage_normalized` (C_N) = that of the run divided by
 //!   the `urbanhuro` run of the same fleet size and seed, empty when that run is not in the sweep;
-//!   `courier_income_per_hour` = couriers' Eq. (1) income / courier-hours on duty.
+//!   `overdue` = overdue orders over the whole run window; `courier_income_per_hour` = the
+//!   paper's courier income (Sec. IV-A.3): couriers' Eq. (1) revenue minus `sim.overdue_penalty`
+//!   per overdue order a courier held, per courier-hour on duty.
 //!   Columns after `wall_s` are extra metrics (`overdue_by_couriers`, `overdue_by_rvs`,
-//!   `overdue_unassigned`: who held each overdue order when its deadline passed). `wall_s` is the
-//!   only non-deterministic column.
-//! * `hourly.csv`: one row per run and hour.
+//!   `overdue_unassigned`: who held each overdue order when its deadline passed; and, last, the
+//!   paper's units: `overdue_per_hour` = `overdue` / hours of the run window (`sim.duration_min`
+//!   / 60), Table I's unit; `courier_revenue_per_hour` = couriers' Eq. (1) revenue / courier-hours,
+//!   no penalty; `coverage_ceiling_share` = `coverage_cells` / (cells open to some agent x window
+//!   hours), 1 = saturated). `wall_s` is the only non-deterministic column.
+//! * `hourly.csv`: one row per run and hour: `overdue` (deadlines passed in the hour),
+//!   `coverage_cells` (distinct cells sensed in the hour), `courier_income_per_hour` (the paper's
+//!   income in the hour: revenue minus the penalty of the hour's courier-held overdue orders, per
+//!   courier-hour), `courier_revenue_per_hour` (revenue only), orders created and delivered,
+//!   `rv_coverage_cells`.
 //! * `timing.csv`: per run, dispatch and routing wall time per slot (mean, p50, p99), in ms.
 //! * `heatmap.csv`: per run and block of 10 x 10 cells, the cell-hours sensed (for heat maps).
 //! * `resolved.toml`: the configuration with every default filled in.
@@ -65,6 +74,9 @@ pub const SUMMARY_COLUMNS: &[&str] = &[
     "orders_outside_run",
     "events",
     "event_hash",
+    "overdue_per_hour",
+    "courier_revenue_per_hour",
+    "coverage_ceiling_share",
 ];
 
 /// Columns of `hourly.csv`, in order.
@@ -76,6 +88,7 @@ pub const HOURLY_COLUMNS: &[&str] = &[
     "overdue",
     "coverage_cells",
     "courier_income_per_hour",
+    "courier_revenue_per_hour",
     "orders_created",
     "orders_delivered",
     "rv_coverage_cells",
@@ -199,6 +212,9 @@ fn summary_to<W: std::io::Write>(
             (r.orders_outside_run.0 + r.orders_outside_run.1).to_string(),
             r.outcome.events.to_string(),
             format!("{:016x}", r.outcome.event_hash),
+            format!("{:.4}", m.overdue_per_hour()),
+            format!("{:.4}", m.courier_revenue_per_hour()),
+            format!("{:.4}", m.coverage_ceiling_share()),
         ])
         .map_err(io)?;
     }
@@ -218,6 +234,7 @@ fn write_hourly(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
                 h.overdue.to_string(),
                 h.coverage_cells.to_string(),
                 format!("{:.4}", h.courier_income_per_hour()),
+                format!("{:.4}", h.courier_revenue_per_hour()),
                 h.orders_created.to_string(),
                 h.orders_delivered.to_string(),
                 h.rv_coverage_cells.to_string(),

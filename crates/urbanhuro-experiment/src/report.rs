@@ -1,8 +1,17 @@
 //! The paper's evidence rebuilt from raw records only (Sec. IV-B): Table I as Markdown and LaTeX
-//! (overdue orders, normalized coverage C_N and courier income per model and fleet size; mean over
-//! seeds with the sample standard deviation) and the figures of [`crate::plots`]. `urbanhuro
-//! report <run-dir>` calls [`build_report`] on a directory written by `urbanhuro run`; nothing is
-//! re-simulated.
+//! (per model and fleet size, mean over seeds with the sample standard deviation) and the figures
+//! of [`crate::plots`]. Table I is in the paper's units:
+//!
+//! * overdue orders per hour (the mean over the run's hours, as the paper's Table I), with the
+//!   day's figure (24 x per hour) beside it;
+//! * normalized coverage C_N, with the coverage ceiling share beside it (cell-hours over every
+//!   open cell sensed every hour: near 100 % the coverage figure is saturated);
+//! * courier income as the paper defines it (revenue minus overdue penalties, per courier-hour),
+//!   with the revenue alone beside it.
+//!
+//! `urbanhuro report <run-dir>` calls [`build_report`] on a directory written by `urbanhuro run`
+//! (it needs the `summary.csv` columns `overdue_per_hour`, `courier_revenue_per_hour` and
+//! `coverage_ceiling_share`); nothing is re-simulated.
 
 use crate::records::{HEATMAP_CSV, HOURLY_CSV, SUMMARY_CSV};
 use std::collections::BTreeMap;
@@ -76,8 +85,14 @@ pub struct SummaryRow {
     pub coverage_cells: f64,
     /// C_N when the `urbanhuro` run is present.
     pub coverage_normalized: Option<f64>,
-    /// Courier income per courier-hour.
+    /// Courier income per courier-hour (the paper's: revenue minus overdue penalties).
     pub courier_income_per_hour: f64,
+    /// Overdue orders per hour of the run window (Table I's unit).
+    pub overdue_per_hour: f64,
+    /// Couriers' Eq. (1) revenue per courier-hour (no penalty).
+    pub courier_revenue_per_hour: f64,
+    /// Cell-hours sensed / (cells open to some agent x window hours).
+    pub coverage_ceiling_share: f64,
 }
 
 /// One row of `hourly.csv`.
@@ -190,6 +205,9 @@ impl Records {
                     Some(field(&p, line, row, "coverage_normalized")?)
                 },
                 courier_income_per_hour: field(&p, line, row, "courier_income_per_hour")?,
+                overdue_per_hour: field(&p, line, row, "overdue_per_hour")?,
+                courier_revenue_per_hour: field(&p, line, row, "courier_revenue_per_hour")?,
+                coverage_ceiling_share: field(&p, line, row, "coverage_ceiling_share")?,
             });
         }
         let p = dir.join(HOURLY_CSV);
@@ -260,10 +278,25 @@ pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
     Some((mean, sd))
 }
 
-/// The three metric blocks of Table I.
-pub const TABLE1_METRICS: [&str; 3] = ["Overdue Orders", "Coverage (C_N)", "Courier Income"];
+/// The three metric blocks of Table I (each cell: the metric, and in parentheses the figure the
+/// header's parentheses name).
+pub const TABLE1_METRICS: [&str; 3] = [
+    "Overdue Orders per hour (per day)",
+    "Coverage C_N (ceiling share)",
+    "Courier Income (revenue)",
+];
 
-/// Per (model, fleet size, metric): the values over seeds.
+/// [`table1_cells`] key of the coverage ceiling share (shown beside C_N).
+pub const TABLE1_CEILING_SHARE: usize = 3;
+/// [`table1_cells`] key of the courier revenue per courier-hour (shown beside the income).
+pub const TABLE1_REVENUE: usize = 4;
+
+/// The notes under Table I: what each cell is, in plain units.
+pub const TABLE1_NOTES: &str = "Overdue orders: per hour (the mean over the run's hours, as the paper's Table I); in parentheses per day (24 x per hour: the day's total for a one-day run). C_N: coverage (cell-hours, all agents) / UrbanHuRo's on the same seed and fleet; in parentheses the coverage ceiling share, cell-hours / (cells open to some agent x hours of the run): near 100% every cell is sensed every hour and coverage cannot tell models apart. Courier income: the paper's (Sec. IV-A.3), couriers' Eq. (1) revenue minus `sim.overdue_penalty` (see resolved.toml; default 10) per overdue order a courier held, per courier-hour on duty, in CNY per hour; in parentheses the revenue alone per courier-hour.";
+
+/// Per (model, fleet size, metric): the values over seeds. Metrics 0-2 are
+/// [`TABLE1_METRICS`] (overdue per hour, C_N, courier income); [`TABLE1_CEILING_SHARE`] and
+/// [`TABLE1_REVENUE`] are the figures shown beside C_N and the income.
 pub fn table1_cells(rec: &Records) -> BTreeMap<(String, u64, usize), Vec<f64>> {
     let mut cells: BTreeMap<(String, u64, usize), Vec<f64>> = BTreeMap::new();
     for r in &rec.summary {
@@ -273,29 +306,53 @@ pub fn table1_cells(rec: &Records) -> BTreeMap<(String, u64, usize), Vec<f64>> {
                 .or_default()
                 .push(v);
         };
-        push(0, r.overdue);
+        push(0, r.overdue_per_hour);
         if let Some(cn) = r.coverage_normalized {
             push(1, cn);
         }
         push(2, r.courier_income_per_hour);
+        push(TABLE1_CEILING_SHARE, r.coverage_ceiling_share);
+        push(TABLE1_REVENUE, r.courier_revenue_per_hour);
     }
     cells
 }
 
-fn fmt_cell(v: Option<&Vec<f64>>, metric: usize, tex: bool) -> String {
-    let Some((m, sd)) = v.and_then(|v| mean_sd(v)) else {
-        return if tex { "--".into() } else { "–".into() };
+/// One cell of Table I: metric `metric` of (model, fleet size), mean ± sd over seeds, and in
+/// parentheses the figure its header names (per day, ceiling share, revenue).
+fn fmt_cell(
+    cells: &BTreeMap<(String, u64, usize), Vec<f64>>,
+    model: &str,
+    rvs: u64,
+    metric: usize,
+    tex: bool,
+) -> String {
+    let get = |k: usize| cells.get(&(model.to_string(), rvs, k));
+    let mean = |k: usize| get(k).and_then(|v| mean_sd(v)).map(|(m, _)| m);
+    let main = match get(metric).and_then(|v| mean_sd(v).map(|ms| (ms, v.len()))) {
+        None => (if tex { "--" } else { "–" }).to_string(),
+        Some(((m, sd), n)) => {
+            let pm = if tex { " $\\pm$ " } else { " ± " };
+            let (a, b) = match metric {
+                0 => (format!("{m:.1}"), format!("{sd:.1}")),
+                _ => (format!("{m:.2}"), format!("{sd:.2}")),
+            };
+            if n > 1 {
+                format!("{a}{pm}{b}")
+            } else {
+                a
+            }
+        }
     };
-    let n = v.map_or(0, |v| v.len());
-    let pm = if tex { " $\\pm$ " } else { " ± " };
-    let (a, b) = match metric {
-        0 => (format!("{m:.0}"), format!("{sd:.0}")),
-        _ => (format!("{m:.2}"), format!("{sd:.2}")),
+    let pct = if tex { "\\%" } else { "%" };
+    let side = match metric {
+        0 => mean(0).map(|m| format!("{:.0}/day", 24.0 * m)),
+        1 => mean(TABLE1_CEILING_SHARE).map(|c| format!("{:.1}{pct}", 100.0 * c)),
+        2 => mean(TABLE1_REVENUE).map(|r| format!("{r:.2}")),
+        _ => None,
     };
-    if n > 1 {
-        format!("{a}{pm}{b}")
-    } else {
-        a
+    match side {
+        Some(x) => format!("{main} ({x})"),
+        None => main,
     }
 }
 
@@ -305,7 +362,7 @@ pub fn table1_markdown(rec: &Records, title: &str) -> String {
     let rvs = rec.fleet_sizes();
     let seeds: std::collections::BTreeSet<u64> = rec.summary.iter().map(|r| r.seed).collect();
     let mut s = format!(
-        "# Table I: overall comparison ({title})\n\nMean over {} seed(s) {:?}, ± the sample standard deviation. Overdue orders: per run (whole simulated window). C_N: coverage (cell-hours, all agents) / UrbanHuRo's on the same seed and fleet. Courier income: Eq. (1) income per courier-hour on duty.\n\n",
+        "# Table I: overall comparison ({title})\n\nMean over {} seed(s) {:?}, ± the sample standard deviation. {TABLE1_NOTES}\n\n",
         seeds.len(),
         seeds
     );
@@ -324,10 +381,7 @@ pub fn table1_markdown(rec: &Records, title: &str) -> String {
         s.push_str(&format!("| {} |", display_name(&model)));
         for k in 0..TABLE1_METRICS.len() {
             for &r in &rvs {
-                s.push_str(&format!(
-                    " {} |",
-                    fmt_cell(cells.get(&(model.clone(), r, k)), k, false)
-                ));
+                s.push_str(&format!(" {} |", fmt_cell(&cells, &model, r, k, false)));
             }
         }
         s.push('\n');
@@ -344,6 +398,15 @@ pub fn table1_latex(rec: &Records, title: &str) -> String {
     s.push_str(&format!(
         "% Table I rebuilt by `urbanhuro report` ({title}); needs \\usepackage{{booktabs}}\n"
     ));
+    let seeds: std::collections::BTreeSet<u64> = rec.summary.iter().map(|r| r.seed).collect();
+    let notes = format!(
+        "Mean over {} seed(s) {:?}, +- the sample standard deviation. {TABLE1_NOTES}",
+        seeds.len(),
+        seeds
+    );
+    for line in wrap(&notes, 96) {
+        s.push_str(&format!("% {line}\n"));
+    }
     s.push_str("\\begin{tabular}{c|");
     for i in 0..TABLE1_METRICS.len() {
         s.push_str(&"c".repeat(n));
@@ -379,16 +442,32 @@ pub fn table1_latex(rec: &Records, title: &str) -> String {
         ));
         for k in 0..TABLE1_METRICS.len() {
             for &r in &rvs {
-                s.push_str(&format!(
-                    " & {}",
-                    fmt_cell(cells.get(&(model.clone(), r, k)), k, true)
-                ));
+                s.push_str(&format!(" & {}", fmt_cell(&cells, &model, r, k, true)));
             }
         }
         s.push_str(" \\\\\n");
     }
     s.push_str("\\hline\n\\end{tabular}\n");
     s
+}
+
+/// `text` in lines of at most about `width` characters, broken at spaces.
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for w in text.split_whitespace() {
+        if !line.is_empty() && line.len() + 1 + w.len() > width {
+            out.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(w);
+    }
+    if !line.is_empty() {
+        out.push(line);
+    }
+    out
 }
 
 /// Rebuilds every table and plot of a run directory from its records; returns the files written.

@@ -60,8 +60,8 @@ use urbanhuro_data::eleme::{self, ElemeOptions};
 use urbanhuro_data::mdrplib::{self, MdrpFee, MdrpOptions};
 use urbanhuro_data::osm;
 use urbanhuro_data::overrides::SimOverrides;
-use urbanhuro_data::report::LoadReport;
 use urbanhuro_data::preparation::Preparation;
+use urbanhuro_data::report::LoadReport;
 use urbanhuro_data::supply::CourierSupply;
 use urbanhuro_data::synthetic::SyntheticConfig;
 use urbanhuro_data::weather::{self, WeatherOptions, WeatherSeries};
@@ -912,9 +912,18 @@ mod tests {
         // By default the synthetic city (no ready times of its own) gets drawn preparation.
         let d = build_scenario_with_report(&cfg(city), 4, 6).unwrap();
         assert_eq!(d.scenario.couriers, direct.couriers);
-        let waits = d.scenario.orders.iter().filter(|o| o.ready > o.created).count();
+        let waits = d
+            .scenario
+            .orders
+            .iter()
+            .filter(|o| o.ready > o.created)
+            .count();
         assert!(waits > 200, "{waits} of 300 orders wait for their food");
         assert!(d.scenario.orders.iter().all(|o| o.ready <= o.deadline));
-        assert!(d.inputs.notes.iter().any(|n| n.contains("preparation drawn")));
+        assert!(d
+            .inputs
+            .notes
+            .iter()
+            .any(|n| n.contains("preparation drawn")));
     }
 }

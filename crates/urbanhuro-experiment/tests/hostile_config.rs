@@ -265,8 +265,12 @@ fn impossible_values_name_the_key() {
             "scenario.preparation.quantiles_min",
         ),
         (
-            "scenario.preparation.mode=\"sometimes\"",
-            "scenario.preparation.mode",
+            "scenario.preparation.reach_min=-1",
+            "scenario.preparation.reach_min",
+        ),
+        (
+            "sim.overdue_penalty=nan",
+            "sim.overdue_penalty",
         ),
         (
             "scenario.road_options.max_snap_m=-1",
@@ -279,6 +283,13 @@ fn impossible_values_name_the_key() {
     ];
     for (set, key) in exact {
         fails_naming(MIN, &[set], key, true);
+    }
+    // Unknown names of a choice: serde's error, which names the key.
+    for (set, key) in [
+        ("scenario.preparation.mode=\"sometimes\"", "scenario.preparation.mode"),
+        ("baselines.rules=\"strict\"", "baselines.rules"),
+    ] {
+        fails_naming(MIN, &[set], key, false);
     }
     // Two keys together.
     fails_naming(

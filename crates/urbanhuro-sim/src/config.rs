@@ -37,6 +37,11 @@ pub struct SimConfig {
     /// can be a few sub-steps off a straight line and drop-offs land in whole slots, so a plan
     /// with zero margin was late by under a minute now and then. 0 gives the spec's plain mask.
     pub rv_mask_margin_min: f64,
+    /// Overdue penalty of the courier income metric (paper Sec. IV-A.3: "total revenue from
+    /// assigned orders minus overdue penalties", size not given): subtracted from the couriers'
+    /// Eq. (1) revenue once per order a courier held when its deadline passed undelivered (spec
+    /// section 4's `penalty`, 10). A metric only: it changes no decision and no event.
+    pub overdue_penalty: f64,
 }
 
 impl Default for SimConfig {
@@ -54,6 +59,7 @@ impl Default for SimConfig {
             late_discount: 0.98,
             sensing_memory_min: 60,
             rv_mask_margin_min: 1.0,
+            overdue_penalty: 10.0,
         }
     }
 }
@@ -154,6 +160,11 @@ impl SimConfig {
             "sim.rv_mask_margin_min",
             "must be a finite number of minutes >= 0",
         )?;
+        check(
+            self.overdue_penalty.is_finite() && self.overdue_penalty >= 0.0,
+            "sim.overdue_penalty",
+            "must be a finite number >= 0",
+        )?;
         Ok(())
     }
 }
@@ -171,5 +182,31 @@ impl RewardConfig {
             "reward.penalty_per_order",
             "must be a finite number >= 0",
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The income metric's penalty defaults to spec section 4's `penalty` and must be a finite
+    /// number >= 0; a bad one names its key.
+    #[test]
+    fn overdue_penalty_is_validated_by_key() {
+        assert_eq!(SimConfig::default().overdue_penalty, 10.0);
+        for ok in [0.0, 2.5] {
+            let c = SimConfig {
+                overdue_penalty: ok,
+                ..Default::default()
+            };
+            assert_eq!(c.validate(), Ok(()));
+        }
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            let c = SimConfig {
+                overdue_penalty: bad,
+                ..Default::default()
+            };
+            assert_eq!(c.validate().unwrap_err().key, "sim.overdue_penalty");
+        }
     }
 }

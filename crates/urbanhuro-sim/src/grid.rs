@@ -257,6 +257,23 @@ impl Grid {
         }
     }
 
+    /// Whether some agent (a courier or a robot) may be in `c`: the cells a coverage figure can
+    /// reach at most (the denominator of `RunMetrics::coverage_ceiling_share`). Today every cell
+    /// of the grid is open to couriers (they use the open grid, or roads with off-road moves), so
+    /// this is true for every cell; a grid whose cells can be closed to everybody (the block
+    /// cells of a street lattice) changes this one function.
+    #[inline]
+    pub fn open_to_any(&self, c: CellId) -> bool {
+        (c as usize) < self.len()
+    }
+
+    /// Number of cells for which [`Grid::open_to_any`] holds.
+    pub fn cells_open_to_any(&self) -> u64 {
+        (0..self.len() as CellId)
+            .filter(|&c| self.open_to_any(c))
+            .count() as u64
+    }
+
     /// True when some cell is closed to robots.
     pub fn has_closed_cells(&self) -> bool {
         self.rv_open.as_ref().is_some_and(|v| v.iter().any(|o| !o))

@@ -5,7 +5,16 @@
 //! * sensing coverage: distinct cells sensed in each hour (by any agent; robots alone are kept
 //!   too), summed over hours for the run total (`coverage_cells`, cell-hours) and distinct over
 //!   the whole run (`coverage_cells_distinct`);
-//! * average courier income: Eq. (1) rewards of couriers' deliveries / courier-hours on duty;
+//! * courier revenue: Eq. (1) rewards of couriers' deliveries / courier-hours on duty
+//!   ([`RunMetrics::courier_revenue_per_hour`]);
+//! * average courier income as the paper defines it (Sec. IV-A.3: "total revenue from assigned
+//!   orders minus overdue penalties"): couriers' Eq. (1) revenue minus `sim.overdue_penalty` per
+//!   overdue order a courier held, per courier-hour on duty
+//!   ([`RunMetrics::courier_income_per_hour`]);
+//! * the paper's units: overdue orders per hour of the run window
+//!   ([`RunMetrics::overdue_per_hour`], Table I's unit), and coverage cell-hours as a share of
+//!   their ceiling, every cell open to some agent sensed in every hour of the window
+//!   ([`RunMetrics::coverage_ceiling_share`]; 1 = saturated);
 //! * delivered by couriers vs robots, mean delay, robot idle share.
 
 use crate::events::{AgentIdx, Event};
@@ -22,8 +31,12 @@ pub struct HourMetrics {
     pub coverage_cells: u64,
     /// Distinct cells sensed in the hour by robots.
     pub rv_coverage_cells: u64,
-    /// Eq. (1) rewards earned by couriers in the hour.
-    pub courier_income: f64,
+    /// Eq. (1) rewards earned by couriers in the hour (revenue, before overdue penalties).
+    pub courier_revenue: f64,
+    /// Of the hour's overdue orders, those held by a courier when the deadline passed.
+    pub overdue_by_couriers: u64,
+    /// Penalty per courier-held overdue order (`sim.overdue_penalty`) for the income metric.
+    pub overdue_penalty: f64,
     /// Courier-minutes on duty in the hour.
     pub courier_minutes: u64,
     /// Orders created in the hour.
@@ -32,14 +45,28 @@ pub struct HourMetrics {
     pub orders_delivered: u64,
 }
 
+/// `amount` per courier-hour of `courier_minutes` (0 with no courier on duty).
+fn per_courier_hour(amount: f64, courier_minutes: u64) -> f64 {
+    if courier_minutes == 0 {
+        0.0
+    } else {
+        amount / (courier_minutes as f64 / 60.0)
+    }
+}
+
 impl HourMetrics {
-    /// Courier income per courier-hour on duty.
+    /// Couriers' Eq. (1) revenue in the hour per courier-hour on duty (no overdue penalty).
+    pub fn courier_revenue_per_hour(&self) -> f64 {
+        per_courier_hour(self.courier_revenue, self.courier_minutes)
+    }
+
+    /// Courier income as the paper defines it, in the hour: (couriers' Eq. (1) revenue minus
+    /// `overdue_penalty` per overdue order a courier held) per courier-hour on duty.
     pub fn courier_income_per_hour(&self) -> f64 {
-        if self.courier_minutes == 0 {
-            0.0
-        } else {
-            self.courier_income / (self.courier_minutes as f64 / 60.0)
-        }
+        per_courier_hour(
+            self.courier_revenue - self.overdue_penalty * self.overdue_by_couriers as f64,
+            self.courier_minutes,
+        )
     }
 }
 
@@ -68,8 +95,8 @@ pub struct RunMetrics {
     pub rv_coverage_cells: u64,
     /// Distinct cells sensed over the run.
     pub coverage_cells_distinct: u64,
-    /// Courier income (Eq. 1) over the run.
-    pub courier_income: f64,
+    /// Couriers' Eq. (1) revenue over the run (before overdue penalties).
+    pub courier_revenue: f64,
     /// Courier-minutes on duty.
     pub courier_minutes: u64,
     /// Deliveries by couriers.
@@ -84,6 +111,12 @@ pub struct RunMetrics {
     pub rv_idle: u64,
     /// Decisions rejected by the simulator.
     pub rejected: u64,
+    /// Penalty per courier-held overdue order (`sim.overdue_penalty`) for the income metric.
+    pub overdue_penalty: f64,
+    /// Minutes of the run window (`sim.duration_min`): the hours the per-hour rates divide by.
+    pub window_min: u64,
+    /// Cells open to some agent ([`crate::Grid::open_to_any`]), counted once per run.
+    pub open_cells: u64,
 }
 
 impl RunMetrics {
@@ -92,12 +125,47 @@ impl RunMetrics {
         self.orders_created - self.delivered_on_time - self.delivered_late - self.cancelled
     }
 
-    /// Courier income per courier-hour on duty.
+    /// Couriers' Eq. (1) revenue per courier-hour on duty (no overdue penalty).
+    pub fn courier_revenue_per_hour(&self) -> f64 {
+        per_courier_hour(self.courier_revenue, self.courier_minutes)
+    }
+
+    /// Courier income as the paper defines it (Sec. IV-A.3): (couriers' Eq. (1) revenue minus
+    /// `overdue_penalty` per overdue order a courier held when its deadline passed) per
+    /// courier-hour on duty.
     pub fn courier_income_per_hour(&self) -> f64 {
-        if self.courier_minutes == 0 {
-            0.0
+        per_courier_hour(
+            self.courier_revenue - self.overdue_penalty * self.overdue_by_couriers as f64,
+            self.courier_minutes,
+        )
+    }
+
+    /// Hours of the run window (`window_min / 60`, fractional for a window of part hours).
+    pub fn window_hours(&self) -> f64 {
+        self.window_min as f64 / 60.0
+    }
+
+    /// Overdue orders per hour of the run window: the mean over the run's hours, Table I's unit
+    /// (0 for an empty window).
+    pub fn overdue_per_hour(&self) -> f64 {
+        let h = self.window_hours();
+        if h > 0.0 {
+            self.overdue as f64 / h
         } else {
-            self.courier_income / (self.courier_minutes as f64 / 60.0)
+            0.0
+        }
+    }
+
+    /// Coverage cell-hours over their ceiling: every cell open to some agent sensed in every
+    /// hour of the window (`coverage_cells / (open_cells * window_hours)`; 0 when either is 0).
+    /// Near 1 the coverage figure is saturated and cannot tell models apart. Cell-hours count
+    /// clock hours, so a window that starts or ends mid-hour can go a little above 1.
+    pub fn coverage_ceiling_share(&self) -> f64 {
+        let ceiling = self.open_cells as f64 * self.window_hours();
+        if ceiling > 0.0 {
+            self.coverage_cells as f64 / ceiling
+        } else {
+            0.0
         }
     }
 
@@ -132,6 +200,7 @@ pub struct MetricsCollector {
     cell_hour_rv: Vec<u32>,
     cell_ever: Vec<bool>,
     deadline_of: Vec<u32>,
+    overdue_penalty: f64,
     heat: HeatMap,
     grid_width: u32,
 }
@@ -151,16 +220,22 @@ pub struct HeatMap {
 }
 
 impl MetricsCollector {
-    /// A collector for a run of the simulator whose city is `city` (its couriers, grid and
-    /// every order's deadline).
+    /// A collector for a run of the simulator whose city is `city` (its couriers, grid, every
+    /// order's deadline and its `[sim]` parameters).
     pub fn for_city(city: &crate::City) -> MetricsCollector {
         let deadlines = city.orders.iter().map(|o| o.spec.deadline).collect();
-        MetricsCollector::new(city.n_couriers, &city.grid, deadlines)
+        MetricsCollector::new(city.n_couriers, &city.grid, deadlines, &city.cfg)
     }
 
-    /// A collector for a run with `n_couriers` couriers over `n_cells` cells; `deadlines[o]` is
-    /// each order's deadline (to split on-time from late deliveries).
-    pub fn new(n_couriers: usize, grid: &crate::Grid, deadlines: Vec<u32>) -> MetricsCollector {
+    /// A collector for a run with `n_couriers` couriers over `grid`; `deadlines[o]` is each
+    /// order's deadline (to split on-time from late deliveries); `cfg` gives the run window
+    /// (`duration_min`) and the income metric's `overdue_penalty`.
+    pub fn new(
+        n_couriers: usize,
+        grid: &crate::Grid,
+        deadlines: Vec<u32>,
+        cfg: &crate::SimConfig,
+    ) -> MetricsCollector {
         let n_cells = grid.len();
         let (bw, bh) = (
             grid.width.div_ceil(HEAT_BLOCK),
@@ -174,7 +249,13 @@ impl MetricsCollector {
             },
             grid_width: grid.width,
             n_couriers: n_couriers as u32,
-            run: RunMetrics::default(),
+            run: RunMetrics {
+                overdue_penalty: cfg.overdue_penalty,
+                window_min: u64::from(cfg.duration_min),
+                open_cells: grid.cells_open_to_any(),
+                ..RunMetrics::default()
+            },
+            overdue_penalty: cfg.overdue_penalty,
             hours: Vec::new(),
             cell_hour: vec![0; n_cells],
             cell_hour_rv: vec![0; n_cells],
@@ -191,6 +272,7 @@ impl MetricsCollector {
             for hh in first..=h {
                 self.hours.push(HourMetrics {
                     hour: hh,
+                    overdue_penalty: self.overdue_penalty,
                     ..Default::default()
                 });
             }
@@ -232,24 +314,27 @@ impl MetricsCollector {
                     let courier = self.is_courier(agent);
                     if courier {
                         self.run.delivered_by_couriers += 1;
-                        self.run.courier_income += reward;
+                        self.run.courier_revenue += reward;
                     } else {
                         self.run.delivered_by_rvs += 1;
                     }
                     let hm = self.hour(t);
                     hm.orders_delivered += 1;
                     if courier {
-                        hm.courier_income += reward;
+                        hm.courier_revenue += reward;
                     }
                 }
                 Event::OrderOverdue { t, agent, .. } => {
+                    let by_courier = agent.is_some_and(|a| self.is_courier(a));
                     match agent {
                         None => self.run.overdue_unassigned += 1,
-                        Some(a) if self.is_courier(a) => self.run.overdue_by_couriers += 1,
+                        Some(_) if by_courier => self.run.overdue_by_couriers += 1,
                         Some(_) => self.run.overdue_by_rvs += 1,
                     }
                     self.run.overdue += 1;
-                    self.hour(t).overdue += 1;
+                    let hm = self.hour(t);
+                    hm.overdue += 1;
+                    hm.overdue_by_couriers += u64::from(by_courier);
                 }
                 Event::OrderCancelled { .. } => self.run.cancelled += 1,
                 Event::Sensed { t, agent, cell, .. } => {
@@ -318,7 +403,7 @@ mod tests {
     fn overdue_orders_are_split_by_holder() {
         let grid = crate::Grid::open(4, 4, 50.0);
         // Two couriers (agents 0 and 1), robots from agent 2 on; four orders.
-        let mut m = MetricsCollector::new(2, &grid, vec![5, 5, 5, 5]);
+        let mut m = MetricsCollector::new(2, &grid, vec![5, 5, 5, 5], &crate::SimConfig::default());
         let overdue = |order, agent| Event::OrderOverdue { t: 5, order, agent };
         m.observe(&[
             overdue(0, Some(1)),
@@ -337,5 +422,150 @@ mod tests {
             (1, 2, 1)
         );
         assert_eq!(m.hours()[0].overdue, 4);
+        assert_eq!(m.hours()[0].overdue_by_couriers, 1);
+    }
+
+    /// A 2-hour run with one courier (agent 0; agent 1 is a robot): one delivery worth 7 by the
+    /// courier in hour 0, and one slot in each hour with 60 couriers on duty, so 60
+    /// courier-minutes per hour and 2 courier-hours in all; then `extra`.
+    fn two_courier_hours(extra: &[Event], penalty: f64) -> MetricsCollector {
+        let grid = crate::Grid::open(4, 4, 50.0);
+        let cfg = crate::SimConfig {
+            duration_min: 120,
+            overdue_penalty: penalty,
+            ..Default::default()
+        };
+        let mut m = MetricsCollector::new(1, &grid, vec![5, 5], &cfg);
+        let slot = |t| Event::SlotEnded {
+            t,
+            couriers_on_duty: 60,
+            rv_moves: 0,
+            rv_idle: 0,
+        };
+        m.observe(&[
+            Event::OrderDelivered {
+                t: 3,
+                order: 0,
+                agent: 0,
+                at: 3,
+                delay_min: 0,
+                reward: 7.0,
+            },
+            slot(10),
+            slot(70),
+        ]);
+        m.observe(extra);
+        m
+    }
+
+    /// A courier-held overdue order lowers the income by exactly penalty / courier-hours and
+    /// leaves the revenue alone; a robot-held or unassigned one changes neither.
+    #[test]
+    fn courier_held_overdue_costs_the_penalty_per_courier_hour() {
+        let penalty = 10.0;
+        let base = two_courier_hours(&[], penalty);
+        let r0 = base.run().clone();
+        assert_eq!(r0.courier_minutes, 120);
+        assert_eq!(r0.courier_revenue_per_hour(), 7.0 / 2.0);
+        assert_eq!(r0.courier_income_per_hour(), r0.courier_revenue_per_hour());
+        let late = two_courier_hours(
+            &[Event::OrderOverdue {
+                t: 65,
+                order: 1,
+                agent: Some(0),
+            }],
+            penalty,
+        );
+        let r1 = late.run();
+        assert_eq!(r1.courier_revenue_per_hour(), r0.courier_revenue_per_hour());
+        assert_eq!(
+            r1.courier_income_per_hour(),
+            r0.courier_income_per_hour() - penalty / 2.0
+        );
+        // Per hour: hour 1 (60 courier-minutes) holds the overdue order, hour 0 does not.
+        let (h0, h1) = (&late.hours()[0], &late.hours()[1]);
+        assert_eq!((h0.overdue_by_couriers, h1.overdue_by_couriers), (0, 1));
+        assert_eq!(h0.courier_income_per_hour(), 7.0);
+        assert_eq!(h1.courier_revenue_per_hour(), 0.0);
+        assert_eq!(h1.courier_income_per_hour(), -penalty);
+        // A robot (agent 1 here: one courier) or nobody holding it costs the couriers nothing.
+        for agent in [Some(1), None] {
+            let other = two_courier_hours(
+                &[Event::OrderOverdue {
+                    t: 65,
+                    order: 1,
+                    agent,
+                }],
+                penalty,
+            );
+            assert_eq!(
+                other.run().courier_income_per_hour(),
+                r0.courier_income_per_hour()
+            );
+        }
+        // Penalty 0 gives the revenue back.
+        let free = two_courier_hours(
+            &[Event::OrderOverdue {
+                t: 65,
+                order: 1,
+                agent: Some(0),
+            }],
+            0.0,
+        );
+        assert_eq!(
+            free.run().courier_income_per_hour(),
+            free.run().courier_revenue_per_hour()
+        );
+    }
+
+    /// Overdue per hour is the run's overdue orders over the window's hours; the ceiling share
+    /// divides cell-hours by open cells x window hours.
+    #[test]
+    fn overdue_per_hour_is_overdue_over_window_hours() {
+        let grid = crate::Grid::open(4, 4, 50.0);
+        let cfg = crate::SimConfig {
+            duration_min: 90,
+            ..Default::default()
+        };
+        let mut m = MetricsCollector::new(1, &grid, vec![5; 3], &cfg);
+        m.observe(&[
+            Event::OrderOverdue {
+                t: 5,
+                order: 0,
+                agent: None,
+            },
+            Event::OrderOverdue {
+                t: 61,
+                order: 1,
+                agent: Some(0),
+            },
+            Event::OrderOverdue {
+                t: 62,
+                order: 2,
+                agent: Some(1),
+            },
+        ]);
+        let r = m.run();
+        assert_eq!(r.window_min, 90);
+        assert_eq!(r.overdue, 3);
+        assert_eq!(r.overdue_per_hour(), 3.0 / 1.5);
+        assert_eq!(r.open_cells, 16);
+        assert_eq!(r.coverage_ceiling_share(), 0.0);
+        m.observe(&[
+            Event::Sensed {
+                t: 1,
+                agent: 0,
+                cell: 3,
+                fresh: true,
+            },
+            Event::Sensed {
+                t: 70,
+                agent: 0,
+                cell: 3,
+                fresh: true,
+            },
+        ]);
+        assert_eq!(m.run().coverage_cells, 2);
+        assert_eq!(m.run().coverage_ceiling_share(), 2.0 / (16.0 * 1.5));
     }
 }
