@@ -13,13 +13,14 @@
 //!   in paper-regime.md, the tails measured on the same files), with 0 at p0 and 90 at p100 (the
 //!   largest there is 147; the end is cut at the benchmark's maximum click-to-door).
 //! * `fit_promise = true` (default): a platform promises what it can meet, so a drawn
-//!   preparation is capped at the promised duration minus `reach_min` (default 15: minutes kept
+//!   preparation is capped at the promised duration minus `reach_min` (default 17: minutes kept
 //!   for a courier to reach the shop), the direct trip (octile cells at
 //!   `sim.courier_speed_m_per_min`) and the two service times; never below 0. The number of
-//!   orders capped is reported. `false` keeps the draw as it is. `reach_min` is the parameter
-//!   the default city was calibrated with (FastD at 1,000 robots, evaluation seeds 101-110:
-//!   78.2 overdue orders per hour with 0, 25.4 with 10, 15.8 with 15, 11.5 with 20; the README's
-//!   calibration table); with it the mean preparation of the default day is 12.1 minutes.
+//!   orders capped is reported. `false` keeps the draw as it is. `reach_min` is one of the two
+//!   parameters the default city was calibrated with, beside `sim.courier_speed_m_per_min`
+//!   (FastD at 1,000 robots on the default streets at 350 m/min, evaluation seeds 101-110: 18.7
+//!   overdue orders per hour with 15, 15.8 with 17, 12.8 with 20; the README's calibration
+//!   table); with it the mean preparation of the default day is 11.5 minutes.
 //! * Random stream [`PREPARATION_STREAM`] of the seed, one draw per order in order index: the
 //!   same seed gives the same ready times, and changing another part of the scenario never
 //!   shifts them.
@@ -79,7 +80,7 @@ impl Default for Preparation {
             mode: PreparationMode::Auto,
             quantiles_min: MDRPLIB_QUANTILES.to_vec(),
             fit_promise: true,
-            reach_min: 15.0,
+            reach_min: 17.0,
         }
     }
 }

@@ -167,7 +167,8 @@ impl CourierSupply {
     }
 }
 
-/// A cell near `c`: a normal offset of sd `sd_m` metres per axis, clamped to the grid.
+/// A cell near `c`: a normal offset of sd `sd_m` metres per axis, clamped to the grid, moved to
+/// the nearest street on a street lattice.
 pub fn near_cell(grid: &Grid, c: CellId, sd_m: f64, r: &mut ChaCha8Rng) -> CellId {
     let (x, y) = grid.xy(c);
     let dx = (normal(r) * sd_m / grid.cell_m).round() as i32;
@@ -178,7 +179,7 @@ pub fn near_cell(grid: &Grid, c: CellId, sd_m: f64, r: &mut ChaCha8Rng) -> CellI
     let cy = y
         .saturating_add(dy)
         .clamp(0, (grid.height as i32 - 1).max(0));
-    grid.cell(cx, cy).unwrap_or(c)
+    grid.nearest_street(grid.cell(cx, cy).unwrap_or(c))
 }
 
 /// A standard normal draw (Box-Muller: two lines, no crate needed).

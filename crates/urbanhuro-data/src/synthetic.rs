@@ -2,7 +2,15 @@
 //! statistics of a real one-day Ele.me export for central Shanghai listed in
 //! `shared/data/README.md`). Fully determined by its seed; needs no data file.
 //!
-//! * City: a `width_m x height_m` box (default 20 km x 20 km), every cell open to robots.
+//! * City: a `width_m x height_m` box (default 20 km x 20 km) with a generated street network:
+//!   a lattice of streets one cell wide every `street_spacing_m` (default 200 m, 4 cells: blocks
+//!   of 150 m x 150 m between them), [`urbanhuro_sim::StreetLattice`]. Couriers and robots move
+//!   only on street cells, along the streets (no diagonal moves); blocks are entered by nobody and
+//!   so are not sensed (the sensed city is its streets). At 200 m, 43.75 % of the cells of the
+//!   default box are streets. `street_spacing_m = 0` gives the open grid (every cell open to
+//!   every agent, octile moves) of earlier versions. Every pickup, drop-off and courier start is
+//!   moved to the nearest street cell (a door is on a street); robots start uniformly over the
+//!   street cells.
 //! * Restaurants: `restaurants` shops (default 2,250). A share `tail_share` (default 2 %) lies
 //!   uniformly over the whole box (the long tail of a real day, out to the edge); the others are
 //!   scattered around `hotspots` hot spots (default 40) whose centres follow a normal law around
@@ -28,7 +36,7 @@ use crate::supply::{normal, CourierSupply};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use urbanhuro_sim::{Environment, Grid, OrderSpec, Scenario};
+use urbanhuro_sim::{Environment, Grid, OrderSpec, Scenario, StreetLattice};
 
 /// Orders per hour 0..23 of the real one-day Ele.me export (28,194 orders).
 pub const HOURLY_ORDERS: [f64; 24] = [
@@ -93,6 +101,9 @@ pub struct SyntheticConfig {
     pub restaurant_spread_m: f64,
     /// Share of the shops placed uniformly over the whole box (the tail of a real day).
     pub tail_share: f64,
+    /// Distance between parallel streets of the generated street lattice, metres (0: no
+    /// streets, every cell open to every agent).
+    pub street_spacing_m: f64,
 }
 
 impl Default for SyntheticConfig {
@@ -107,6 +118,7 @@ impl Default for SyntheticConfig {
             restaurants: 2_250,
             restaurant_spread_m: 250.0,
             tail_share: 0.02,
+            street_spacing_m: 200.0,
         }
     }
 }
@@ -173,6 +185,19 @@ impl SyntheticConfig {
         ] {
             if !(lo..=hi).contains(&v) {
                 return err(k, format!("must be in {lo}..={hi}, got {v}"));
+            }
+        }
+        if self.street_spacing_m != 0.0 {
+            let cells = self.street_spacing_m / cell_m;
+            let side = (self.width_m / cell_m).min(self.height_m / cell_m);
+            if !(cells.is_finite() && cells.round() >= 2.0 && cells <= side) {
+                return err(
+                    "synthetic.street_spacing_m",
+                    format!(
+                        "must be 0 (no streets) or between 2 cells ({} m) and the box's side",
+                        2.0 * cell_m
+                    ),
+                );
             }
         }
         if !(self.tail_share.is_finite() && (0.0..=1.0).contains(&self.tail_share)) {
@@ -246,13 +271,21 @@ pub fn generate(
     rvs: usize,
 ) -> Result<Scenario, SyntheticError> {
     cfg.validate(cell_m)?;
-    let grid = Grid::covering(cfg.width_m, cfg.height_m, cell_m);
+    let mut grid = Grid::covering(cfg.width_m, cfg.height_m, cell_m);
+    if cfg.street_spacing_m > 0.0 {
+        grid.streets = Some(StreetLattice {
+            spacing: (cfg.street_spacing_m / cell_m).round() as u32,
+        });
+    }
     let (w, h) = (cfg.width_m, cfg.height_m);
     let clamp = |x: f64, y: f64| (x.clamp(0.0, w - 1e-6), y.clamp(0.0, h - 1e-6));
+    // The street cell nearest to a point (the point's own cell without streets).
     let cell_at = |x: f64, y: f64| {
         let (x, y) = clamp(x, y);
-        grid.cell_of_point(x, y)
-            .expect("clamped point lies inside the box")
+        grid.nearest_street(
+            grid.cell_of_point(x, y)
+                .expect("clamped point lies inside the box"),
+        )
     };
 
     // Restaurants around hot spots.
@@ -334,8 +367,14 @@ pub fn generate(
 
     // Robots.
     let mut r = rng(seed, Stream::Robots);
+    // Uniform over the street cells: redrawn until one is (about 2.3 draws at 200 m spacing).
     let rv_starts = (0..rvs)
-        .map(|_| r.random_range(0..grid.len() as u32))
+        .map(|_| loop {
+            let c = r.random_range(0..grid.len() as u32);
+            if grid.rv_accessible(c) {
+                break c;
+            }
+        })
         .collect();
 
     Ok(Scenario {
@@ -403,6 +442,41 @@ mod tests {
         let share = inside as f64 / (2 * s.orders.len()) as f64;
         assert!((0.87..=0.93).contains(&share), "core share {share}");
         assert!(far > 100, "{far} points more than 6 km out");
+    }
+
+    #[test]
+    fn everything_lies_on_the_streets() {
+        let s = gen(&small(), 50.0, 5, 50).unwrap();
+        let g = &s.grid;
+        assert_eq!(g.streets, Some(StreetLattice { spacing: 4 }));
+        assert!(s.orders.iter().all(|o| g.on_street(o.pickup) && g.on_street(o.dropoff)));
+        assert!(s.couriers.iter().all(|c| g.on_street(c.start)));
+        assert!(s.rv_starts.iter().all(|&c| g.rv_accessible(c)));
+        s.validate(50).unwrap();
+        let open = g.cells_open_to_any() as f64 / g.len() as f64;
+        assert!((0.43..0.45).contains(&open), "{open}");
+        let flat = gen(
+            &SyntheticConfig {
+                street_spacing_m: 0.0,
+                ..small()
+            },
+            50.0,
+            5,
+            50,
+        )
+        .unwrap();
+        assert_eq!(flat.grid.streets, None);
+        assert_eq!(flat.grid.cells_open_to_any() as usize, flat.grid.len());
+        for bad in [50.0, -1.0, f64::NAN, 1e6] {
+            let cfg = SyntheticConfig {
+                street_spacing_m: bad,
+                ..small()
+            };
+            assert_eq!(
+                gen(&cfg, 50.0, 1, 1).unwrap_err().key,
+                "synthetic.street_spacing_m"
+            );
+        }
     }
 
     #[test]

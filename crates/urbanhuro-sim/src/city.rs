@@ -198,7 +198,7 @@ impl City {
         match kind {
             AgentKind::Courier => match self.courier_path(from, to) {
                 Some(p) => p.cost,
-                None => self.grid.octile(from, to),
+                None => self.grid.open_dist(from, to),
             },
             AgentKind::Robot => self.grid.rv_path_len(from, to).unwrap_or(f64::INFINITY),
         }

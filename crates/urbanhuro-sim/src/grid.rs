@@ -15,7 +15,13 @@
 //! streets give a move in one direction only), and a move with no road has a slow off-road speed
 //! (walking the bike across a square, or a gap a clipped extract leaves), so every cell stays
 //! reachable. [`Grid::courier_path`] runs the same A* over these move times.
+//!
+//! A grid may carry a street lattice ([`StreetLattice`], the generated street network of the
+//! synthetic city): then only street cells are open, to couriers and robots alike, moves are
+//! along streets (no diagonal neighbour), and distances and next steps on the open grid
+//! ([`Grid::open_dist`], [`Grid::open_next_step`]) are the lattice's closed forms.
 
+pub use crate::streets::StreetLattice;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -114,6 +120,9 @@ pub struct Grid {
     /// Courier move speeds on a road network; `None` means couriers use the open grid.
     #[serde(default)]
     pub courier_roads: Option<CourierRoads>,
+    /// A street lattice: only its street cells are open, to every agent (see the module doc).
+    #[serde(default)]
+    pub streets: Option<StreetLattice>,
 }
 
 /// Courier speeds of the moves between cells when a road network is loaded (see the module doc).
@@ -185,6 +194,7 @@ impl Grid {
             weight: None,
             region_type: None,
             courier_roads: None,
+            streets: None,
         }
     }
 
@@ -240,31 +250,62 @@ impl Grid {
         )
     }
 
-    /// The neighbour of `c` in direction `d`, if inside the grid.
+    /// The neighbour of `c` in direction `d`, if inside the grid (on a street lattice, only
+    /// the four straight moves have one).
     #[inline]
     pub fn neighbour(&self, c: CellId, d: Dir) -> Option<CellId> {
         let (x, y) = self.xy(c);
         let (dx, dy) = d.delta();
+        if self.streets.is_some() && dx != 0 && dy != 0 {
+            return None;
+        }
         self.cell(x + dx, y + dy)
+    }
+
+    /// Whether `c` is a cell of the grid and, on a street lattice, a street cell.
+    #[inline]
+    pub fn on_street(&self, c: CellId) -> bool {
+        if (c as usize) >= self.len() {
+            return false;
+        }
+        match self.streets {
+            None => true,
+            Some(l) => {
+                let (x, y) = self.xy(c);
+                l.is_street(x, y)
+            }
+        }
+    }
+
+    /// The street cell nearest to `c` (`c` itself without a street lattice).
+    pub fn nearest_street(&self, c: CellId) -> CellId {
+        match self.streets {
+            None => c,
+            Some(l) => {
+                let (x, y) = self.xy(c);
+                let (sx, sy) = l.nearest_street(x, y, self.width as i32, self.height as i32);
+                self.cell(sx, sy).unwrap_or(c)
+            }
+        }
     }
 
     /// Whether robots may enter `c`.
     #[inline]
     pub fn rv_accessible(&self, c: CellId) -> bool {
-        match &self.rv_open {
-            None => (c as usize) < self.len(),
-            Some(v) => v.get(c as usize).copied().unwrap_or(false),
-        }
+        self.on_street(c)
+            && match &self.rv_open {
+                None => true,
+                Some(v) => v.get(c as usize).copied().unwrap_or(false),
+            }
     }
 
     /// Whether some agent (a courier or a robot) may be in `c`: the cells a coverage figure can
-    /// reach at most (the denominator of `RunMetrics::coverage_ceiling_share`). Today every cell
-    /// of the grid is open to couriers (they use the open grid, or roads with off-road moves), so
-    /// this is true for every cell; a grid whose cells can be closed to everybody (the block
-    /// cells of a street lattice) changes this one function.
+    /// reach at most (the denominator of `RunMetrics::coverage_ceiling_share`). Couriers may be
+    /// in every cell of an open grid (roads have off-road moves), so this is every cell, except
+    /// the blocks of a street lattice, which nobody enters.
     #[inline]
     pub fn open_to_any(&self, c: CellId) -> bool {
-        (c as usize) < self.len()
+        self.on_street(c)
     }
 
     /// Number of cells for which [`Grid::open_to_any`] holds.
@@ -274,9 +315,21 @@ impl Grid {
             .count() as u64
     }
 
-    /// True when some cell is closed to robots.
+    /// True when some cell is closed to robots (a street lattice closes its blocks).
     pub fn has_closed_cells(&self) -> bool {
-        self.rv_open.as_ref().is_some_and(|v| v.iter().any(|o| !o))
+        self.streets.is_some() || self.rv_open.as_ref().is_some_and(|v| v.iter().any(|o| !o))
+    }
+
+    /// Shortest path length in cells on the open grid: the octile distance, or on a street
+    /// lattice the street distance (between street cells; the octile distance otherwise).
+    #[inline]
+    pub fn open_dist(&self, a: CellId, b: CellId) -> f64 {
+        match self.streets {
+            Some(l) if self.on_street(a) && self.on_street(b) => {
+                l.dist(self.xy(a), self.xy(b), self.width as i32, self.height as i32)
+            }
+            _ => self.octile(a, b),
+        }
     }
 
     /// Sensing weight of a cell (default 1).
@@ -314,9 +367,16 @@ impl Grid {
     }
 
     /// The first move of the open-grid shortest path from `a` to `b` ("diagonal first": diagonal
-    /// while both offsets are non-zero, then straight). `None` when `a == b`.
+    /// while both offsets are non-zero, then straight; on a street lattice the lattice's route
+    /// between street cells). `None` when `a == b`.
     #[inline]
     pub fn open_next_step(&self, a: CellId, b: CellId) -> Option<Dir> {
+        if let Some(l) = self.streets {
+            if self.on_street(a) && self.on_street(b) {
+                let (w, h) = (self.width as i32, self.height as i32);
+                return l.next_step(self.xy(a), self.xy(b), w, h);
+            }
+        }
         let (ax, ay) = self.xy(a);
         let (bx, by) = self.xy(b);
         let dx = (bx - ax).signum();
@@ -343,8 +403,12 @@ impl Grid {
     }
 
     /// Length in cells of the shortest robot path from `a` to `b` over open cells
-    /// (octile when no cell is closed); `None` when `b` is unreachable.
+    /// (octile when no cell is closed, the street distance on a street lattice without other
+    /// closures); `None` when `b` is unreachable.
     pub fn rv_path_len(&self, a: CellId, b: CellId) -> Option<f64> {
+        if self.streets.is_some() && self.rv_open.is_none() {
+            return (self.on_street(a) && self.on_street(b)).then(|| self.open_dist(a, b));
+        }
         if !self.has_closed_cells() {
             return Some(self.octile(a, b));
         }
@@ -356,6 +420,11 @@ impl Grid {
     pub fn rv_next_step(&self, a: CellId, b: CellId) -> Option<Dir> {
         if a == b {
             return None;
+        }
+        if self.streets.is_some() && self.rv_open.is_none() {
+            return (self.on_street(a) && self.on_street(b))
+                .then(|| self.open_next_step(a, b))
+                .flatten();
         }
         if !self.has_closed_cells() {
             return self.open_next_step(a, b);

@@ -20,11 +20,12 @@ pub mod reward;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod streets;
 
 pub use city::{Agent, AgentKind, City, Nearby, Order, OrderState};
 pub use config::{ConfigError, RewardConfig, SimConfig};
 pub use events::{AgentIdx, Event, EventHasher, OrderIdx, RejectReason};
-pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath};
+pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath, StreetLattice};
 pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{
     Assignment, DispatchPolicy, Model, MoveFeedback, Mover, RoutingPolicy, SensingValue,

@@ -149,6 +149,9 @@ impl Scenario {
             if !o.fee.is_finite() || o.fee < 0.0 {
                 return Err(bad("fee is not a finite non-negative number"));
             }
+            if !self.grid.open_to_any(o.pickup) || !self.grid.open_to_any(o.dropoff) {
+                return Err(bad("pickup or drop-off in a block of the street lattice"));
+            }
             if !seen.insert(o.id) {
                 return Err(ScenarioError::Orders(format!(
                     "duplicate order id {}",
@@ -168,6 +171,12 @@ impl Scenario {
                 return Err(ScenarioError::Courier {
                     id: c.id,
                     reason: "start cell outside the grid".into(),
+                });
+            }
+            if !self.grid.open_to_any(c.start) {
+                return Err(ScenarioError::Courier {
+                    id: c.id,
+                    reason: "start cell in a block of the street lattice".into(),
                 });
             }
             if c.off < c.on {
