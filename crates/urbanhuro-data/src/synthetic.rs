@@ -449,7 +449,10 @@ mod tests {
         let s = gen(&small(), 50.0, 5, 50).unwrap();
         let g = &s.grid;
         assert_eq!(g.streets, Some(StreetLattice { spacing: 4 }));
-        assert!(s.orders.iter().all(|o| g.on_street(o.pickup) && g.on_street(o.dropoff)));
+        assert!(s
+            .orders
+            .iter()
+            .all(|o| g.on_street(o.pickup) && g.on_street(o.dropoff)));
         assert!(s.couriers.iter().all(|c| g.on_street(c.start)));
         assert!(s.rv_starts.iter().all(|&c| g.rv_accessible(c)));
         s.validate(50).unwrap();

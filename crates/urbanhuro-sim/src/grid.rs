@@ -325,9 +325,12 @@ impl Grid {
     #[inline]
     pub fn open_dist(&self, a: CellId, b: CellId) -> f64 {
         match self.streets {
-            Some(l) if self.on_street(a) && self.on_street(b) => {
-                l.dist(self.xy(a), self.xy(b), self.width as i32, self.height as i32)
-            }
+            Some(l) if self.on_street(a) && self.on_street(b) => l.dist(
+                self.xy(a),
+                self.xy(b),
+                self.width as i32,
+                self.height as i32,
+            ),
             _ => self.octile(a, b),
         }
     }

@@ -218,7 +218,13 @@ mod tests {
     #[test]
     fn closed_form_equals_breadth_first_search() {
         // Sizes whose last column / row is and is not a street (dead-end stubs at the edge).
-        for (s, w, h) in [(4, 17, 13), (4, 19, 15), (3, 10, 11), (5, 21, 23), (2, 9, 8)] {
+        for (s, w, h) in [
+            (4, 17, 13),
+            (4, 19, 15),
+            (3, 10, 11),
+            (5, 21, 23),
+            (2, 9, 8),
+        ] {
             let l = StreetLattice { spacing: s };
             let streets: Vec<(i32, i32)> = (0..h)
                 .flat_map(|y| (0..w).map(move |x| (x, y)))
@@ -237,7 +243,10 @@ mod tests {
                         assert!(dx == 0 || dy == 0, "no diagonal moves");
                         c = (c.0 + dx, c.1 + dy);
                         assert!(c.0 >= 0 && c.1 >= 0 && c.0 < w && c.1 < h);
-                        assert!(l.is_street(c.0, c.1), "s={s} {a:?}->{b:?} left the street at {c:?}");
+                        assert!(
+                            l.is_street(c.0, c.1),
+                            "s={s} {a:?}->{b:?} left the street at {c:?}"
+                        );
                         n += 1;
                         assert!(n <= want, "s={s} {a:?}->{b:?} longer than {want}");
                     }
