@@ -6,7 +6,9 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Mutex;
+use urbanhuro_experiment::load::{self, LoadObserver};
 use urbanhuro_experiment::runner::{self, RunObserver, RunRecord, RunSpec};
 use urbanhuro_experiment::{records, ExperimentConfig};
 
@@ -59,6 +61,18 @@ enum Command {
         #[command(flatten)]
         cluster: cluster::ClusterArgs,
     },
+    /// Run the sweep once per courier count of the file's `[load] couriers_at_noon` and write
+    /// each point's records (DIR/couriers-N/), load.csv and load_overdue_income.{svg,png}.
+    Load {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Output directory (default: runs/<experiment name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Runs in parallel (never changes results; default: number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Rebuild Table I and every plot of a run directory from its records (no re-simulation).
     Report {
         /// A directory written by `urbanhuro run`.
@@ -105,11 +119,14 @@ enum Command {
 }
 
 /// Progress bars: one per running simulation plus an overall bar; hidden when stderr is not a
-/// terminal.
+/// terminal. In a load experiment the runs of every point count toward the overall bar and each
+/// run's bar and log line name the point's courier count.
 struct Bars {
     multi: MultiProgress,
     total: ProgressBar,
     bars: Mutex<Vec<Option<ProgressBar>>>,
+    /// The load point's `couriers_at_noon` (0: not a load experiment).
+    couriers_at_noon: AtomicU32,
 }
 
 impl Bars {
@@ -133,7 +150,33 @@ impl Bars {
             multi,
             total,
             bars: Mutex::new(vec![None; n]),
+            couriers_at_noon: AtomicU32::new(0),
         }
+    }
+
+    /// The load point now running, if any.
+    fn point(&self) -> Option<u32> {
+        Some(self.couriers_at_noon.load(Ordering::Relaxed)).filter(|&n| n > 0)
+    }
+}
+
+impl LoadObserver for Bars {
+    fn point_started(&self, couriers_at_noon: u32, index: usize, points: usize, runs: usize) {
+        self.couriers_at_noon
+            .store(couriers_at_noon, Ordering::Relaxed);
+        let mut bars = self.bars.lock().expect("bars lock");
+        if bars.len() < runs {
+            bars.resize(runs, None);
+        }
+        tracing::info!(
+            couriers_at_noon,
+            point = format!("{}/{points}", index + 1),
+            runs,
+            "starting load point"
+        );
+    }
+    fn point_written(&self, couriers_at_noon: u32, dir: &std::path::Path) {
+        tracing::info!(couriers_at_noon, out = %dir.display(), "wrote load point records");
     }
 }
 
@@ -145,8 +188,9 @@ impl RunObserver for Bars {
                 .expect("valid template")
                 .progress_chars("=> "),
         );
+        let point = self.point().map_or(String::new(), |n| format!("c={n} "));
         pb.set_prefix(format!(
-            "{} rv={} s={}",
+            "{point}{} rv={} s={}",
             spec.model.name(),
             spec.rvs,
             spec.seed
@@ -166,6 +210,7 @@ impl RunObserver for Bars {
         self.total.inc(1);
         let m = &r.outcome.metrics;
         tracing::info!(
+            couriers_at_noon = self.point(),
             model = r.spec.model.name(),
             rvs = r.spec.rvs,
             seed = r.spec.seed,
@@ -241,6 +286,35 @@ fn dispatch(cmd: Command) -> Result<()> {
                 .with_context(|| format!("writing records into {}", out.display()))?;
             let files = urbanhuro_experiment::report::build_report(&out, &cfg.name)?;
             tracing::info!(out = %out.display(), files = files.len() + 5, "wrote records, Table I and plots");
+            Ok(())
+        }
+        Command::Load { config, out, jobs } => {
+            let cfg = load(&config)?;
+            let points =
+                load::points(&cfg).with_context(|| format!("{}", config.experiment.display()))?;
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+            let runs = runner::plan(&cfg).len();
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            tracing::info!(
+                experiment = %cfg.name,
+                couriers_at_noon = ?points,
+                runs = runs * points.len(),
+                jobs,
+                out = %out.display(),
+                "starting load experiment"
+            );
+            let bars = Bars::new(runs);
+            bars.total.set_length((runs * points.len()) as u64);
+            let outcome = load::run_load(&cfg, &out, jobs, &bars)
+                .with_context(|| format!("load experiment into {}", out.display()))?;
+            bars.total.finish_and_clear();
+            tracing::info!(
+                out = %out.display(),
+                files = outcome.files.len(),
+                rows = outcome.rows.len(),
+                "wrote every point's records, load.csv and the load figure"
+            );
             Ok(())
         }
         Command::Report { run_dir } => {

@@ -3,7 +3,8 @@
 //! component that reads it).
 //!
 //! Sections: `name`, `[scenario]`, `[sim]` ([`SimConfig`]), `[reward]` ([`RewardConfig`]),
-//! `[sweep]`, and the policy sections of [`PolicyConfig`] (`[ksubmr]`, `[baselines]`, ...), which
+//! `[sweep]`, the optional `[load]` ([`LoadConfig`], read by `urbanhuro load` only; `run`
+//! ignores it), and the policy sections of [`PolicyConfig`] (`[ksubmr]`, `[baselines]`, ...), which
 //! live at the top level of the file. Unknown keys anywhere are errors naming the key.
 //! `--set key=value` overrides are applied to the TOML tree before typing, so they are checked
 //! exactly like the file.
@@ -19,6 +20,7 @@
 //! | `sim.start_minute + sim.duration_min` | at most `MAX_MINUTE` (3,660 days, the loaders' span) |
 //! | `sweep.models`, `sweep.rvs`, `sweep.seeds` | not empty; models known |
 //! | `sweep.rvs` | each at most [`MAX_FLEET`] robots |
+//! | `load.couriers_at_noon` | not empty, each count in 1..=`MAX_COURIERS_AT_NOON`, none repeated; the scenario's couriers come from `[scenario.couriers]` (not an MDRPLIB instance or a couriers CSV) |
 //! | `scenario.<kind>` | present when `scenario.kind` names a file source |
 //! | `scenario.{csv,eleme,mdrplib}.margin_m` | a finite number >= 0 |
 //! | `scenario.couriers.on_duty_by_hour` | 24 finite counts >= 0 |
@@ -33,6 +35,7 @@ pub use crate::scenario_source::{ScenarioConfig, ScenarioKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use urbanhuro_data::csv_orders::MAX_MINUTE;
+use urbanhuro_data::synthetic::MAX_COURIERS_AT_NOON;
 use urbanhuro_data::weather::{parse_date, WeatherOptions};
 use urbanhuro_policy::{ModelKind, PolicyConfig};
 use urbanhuro_sim::{RewardConfig, SimConfig};
@@ -52,6 +55,16 @@ pub struct SweepConfig {
     pub seeds: Vec<u64>,
 }
 
+/// `[load]`: the courier counts of a load experiment (`urbanhuro load`, [`crate::load`]): the
+/// sweep is run once per count with `scenario.couriers.couriers_at_noon` set to it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadConfig {
+    /// Couriers on duty at the peak hour, one load point each (the hourly profile
+    /// `scenario.couriers.on_duty_by_hour` is scaled so that its peak equals the count).
+    pub couriers_at_noon: Vec<u32>,
+}
+
 /// A whole experiment file, typed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentConfig {
@@ -65,6 +78,8 @@ pub struct ExperimentConfig {
     pub reward: RewardConfig,
     /// `[sweep]`.
     pub sweep: SweepConfig,
+    /// `[load]` (only `urbanhuro load` reads it).
+    pub load: Option<LoadConfig>,
     /// Policy sections.
     pub policy: PolicyConfig,
 }
@@ -82,9 +97,11 @@ struct Head {
     #[serde(default)]
     reward: RewardConfig,
     sweep: SweepConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    load: Option<LoadConfig>,
 }
 
-const HEAD_KEYS: &[&str] = &["name", "scenario", "sim", "reward", "sweep"];
+const HEAD_KEYS: &[&str] = &["name", "scenario", "sim", "reward", "sweep", "load"];
 
 /// A configuration problem, with the file and the key when known.
 #[derive(Debug, thiserror::Error)]
@@ -208,6 +225,7 @@ impl ExperimentConfig {
             sim: head.sim,
             reward: head.reward,
             sweep: head.sweep,
+            load: head.load,
             policy,
         };
         cfg.validate(path)?;
@@ -268,7 +286,54 @@ impl ExperimentConfig {
                 ),
             ));
         }
-        self.validate_scenario().map_err(|(k, r)| invalid(&k, r))
+        self.validate_scenario().map_err(|(k, r)| invalid(&k, r))?;
+        self.validate_load()
+            .map_err(|r| invalid("load.couriers_at_noon", r))
+    }
+
+    /// The checks of `[load]` (see the module doc); `Err(reason)` for `load.couriers_at_noon`.
+    fn validate_load(&self) -> Result<(), String> {
+        let Some(load) = &self.load else {
+            return Ok(());
+        };
+        let counts = &load.couriers_at_noon;
+        if counts.is_empty() {
+            return Err("lists no courier count".into());
+        }
+        if let Some(n) = counts
+            .iter()
+            .find(|&&n| !(1..=MAX_COURIERS_AT_NOON).contains(&n))
+        {
+            return Err(format!(
+                "{n} couriers: each count must be in 1..={MAX_COURIERS_AT_NOON}"
+            ));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(n) = counts.iter().find(|&&n| !seen.insert(n)) {
+            return Err(format!("{n} is listed twice (one load point per count)"));
+        }
+        let sc = &self.scenario;
+        match sc.kind {
+            ScenarioKind::Mdrplib => {
+                return Err(
+                    "an MDRPLIB instance brings its own couriers; `[load]` scales \
+                     `[scenario.couriers]`, which this scenario does not use"
+                        .into(),
+                )
+            }
+            ScenarioKind::Csv if sc.csv.as_ref().is_some_and(|c| c.couriers.is_some()) => {
+                return Err(
+                    "`scenario.csv.couriers` brings its own couriers; `[load]` scales \
+                     `[scenario.couriers]`, which this scenario does not use"
+                        .into(),
+                )
+            }
+            _ => {}
+        }
+        if sc.couriers.on_duty_by_hour.iter().all(|&v| v <= 0.0) {
+            return Err("cannot scale an all-zero `scenario.couriers.on_duty_by_hour`".into());
+        }
+        Ok(())
     }
 
     /// The checks of `[scenario]` (see the module doc); `Err((dotted key, reason))`.
@@ -352,6 +417,7 @@ impl ExperimentConfig {
             sim: self.sim.clone(),
             reward: self.reward.clone(),
             sweep: self.sweep.clone(),
+            load: self.load.clone(),
         };
         let mut t = toml::Table::try_from(&head).expect("config serializes");
         let p = toml::Table::try_from(&self.policy).expect("policy config serializes");
@@ -431,5 +497,57 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("sim.late_discount"), "{e}");
+    }
+
+    #[test]
+    fn load_section_parses_overrides_and_round_trips() {
+        let c = load(MIN, &[]).unwrap();
+        assert_eq!(c.load, None);
+        assert!(!c.resolved_toml().contains("[load]"));
+        let c = load(
+            &format!("{MIN}[load]\ncouriers_at_noon = [1000, 2000]\n"),
+            &[],
+        )
+        .unwrap();
+        assert_eq!(c.load.as_ref().unwrap().couriers_at_noon, vec![1000, 2000]);
+        assert_eq!(load(&c.resolved_toml(), &[]).unwrap(), c);
+        let c = load(MIN, &["load.couriers_at_noon=[5,7]"]).unwrap();
+        assert_eq!(c.load.unwrap().couriers_at_noon, vec![5, 7]);
+    }
+
+    #[test]
+    fn impossible_load_values_name_the_key() {
+        for set in [
+            "load.couriers_at_noon=[]",
+            "load.couriers_at_noon=[0]",
+            "load.couriers_at_noon=[1000001]",
+            "load.couriers_at_noon=[10,20,10]",
+        ] {
+            let e = load(MIN, &[set]).unwrap_err().to_string();
+            assert!(e.contains("`load.couriers_at_noon`"), "{set}: {e}");
+        }
+        let e = load(MIN, &["load.couriers_at_noon=[-1]"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("couriers_at_noon"), "{e}");
+        let e = load(MIN, &["load.couriers=[10]"]).unwrap_err().to_string();
+        assert!(e.contains("couriers"), "{e}");
+        let e = load(
+            MIN,
+            &[
+                "load.couriers_at_noon=[10]",
+                "scenario.couriers.on_duty_by_hour=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]",
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`load.couriers_at_noon`"), "{e}");
+        let e = load(
+            &format!("{MIN}[scenario]\nkind = \"mdrplib\"\n[scenario.mdrplib]\ninstance = \"x\"\n"),
+            &["load.couriers_at_noon=[10]"],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`load.couriers_at_noon`"), "{e}");
     }
 }

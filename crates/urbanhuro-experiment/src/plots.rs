@@ -10,6 +10,9 @@
 //!   ablation runs are present;
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
 //! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed.
+//!
+//! [`crate::load`] draws its two-panel figure (`load_overdue_income`) with the same line style
+//! through [`panels_chart`].
 
 use crate::report::{display_name, HourlyRow, Records, ReportError};
 use plotters::coord::Shift;
@@ -35,13 +38,13 @@ fn fonts() {
     });
 }
 
-/// A line chart: named series of (x, y) points.
-struct LineSpec {
-    title: String,
-    x_label: String,
-    y_label: String,
-    series: Vec<(String, Vec<(f64, f64)>)>,
-    shade: Vec<(f64, f64)>,
+/// A line chart: named series of (x, y) points (series `i` in colour `Palette99::pick(i)`).
+pub(crate) struct LineSpec {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) y_label: String,
+    pub(crate) series: Vec<(String, Vec<(f64, f64)>)>,
+    pub(crate) shade: Vec<(f64, f64)>,
 }
 
 fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
@@ -53,6 +56,19 @@ fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
 
 fn draw_lines<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    s: &LineSpec,
+    path: &Path,
+) -> Result<(), ReportError>
+where
+    DB::ErrorType: 'static,
+{
+    draw_panel(&root, s, path)?;
+    root.present().map_err(err(path))
+}
+
+/// One line chart on `root` (a whole drawing or a panel of it), not yet presented.
+fn draw_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     s: &LineSpec,
     path: &Path,
 ) -> Result<(), ReportError>
@@ -79,7 +95,7 @@ where
     }
     let y1 = if y1 > 0.0 { y1 * 1.1 } else { 1.0 };
     let y0 = y0 * 1.1;
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(&s.title, ("sans-serif", 22))
         .margin(14)
         .x_label_area_size(44)
@@ -123,7 +139,46 @@ where
         .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(&e)?;
-    root.present().map_err(&e)?;
+    Ok(())
+}
+
+/// Panels side by side, each drawn as [`line_chart`] draws one chart, presented once.
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    specs: &[LineSpec],
+    path: &Path,
+) -> Result<(), ReportError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(err(path))?;
+    for (area, s) in root.split_evenly((1, specs.len().max(1))).iter().zip(specs) {
+        // Room on the right for the last x label, which a panel beside it would cut.
+        draw_panel(&area.margin(0, 0, 0, 24), s, path)?;
+    }
+    root.present().map_err(err(path))
+}
+
+/// Writes `stem.svg` and `stem.png` in `dir`: the line charts `specs` side by side, each panel
+/// the size of one figure of this module; appends the files written to `out`.
+pub(crate) fn panels_chart(
+    dir: &Path,
+    stem: &str,
+    specs: &[LineSpec],
+    out: &mut Vec<PathBuf>,
+) -> Result<(), ReportError> {
+    fonts();
+    let size = (SIZE.0 * specs.len().max(1) as u32, SIZE.1);
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    draw_panels(SVGBackend::new(&svg, size).into_drawing_area(), specs, &svg)?;
+    draw_panels(
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        specs,
+        &png,
+    )?;
+    out.push(svg);
+    out.push(png);
     Ok(())
 }
 

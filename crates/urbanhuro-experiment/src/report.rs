@@ -39,7 +39,7 @@ pub fn display_name(model: &str) -> String {
 }
 
 /// Paper table order; unknown names sort after, alphabetically.
-fn model_rank(model: &str) -> (usize, String) {
+pub(crate) fn model_rank(model: &str) -> (usize, String) {
     const ORDER: [&str; 9] = [
         "highs",
         "fastd",

@@ -78,6 +78,7 @@ const KEYS: &[&str] = &[
     "scenario.synthetic.width_m",
     "scenario.weather.date",
     "scenario.road_options.max_snap_m",
+    "load.couriers_at_noon",
     "ksubmr",
     "sim",
     "sim.x.y",
@@ -182,13 +183,19 @@ fn unknown_keys_are_named() {
             "margin",
         ),
         ("[ksubmr]\nkk = 2", "kk"),
+        ("[load]\ncouriers_at_noon = [10]\nseeds = [1]", "seeds"),
         ("[bogus]\nx = 1", "bogus"),
     ];
     for (extra, key) in cases {
         fails_naming(&format!("{MIN}{extra}\n"), &[], key, false);
     }
     // The same through --set.
-    for set in ["sim.speeed=3", "scenario.synthetic.nope=1", "bogus.x=1"] {
+    for set in [
+        "sim.speeed=3",
+        "scenario.synthetic.nope=1",
+        "load.counts=[1]",
+        "bogus.x=1",
+    ] {
         let key = set
             .split('=')
             .next()
@@ -280,13 +287,20 @@ fn impossible_values_name_the_key() {
             "scenario.road_options.max_snap_m=nan",
             "scenario.road_options.max_snap_m",
         ),
+        ("load.couriers_at_noon=[]", "load.couriers_at_noon"),
+        ("load.couriers_at_noon=[0]", "load.couriers_at_noon"),
+        ("load.couriers_at_noon=[4000000000]", "load.couriers_at_noon"),
+        ("load.couriers_at_noon=[10,10]", "load.couriers_at_noon"),
     ];
     for (set, key) in exact {
         fails_naming(MIN, &[set], key, true);
     }
     // Unknown names of a choice: serde's error, which names the key.
     for (set, key) in [
-        ("scenario.preparation.mode=\"sometimes\"", "scenario.preparation.mode"),
+        (
+            "scenario.preparation.mode=\"sometimes\"",
+            "scenario.preparation.mode",
+        ),
         ("baselines.rules=\"strict\"", "baselines.rules"),
     ] {
         fails_naming(MIN, &[set], key, false);
