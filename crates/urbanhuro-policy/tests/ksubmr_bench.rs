@@ -43,7 +43,7 @@ fn quality_vs_n() {
 }
 
 /// Dispatch latency of the `urbanhuro` model in the simulator at the lunch peak of the default
-/// synthetic city (2,200 couriers at noon, 4,000 robots): 11:30-12:10, per-slot dispatch time.
+/// synthetic city (the authors' courier counts, 2,192 at 11:00; 4,000 robots): 11:30-12:10, per-slot dispatch time.
 #[test]
 #[ignore]
 fn peak_slot_latency_in_the_simulator() {
@@ -51,7 +51,9 @@ fn peak_slot_latency_in_the_simulator() {
     use urbanhuro_policy::{build, ModelKind, PolicyConfig};
     use urbanhuro_sim::{RewardConfig, SimConfig, Simulator};
     let rvs = 4000;
-    let scenario = generate(&SyntheticConfig::default(), 50.0, 1, rvs).expect("default city");
+    let supply = urbanhuro_data::supply::CourierSupply::default();
+    let scenario =
+        generate(&SyntheticConfig::default(), &supply, 50.0, 1, rvs).expect("default city");
     let cfg = SimConfig {
         start_minute: 690,
         duration_min: 40,
