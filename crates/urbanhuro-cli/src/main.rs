@@ -46,18 +46,25 @@ struct ConfigArgs {
     set: Vec<String>,
 }
 
+/// What `run` and `load` share: the experiment, where its records go, how many runs at once.
+#[derive(Args, Clone)]
+struct SweepArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Output directory (default: runs/<experiment name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Runs in parallel (never changes results; default: number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run the sweep an experiment file declares and write its records.
     Run {
         #[command(flatten)]
-        config: ConfigArgs,
-        /// Output directory (default: runs/<experiment name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Runs in parallel (never changes results; default: number of cores).
-        #[arg(long)]
-        jobs: Option<usize>,
+        sweep: SweepArgs,
         #[command(flatten)]
         cluster: cluster::ClusterArgs,
     },
@@ -65,13 +72,7 @@ enum Command {
     /// each point's records (DIR/couriers-N/), load.csv and load_overdue_income.{svg,png}.
     Load {
         #[command(flatten)]
-        config: ConfigArgs,
-        /// Output directory (default: runs/<experiment name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Runs in parallel (never changes results; default: number of cores).
-        #[arg(long)]
-        jobs: Option<usize>,
+        sweep: SweepArgs,
     },
     /// Rebuild Table I and every plot of a run directory from its records (no re-simulation).
     Report {
@@ -261,9 +262,7 @@ fn load(c: &ConfigArgs) -> Result<ExperimentConfig> {
 fn dispatch(cmd: Command) -> Result<()> {
     match cmd {
         Command::Run {
-            config,
-            out,
-            jobs,
+            sweep: SweepArgs { config, out, jobs },
             cluster,
         } => {
             let cfg = load(&config)?;
@@ -288,7 +287,9 @@ fn dispatch(cmd: Command) -> Result<()> {
             tracing::info!(out = %out.display(), files = files.len() + 5, "wrote records, Table I and plots");
             Ok(())
         }
-        Command::Load { config, out, jobs } => {
+        Command::Load {
+            sweep: SweepArgs { config, out, jobs },
+        } => {
             let cfg = load(&config)?;
             let points =
                 load::points(&cfg).with_context(|| format!("{}", config.experiment.display()))?;
