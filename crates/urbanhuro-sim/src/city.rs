@@ -499,13 +499,11 @@ impl City {
         if !ag.orders.is_empty() && !self.rv_plan_on_time(a, ag.cell, elapsed) {
             return mask;
         }
+        let open = self.grid.rv_neighbours(ag.cell);
         for d in Dir::ALL {
-            let Some(n) = self.grid.neighbour(ag.cell, d) else {
+            let Some(n) = open[d.index()] else {
                 continue;
             };
-            if !self.grid.rv_accessible(n) {
-                continue;
-            }
             mask[d.index()] =
                 ag.orders.is_empty() || self.rv_plan_on_time(a, n, elapsed + d.len() / speed);
         }

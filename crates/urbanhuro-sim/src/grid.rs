@@ -277,6 +277,48 @@ impl Grid {
         }
     }
 
+    /// The neighbours of `c` a robot may enter, by [`Dir::index`]: the same cells as
+    /// [`Grid::neighbour`] filtered by [`Grid::rv_accessible`], with the cell's coordinates and
+    /// lattice offsets computed once (the robot move mask asks this for every robot in every
+    /// sub-step).
+    #[inline]
+    pub fn rv_neighbours(&self, c: CellId) -> [Option<CellId>; 8] {
+        let mut out = [None; 8];
+        if (c as usize) >= self.len() {
+            return out;
+        }
+        let (x, y) = self.xy(c);
+        let (w, h) = (self.width as i32, self.height as i32);
+        let lattice = self.streets.map(|l| {
+            let s = l.spacing as i32;
+            (s, x.rem_euclid(s), y.rem_euclid(s))
+        });
+        for d in Dir::ALL {
+            let (dx, dy) = d.delta();
+            let (nx, ny) = (x + dx, y + dy);
+            if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                continue;
+            }
+            if let Some((s, xm, ym)) = lattice {
+                // Offsets along a street line are in 0..s, so a neighbour's is in -1..=s.
+                let line = |v: i32| v == 0 || v == s;
+                if (dx != 0 && dy != 0) || !(line(xm + dx) || line(ym + dy)) {
+                    continue;
+                }
+            }
+            let n = (ny * w + nx) as CellId;
+            if self
+                .rv_open
+                .as_ref()
+                .is_some_and(|v| !v.get(n as usize).copied().unwrap_or(false))
+            {
+                continue;
+            }
+            out[d.index()] = Some(n);
+        }
+        out
+    }
+
     /// The street cell nearest to `c` (`c` itself without a street lattice).
     pub fn nearest_street(&self, c: CellId) -> CellId {
         match self.streets {
@@ -595,6 +637,22 @@ thread_local! {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rv_neighbours_are_the_accessible_neighbours() {
+        let mut lattice = Grid::open(13, 11, 50.0);
+        lattice.streets = Some(StreetLattice { spacing: 4 });
+        let mut closed = Grid::open(6, 5, 50.0);
+        closed.rv_open = Some((0..30).map(|i| i % 7 != 3).collect());
+        for g in [Grid::open(5, 4, 50.0), lattice, closed] {
+            for c in 0..g.len() as CellId {
+                for d in Dir::ALL {
+                    let want = g.neighbour(c, d).filter(|&n| g.rv_accessible(n));
+                    assert_eq!(g.rv_neighbours(c)[d.index()], want, "cell {c} {d:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn octile_matches_hand_values() {
