@@ -9,7 +9,9 @@
 //! * `fig5_ablation_{overdue,coverage}_rv<N>`: UrbanHuRo and its ablations by hour (Fig. 5), when
 //!   ablation runs are present;
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
-//! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed.
+//! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed, with
+//!   a colour scale (0 to the largest block). On the street lattice a 500 m block holds two or
+//!   three streets in turn, so the map shows a checkerboard of that period.
 //!
 //! [`crate::load`] draws its two-panel figure (`load_overdue_income`) with the same line style
 //! through [`panels_chart`].
@@ -235,7 +237,34 @@ where
     root.fill(&WHITE).map_err(&e)?;
     let max = s.values.iter().copied().fold(0.0f64, f64::max).max(1.0);
     let (w, h) = (s.width.max(1) as f64 * 0.5, s.height.max(1) as f64 * 0.5);
-    let mut chart = ChartBuilder::on(&root)
+    // The map on the left, its colour scale (0 to the largest block) on the right.
+    let (px, _) = root.dim_in_pixel();
+    let (map, scale) = root.split_horizontally(px.saturating_sub(110));
+    let mut bar = ChartBuilder::on(&scale)
+        .margin_top(48)
+        .margin_bottom(58)
+        .margin_right(8)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..1.0, 0.0..max)
+        .map_err(&e)?;
+    bar.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc("cell-hours per block")
+        .axis_desc_style(("sans-serif", 13))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(&e)?;
+    const STEPS: usize = 100;
+    bar.draw_series((0..STEPS).map(|i| {
+        let (lo, hi) = (i as f64 / STEPS as f64, (i + 1) as f64 / STEPS as f64);
+        Rectangle::new(
+            [(0.0, lo * max), (1.0, hi * max)],
+            ramp((lo + hi) / 2.0).filled(),
+        )
+    }))
+    .map_err(&e)?;
+    let mut chart = ChartBuilder::on(&map)
         .caption(
             format!("{} (max {max:.0} cell-hours per block)", s.title),
             ("sans-serif", 20),
@@ -421,4 +450,50 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn heat_maps_carry_a_colour_scale_from_zero_to_the_largest_block() {
+        let (w, h) = (760u32, 720u32);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        fonts();
+        let spec = HeatSpec {
+            title: "t".into(),
+            width: 4,
+            height: 4,
+            values: (0..16).map(f64::from).collect(),
+        };
+        draw_heat(
+            BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(),
+            &spec,
+            Path::new("mem.png"),
+        )
+        .unwrap();
+        let px = |x: u32, y: u32| {
+            let i = ((y * w + x) * 3) as usize;
+            RGBColor(buf[i], buf[i + 1], buf[i + 2])
+        };
+        // The bar's column, just inside its top and bottom ends: the ramp's two ends.
+        let x = w - 20;
+        let near = |a: RGBColor, b: RGBColor| {
+            (a.0 as i32 - b.0 as i32).abs()
+                + (a.1 as i32 - b.1 as i32).abs()
+                + (a.2 as i32 - b.2 as i32).abs()
+                < 40
+        };
+        assert!(
+            near(px(x, 52), ramp(1.0)),
+            "top of the bar: {:?}",
+            px(x, 52)
+        );
+        assert!(
+            near(px(x, h - 62), ramp(0.0)),
+            "bottom of the bar: {:?}",
+            px(x, h - 62)
+        );
+    }
 }
