@@ -190,10 +190,12 @@ impl Preparation {
             let mut prep = self.minutes_at(r.random::<f64>()).round();
             if self.fit_promise {
                 let trip = grid.octile(o.pickup, o.dropoff) * grid.cell_m / courier_m_per_min;
-                let room =
-                    (f64::from(o.deadline - o.created) - trip - service_min - self.reach_min)
-                        .floor()
-                        .max(0.0);
+                let room = (f64::from(o.deadline.saturating_sub(o.created))
+                    - trip
+                    - service_min
+                    - self.reach_min)
+                    .floor()
+                    .max(0.0);
                 if prep > room {
                     prep = room;
                     st.capped += 1;
