@@ -20,7 +20,7 @@
 //!   are truncated to the minute. Deadline = created + `floor(p_t / 60)` minutes. Ready = created.
 //! * Box: the bounding box of the accepted rows' points plus `margin_m` (default 200 m)
 //!   ([`BoxSpec::FromData`]), or an explicit [`BoxSpec::Degrees`] box (points outside are
-//!   rejected). Degrees are projected with [`crate::csv_orders::Equirectangular`] about the box's
+//!   rejected). Degrees are projected with [`crate::place::Equirectangular`] about the box's
 //!   centre; the grid is built exactly as in [`crate::csv_orders`].
 //! * No couriers: the export has none; the scenario synthesizes them (see
 //!   `urbanhuro_data::supply::CourierSupply`, `[scenario.couriers]`).
@@ -34,7 +34,7 @@
 //! |---|---|
 //! | `rejected.nan_value` | `fee`, `p_t` or a coordinate is NaN or infinite: reject |
 //! | `rejected.invalid_degrees` | a latitude outside [-90, 90] or longitude outside [-180, 180]: reject |
-//! | `rejected.time_out_of_range` | `create` is a negative integer minute, or `create` or the deadline is after [`crate::csv_orders::MAX_MINUTE`] (3,660 days after minute 0): reject |
+//! | `rejected.time_out_of_range` | `create` is a negative integer minute, or `create` or the deadline is after [`crate::time::MAX_MINUTE`] (3,660 days after minute 0): reject |
 //! | `rejected.duplicate_row` | the row is an exact copy (every field, after trimming) of an earlier row: reject (real exports repeat rows; the first copy is kept) |
 //! | `rejected.clamped_coordinate` | a latitude or longitude equals the smallest or largest value of its axis in the file (pickups and drop-offs together) and is a multiple of 0.01 degree: the exporter clamped an unknown position to its box edge; reject (real positions have 5-7 decimals, so a round extreme is a clamp) |
 //! | `rejected.far_outlier` | a point is more than `max_radius_m` (default 25 km) from the file's median point (median latitude, median longitude), or pickup and drop-off are more than `max_trip_m` (default 8 km, twice the real p99 of 3.8 km) apart: reject |
@@ -48,12 +48,14 @@
 //!
 //! The loader never panics, whatever the bytes.
 
-use crate::csv_orders::{
-    bounds, make_grid, BoxSpec, CivilDate, CoordSystem, CsvOrdersOptions, Equirectangular,
-    LoadedOrders, MetreBox, Placer, RawTime, Records, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
-    MAX_MINUTE,
+use crate::csv_orders::{CsvOrdersOptions, LoadedOrders};
+use crate::place::{
+    bounds, make_grid, BoxSpec, CoordSystem, Equirectangular, MetreBox, Placer, DEFAULT_MARGIN_M,
+    DEFAULT_MAX_CELLS,
 };
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use crate::table::{Columns, Reader};
+use crate::time::{CivilDate, RawTime, MAX_MINUTE};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::Path;
@@ -221,9 +223,9 @@ pub fn load_eleme_bytes(
 ) -> Result<LoadedOrders, LoadError> {
     validate(file, opts)?;
     let mut report = LoadReport::new(file);
-    let mut recs = Records::new(file, data);
+    let mut recs = Reader::new(file, data);
     let header = recs.header(COLUMNS, opts.allow_extra_columns, &mut report)?;
-    let cells = crate::csv_orders::Cells {
+    let cells = Columns {
         file,
         header: &header,
     };
@@ -431,7 +433,7 @@ pub fn load_eleme_bytes(
         allow_extra_columns: opts.allow_extra_columns,
         max_cells: opts.max_cells,
     };
-    let grid = make_grid(file, &bbox, &csv_opts)?;
+    let grid = make_grid(file, &bbox, csv_opts.cell_m, csv_opts.max_cells)?;
     let place = Placer {
         grid: &grid,
         bbox,

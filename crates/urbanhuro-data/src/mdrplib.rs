@@ -53,7 +53,7 @@
 //! | key | file | policy |
 //! |---|---|---|
 //! | `rejected.nan_coordinate` | all | x or y NaN or infinite: reject |
-//! | `rejected.time_out_of_range` | orders, couriers | a time negative, NaN or after [`crate::csv_orders::MAX_MINUTE`] (3,660 days): reject |
+//! | `rejected.time_out_of_range` | orders, couriers | a time negative, NaN or after [`crate::time::MAX_MINUTE`] (3,660 days): reject |
 //! | `rejected.shift_ends_before_start` | couriers | `off_time < on_time`: reject |
 //! | `rejected.duplicate_id` | all | the name (`o1`, `r1`, `c1`) already taken by an earlier row: reject (first kept) |
 //! | `rejected.unknown_restaurant` | orders | the restaurant is not an accepted row of `restaurants.txt`: reject |
@@ -65,15 +65,17 @@
 //!
 //! The loader never panics, whatever the bytes.
 
-use crate::csv_orders::{
-    bounds, make_grid, BoxSpec, CoordSystem, CsvOrdersOptions, LoadedOrders, MetreBox, Placer,
-    DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS, MAX_MINUTE,
-};
+use crate::csv_orders::{CsvOrdersOptions, LoadedOrders};
 use crate::overrides::SimOverrides;
+use crate::place::{
+    bounds, make_grid, BoxSpec, CoordSystem, MetreBox, Placer, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
+};
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use crate::table::read_table;
+use crate::time::MAX_MINUTE;
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use urbanhuro_sim::{CourierSpec, MdrpOrder, MdrpPoint, MdrpRules, OrderSpec};
 
 /// Rule names of this loader.
@@ -202,162 +204,6 @@ impl LoadedMdrp {
         let mut v = self.loaded.reports();
         v.push(&self.restaurants_report);
         v
-    }
-}
-
-/// One table file split into rows of trimmed fields.
-struct Table {
-    file: PathBuf,
-    names: Vec<String>,
-    header_line: u64,
-    rows: Vec<(u64, Vec<String>)>,
-}
-
-fn split(line: &str) -> Vec<String> {
-    if line.contains('\t') {
-        line.split('\t').map(|s| s.trim().to_string()).collect()
-    } else {
-        line.split_whitespace().map(str::to_string).collect()
-    }
-}
-
-/// The 0-based field of a line (split as [`split`] does) that holds the byte at `bad`.
-fn utf8_error_field(line: &[u8], bad: usize) -> usize {
-    let before = &line[..bad.min(line.len())];
-    if line.contains(&b'\t') {
-        before.iter().filter(|&&b| b == b'\t').count()
-    } else {
-        let started = before
-            .split(|b| b.is_ascii_whitespace())
-            .filter(|f| !f.is_empty())
-            .count();
-        let inside = before.last().is_some_and(|b| !b.is_ascii_whitespace());
-        started - usize::from(inside)
-    }
-}
-
-fn read_table(file: &Path) -> Result<Table, LoadError> {
-    let bytes =
-        std::fs::read(file).map_err(|e| LoadError::new(LoadErrorKind::Io, file, e.to_string()))?;
-    parse_table(file, &bytes)
-}
-
-fn parse_table(file: &Path, bytes: &[u8]) -> Result<Table, LoadError> {
-    let mut bytes = bytes;
-    while let Some(rest) = bytes.strip_prefix("\u{feff}".as_bytes()) {
-        bytes = rest;
-    }
-    let mut header: Option<(u64, Vec<String>)> = None;
-    let mut rows = Vec::new();
-    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-        let line = i as u64 + 1;
-        let raw = std::str::from_utf8(raw).map_err(|e| {
-            let err = LoadError::new(
-                LoadErrorKind::InvalidUtf8,
-                file,
-                format!(
-                    "bad byte at offset {} of the line; re-encode the file as UTF-8",
-                    e.valid_up_to()
-                ),
-            )
-            .at_line(line);
-            match &header {
-                Some((_, names)) => match names.get(utf8_error_field(raw, e.valid_up_to())) {
-                    Some(name) => err.in_column(name.clone()),
-                    None => err,
-                },
-                None => err,
-            }
-        })?;
-        if raw.trim().is_empty() {
-            continue;
-        }
-        let fields = split(raw.trim_end_matches('\r'));
-        match &header {
-            None => {
-                header = Some((
-                    line,
-                    fields.iter().map(|f| f.to_ascii_lowercase()).collect(),
-                ))
-            }
-            Some((_, names)) => {
-                if fields.len() != names.len() {
-                    return Err(LoadError::new(
-                        LoadErrorKind::FieldCount,
-                        file,
-                        format!(
-                            "expected {} fields (as in the header), found {}",
-                            names.len(),
-                            fields.len()
-                        ),
-                    )
-                    .at_line(line));
-                }
-                rows.push((line, fields));
-            }
-        }
-    }
-    let Some((header_line, names)) = header else {
-        return Err(LoadError::new(
-            LoadErrorKind::EmptyFile,
-            file,
-            "no header; expected a first line naming the columns",
-        )
-        .at_line(1));
-    };
-    Ok(Table {
-        file: file.to_path_buf(),
-        names,
-        header_line,
-        rows,
-    })
-}
-
-impl Table {
-    /// Header names that no column of `known` uses (listed in the report as ignored).
-    fn unknown(&self, known: &[&str]) -> Vec<String> {
-        let mut v: Vec<String> = Vec::new();
-        for n in &self.names {
-            if !known.contains(&n.as_str()) && !v.contains(n) {
-                v.push(n.clone());
-            }
-        }
-        v
-    }
-
-    fn col(&self, name: &str) -> Result<usize, LoadError> {
-        if self.names.iter().filter(|n| *n == name).count() > 1 {
-            return Err(LoadError::new(
-                LoadErrorKind::DuplicateColumn,
-                &self.file,
-                "the column appears more than once in the header",
-            )
-            .at_line(self.header_line)
-            .in_column(name));
-        }
-        self.names.iter().position(|n| n == name).ok_or_else(|| {
-            LoadError::new(
-                LoadErrorKind::MissingColumn,
-                &self.file,
-                format!("the column is required (header: {})", self.names.join(", ")),
-            )
-            .at_line(self.header_line)
-            .in_column(name)
-        })
-    }
-
-    fn number(&self, line: u64, fields: &[String], col: usize) -> Result<f64, LoadError> {
-        let v = fields.get(col).map_or("", String::as_str);
-        v.parse::<f64>().map_err(|_| {
-            let shown: String = v.chars().take(40).collect();
-            LoadError::new(
-                LoadErrorKind::Unparsable,
-                &self.file,
-                format!("cannot parse {shown:?} as a number"),
-            )
-            .at_line(line)
-            .in_column(self.names.get(col).cloned().unwrap_or_default())
-        })
     }
 }
 
@@ -644,7 +490,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
             }
         }
     };
-    let grid = make_grid(dir, &bbox, &csv_opts)?;
+    let grid = make_grid(dir, &bbox, csv_opts.cell_m, csv_opts.max_cells)?;
     let place = Placer {
         grid: &grid,
         bbox,
@@ -786,6 +632,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::table::parse_table;
 
     const PARAMS: &str = "meters_per_minute\tpickup service minutes\tdropoff service minutes\ttarget click-to-door\tmaximum click-to-door\tpay per order\tguaranteed pay per hour\n320\t4\t4\t40\t90\t10\t15\n";
 

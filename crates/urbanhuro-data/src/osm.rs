@@ -74,7 +74,7 @@
 //!   straight). The experiment uses it only when road routing is turned off
 //!   (`courier_routing = "calibrated"`), and reports it either way.
 
-use crate::csv_orders::Equirectangular;
+use crate::place::Equirectangular;
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
 use quick_xml::events::{BytesStart, Event};
 use rand::{Rng, SeedableRng};

@@ -135,7 +135,7 @@ pub struct SyntheticError {
 
 /// Largest `width_m * height_m / cell_m^2`, in cells.
 pub const MAX_CELLS: f64 = 1e8;
-/// Largest `days` (the longest weather window, [`crate::csv_orders::MAX_MINUTE`]).
+/// Largest `days` (the longest weather window, [`crate::time::MAX_MINUTE`]).
 pub const MAX_DAYS: u32 = 3660;
 /// Largest `days * orders_per_day` (about 1 GB of orders).
 pub const MAX_ORDERS: u64 = 20_000_000;

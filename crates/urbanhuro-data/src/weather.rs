@@ -41,8 +41,10 @@
 //! Hours of the window with no row at all are filled the same way and counted in
 //! [`WeatherSeries::missing_hours`] (they are not rows, so not in the report).
 
-use crate::csv_orders::{CivilDate, Records};
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use crate::table::Reader;
+pub use crate::time::parse_date;
+use crate::time::CivilDate;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -208,32 +210,6 @@ impl WeatherSeries {
     }
 }
 
-/// Parses `YYYY-MM-DD` (a real calendar date).
-pub fn parse_date(s: &str) -> Option<CivilDate> {
-    let mut it = s.trim().split('-');
-    let year: i64 = it.next()?.parse().ok()?;
-    let month: u32 = it.next()?.parse().ok()?;
-    let day: u32 = it.next()?.parse().ok()?;
-    if it.next().is_some() || !(1..=9999).contains(&year) {
-        return None;
-    }
-    valid_date(year, month, day)
-}
-
-fn valid_date(year: i64, month: u32, day: u32) -> Option<CivilDate> {
-    if !(1..=12).contains(&month) || day == 0 {
-        return None;
-    }
-    let leap = (year % 4 == 0 && year % 100 != 0) || year % 400 == 0;
-    let len = match month {
-        2 if leap => 29,
-        2 => 28,
-        4 | 6 | 9 | 11 => 30,
-        _ => 31,
-    };
-    (day <= len).then_some(CivilDate { year, month, day })
-}
-
 const COLUMNS: &[&str] = &[
     "no",
     "year",
@@ -287,7 +263,7 @@ pub fn load_weather_bytes(
         ));
     }
     let mut report = LoadReport::new(file);
-    let mut recs = Records::new(file, data);
+    let mut recs = Reader::new(file, data);
     let header = recs.header(COLUMNS, true, &mut report)?;
     let col = |name: &str| {
         header.index.get(name).copied().ok_or_else(|| {
@@ -359,7 +335,7 @@ pub fn load_weather_bytes(
             .zip(u32::try_from(d).ok())
             .and_then(|(m, d)| {
                 if (1..=9999).contains(&y) {
-                    valid_date(y, m, d)
+                    CivilDate::new(y, m, d)
                 } else {
                     None
                 }
