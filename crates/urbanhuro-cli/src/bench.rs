@@ -95,7 +95,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Sim { set, json: _ } => bench_sim(&set),
         BenchCommand::Train { seconds, json: _ } => {
-            let b = urbanhuro_dsrqn::train::bench_train(seconds);
+            let b = urbanhuro_dsrqn::bench::bench_train(seconds);
             let v = serde_json::json!({
                 "bench": "train",
                 "network": format!("[{} -> {} -> {} -> 8]", b.n_features, b.hidden, b.hidden),

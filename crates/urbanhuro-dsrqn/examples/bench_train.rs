@@ -9,7 +9,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let part = args.get(1).map(String::as_str).unwrap_or("all");
     let secs: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3.0);
-    use urbanhuro_dsrqn::train::*;
+    use urbanhuro_dsrqn::bench::*;
     match part {
         "train" => println!("train_steps_per_s {:.1}", bench_train_steps(secs)),
         "burn-adam" => println!(

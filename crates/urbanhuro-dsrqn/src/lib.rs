@@ -12,12 +12,15 @@
 //! - [`replay`]: the replay buffer;
 //! - [`router`]: the trained router ([`Dsrqn`], a `RoutingPolicy` + `SensingValue`);
 //! - [`train`]: the training loop, generic over the dispatch policy;
-//! - [`checkpoint`]: the checkpoint container (exact resume, weights-only export).
+//! - [`checkpoint`]: the checkpoint container (exact resume, weights-only export);
+//! - [`bench`]: throughput of the training step and of inference, and a fingerprint of the
+//!   training arithmetic (`urbanhuro bench train`).
 //!
 //! Architecture invariant: this crate depends on the simulator and burn only; the dispatch layer
 //! comes in as a `DispatchPolicy` factory, so `urbanhuro-policy` can depend on this crate.
 
 pub mod adam;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod features;

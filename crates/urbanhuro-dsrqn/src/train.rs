@@ -42,7 +42,7 @@ use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
-use crate::network::{masked_max, Arch, Kernel, Mlp, QNet, Scratch, N_ACTIONS};
+use crate::network::{masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::router::{late_order_step, Workspace};
 use burn::optim::GradientsParams;
@@ -250,16 +250,16 @@ struct Open {
 }
 
 /// The learning agent: networks, optimizer, replay, random streams, counters.
-struct Learner {
-    cfg: DsrqnConfig,
-    arch: Arch,
-    device: Device,
+pub(crate) struct Learner {
+    pub(crate) cfg: DsrqnConfig,
+    pub(crate) arch: Arch,
+    pub(crate) device: Device,
     /// The online weights: acting reads them, each gradient step builds burn's module from them
     /// and writes the Adam update back.
-    online: Mlp,
+    pub(crate) online: Mlp,
     adam: AdamState,
     grads: [Vec<f32>; 6],
-    target: Mlp,
+    pub(crate) target: Mlp,
     replay: ReplayBuffer,
     rng_explore: ChaCha8Rng,
     rng_sample: ChaCha8Rng,
@@ -270,43 +270,36 @@ struct Learner {
     n_couriers: usize,
     open: Vec<Option<Open>>,
     ws: Workspace,
-    batch: Batch,
+    pub(crate) batch: Batch,
     tq: Vec<f32>,
     tscratch: Scratch,
     error: Option<TrainError>,
-    loss_sum: f64,
+    pub(crate) loss_sum: f64,
     loss_n: u64,
     reward_sum: f64,
     reward_n: u64,
 }
 
 impl Learner {
-    /// A learner at step 0: target = online network, random streams 1 and 2 of the config's
-    /// seed, no open transitions (the caller sets what a resumed run restores).
-    fn new(
-        cfg: DsrqnConfig,
-        arch: Arch,
-        device: Device,
-        online: Mlp,
-        adam: AdamState,
-        replay: ReplayBuffer,
-    ) -> Learner {
-        let seed = cfg.seed;
+    /// A learner continuing from `state` (a checkpoint, or [`initial_state`] for a fresh run):
+    /// its networks, optimizer, replay buffer, random streams and counters; no open
+    /// transitions and no robots yet (`train` sets them per scenario).
+    pub(crate) fn resume(cfg: DsrqnConfig, device: Device, state: TrainState) -> Learner {
         Learner {
+            arch: arch_of(&cfg),
             cfg,
-            arch,
             device,
-            adam,
+            online: state.online,
+            adam: state.optimizer,
             grads: Default::default(),
-            target: online.clone(),
-            online,
-            replay,
-            rng_explore: stream(seed, 1),
-            rng_sample: stream(seed, 2),
-            transitions: 0,
-            train_steps: 0,
-            since_train: 0,
-            episode: 0,
+            target: state.target,
+            replay: state.replay,
+            rng_explore: state.rng_explore,
+            rng_sample: state.rng_sample,
+            transitions: state.transitions,
+            train_steps: state.train_steps,
+            since_train: state.since_train,
+            episode: state.episodes_done,
             n_couriers: 0,
             open: Vec::new(),
             ws: Workspace::default(),
@@ -435,7 +428,7 @@ impl Learner {
 
     /// One DQN gradient step: burn's gradients of the loss, clipped by their global norm, and
     /// an Adam step of the online weights ([`crate::adam`]).
-    fn train_step(&mut self) {
+    pub(crate) fn train_step(&mut self) {
         let Some((loss, net, mut gp)) = self.loss_gradients() else {
             return;
         };
@@ -461,7 +454,7 @@ impl Learner {
     }
 
     /// Counters and the target copy after a gradient step with loss `loss`.
-    fn step_done(&mut self, loss: f64) {
+    pub(crate) fn step_done(&mut self, loss: f64) {
         self.train_steps += 1;
         self.loss_sum += loss;
         self.loss_n += 1;
@@ -473,7 +466,7 @@ impl Learner {
     /// Samples a batch, computes the TD targets with the target weights and the Huber loss of
     /// the online weights as a burn module, and runs burn's backward pass: the loss, the module
     /// and its gradients, or `None` after recording a non-finite loss.
-    fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
+    pub(crate) fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
         let b = self.cfg.batch_size;
         self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
         let gamma = self.cfg.gamma as f32;
@@ -587,7 +580,8 @@ impl RoutingPolicy for TrainRouter {
     }
 }
 
-fn stream(seed: u64, k: u64) -> ChaCha8Rng {
+/// Random stream `k` of `seed` (0: initial weights, 1: exploration, 2: replay sampling).
+pub(crate) fn stream(seed: u64, k: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
     r.set_stream(k);
     r
@@ -596,6 +590,35 @@ fn stream(seed: u64, k: u64) -> ChaCha8Rng {
 /// The device training runs on: burn's flex CPU backend with autodiff.
 pub fn training_device() -> Device {
     Device::flex().autodiff()
+}
+
+/// The network layout of `cfg`.
+fn arch_of(cfg: &DsrqnConfig) -> Arch {
+    Arch {
+        input: N_FEATURES,
+        hidden: cfg.hidden,
+    }
+}
+
+/// The state of a fresh run, bound to `config_hash`: online weights from stream 0 of the seed,
+/// the target a copy of them, Adam at step 0, an empty replay buffer, exploration and sampling
+/// on streams 1 and 2, every counter 0.
+fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
+    let online = Mlp::init(arch_of(cfg), &mut stream(cfg.seed, 0));
+    TrainState {
+        config_hash,
+        target: online.clone(),
+        optimizer: AdamState::new(&online),
+        online,
+        replay: ReplayBuffer::new(cfg.replay_capacity, N_FEATURES),
+        rng_explore: stream(cfg.seed, 1),
+        rng_sample: stream(cfg.seed, 2),
+        episodes_done: 0,
+        transitions: 0,
+        train_steps: 0,
+        since_train: 0,
+        curve: Vec::new(),
+    }
 }
 
 /// Trains DSRQN on `scenario` (which must have at least `cfg.train_rvs` robot starts) with the
@@ -613,11 +636,6 @@ pub fn train(
         .map_err(|(key, reason)| TrainError::Config { key, reason })?;
     let hash = config_hash(cfg, scenario, sim_cfg, reward_cfg);
     let ckpt = opts.out_dir.join("train.ckpt");
-    let arch = Arch {
-        input: N_FEATURES,
-        hidden: cfg.hidden,
-    };
-    let device = training_device();
     let stale_temps_removed = remove_stale_temps(&opts.out_dir)?;
     let (resumed, resume_note) = if opts.resume {
         match TrainState::load_for_resume(&ckpt, hash)? {
@@ -627,49 +645,14 @@ pub fn train(
     } else {
         (None, None)
     };
-    let (online, target, adam, replay, rng_e, rng_s, ep0, tr, ts, st, mut curve) = match resumed {
-        Some(s) => {
-            let curve: Vec<CurveRow> = s.curve.iter().filter_map(|l| CurveRow::parse(l)).collect();
-            (
-                s.online,
-                s.target,
-                s.optimizer,
-                s.replay,
-                s.rng_explore,
-                s.rng_sample,
-                s.episodes_done,
-                s.transitions,
-                s.train_steps,
-                s.since_train,
-                curve,
-            )
-        }
-        None => {
-            let online = Mlp::init(arch.clone(), &mut stream(cfg.seed, 0));
-            let adam = AdamState::new(&online);
-            (
-                online.clone(),
-                online,
-                adam,
-                ReplayBuffer::new(cfg.replay_capacity, N_FEATURES),
-                stream(cfg.seed, 1),
-                stream(cfg.seed, 2),
-                0,
-                0,
-                0,
-                0,
-                Vec::new(),
-            )
-        }
-    };
-    let mut l = Learner::new(cfg.clone(), arch.clone(), device, online, adam, replay);
-    l.target = target;
-    l.rng_explore = rng_e;
-    l.rng_sample = rng_s;
-    l.transitions = tr;
-    l.train_steps = ts;
-    l.since_train = st;
-    l.episode = ep0;
+    let state = resumed.unwrap_or_else(|| initial_state(cfg, hash));
+    let mut curve: Vec<CurveRow> = state
+        .curve
+        .iter()
+        .filter_map(|l| CurveRow::parse(l))
+        .collect();
+    let mut l = Learner::resume(cfg.clone(), training_device(), state);
+    let ep0 = l.episode;
     l.n_couriers = scenario.couriers.len();
     l.open = vec![None; cfg.train_rvs];
     let learner = Arc::new(Mutex::new(l));
@@ -852,339 +835,5 @@ fn plot_curve(path: &Path, curve: &[CurveRow]) -> Result<(), String> {
     crate::checkpoint::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
 }
 
-/// Throughput of the shipped network size (`urbanhuro bench train`).
-#[derive(Clone, Debug)]
-pub struct TrainBench {
-    /// Network input length.
-    pub n_features: usize,
-    /// Hidden width.
-    pub hidden: usize,
-    /// Gradient steps per second at batch 128 (sampling, target values, burn forward/backward,
-    /// global-norm clipping, Adam).
-    pub train_steps_per_s: f64,
-    /// The same with burn's `Adam` and tensor clipping (the baseline, [`bench_burn_adam_train_steps`]).
-    pub burn_adam_train_steps_per_s: f64,
-    /// States per second through the hand-written forward, batch 4,096.
-    pub infer_states_per_s: f64,
-    /// States per second through burn's forward (flex, no autodiff), batch 4,096.
-    pub burn_infer_states_per_s: f64,
-    /// Threads of rayon's pool (the hand-written forward splits batches of 512 rows or more
-    /// over them; a gradient step computes the target values on a second one).
-    pub threads: usize,
-    /// The hand-written forward's kernel on this CPU.
-    pub kernel: Kernel,
-}
-
-/// Measures [`TrainBench`] for about `seconds` per part.
-pub fn bench_train(seconds: f64) -> TrainBench {
-    let cfg = DsrqnConfig::default();
-    let (train_steps_per_s, burn_adam_train_steps_per_s) = bench_train_steps_side_by_side(seconds);
-    TrainBench {
-        n_features: N_FEATURES,
-        hidden: cfg.hidden,
-        train_steps_per_s,
-        burn_adam_train_steps_per_s,
-        infer_states_per_s: bench_infer(seconds),
-        burn_infer_states_per_s: bench_burn_infer(seconds),
-        threads: rayon::current_num_threads(),
-        kernel: Kernel::detect(),
-    }
-}
-
-/// A learner with the default configuration (replay capacity 50,000, filled with random
-/// transitions) for the benchmarks.
-fn bench_learner() -> Learner {
-    random_learner(50_000)
-}
-
-/// A learner with the default configuration and a full replay buffer of `capacity` random
-/// transitions (seed 1).
-fn random_learner(capacity: usize) -> Learner {
-    let cfg = DsrqnConfig {
-        replay_capacity: capacity,
-        ..DsrqnConfig::default()
-    };
-    let arch = Arch {
-        input: N_FEATURES,
-        hidden: cfg.hidden,
-    };
-    let mut rng = stream(1, 9);
-    let online = Mlp::init(arch.clone(), &mut stream(1, 0));
-    let adam = AdamState::new(&online);
-    let mut replay = ReplayBuffer::new(cfg.replay_capacity, N_FEATURES);
-    for _ in 0..cfg.replay_capacity {
-        let s: Vec<f32> = (0..N_FEATURES)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let s2: Vec<f32> = (0..N_FEATURES)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let mask: [bool; 8] = std::array::from_fn(|_| rng.random_bool(0.8));
-        let a = rng.random_range(0..8u8);
-        replay.push(&s, a, rng.random_range(0.0..1.5), &s2, &mask, false);
-    }
-    let mut l = Learner::new(cfg, arch, training_device(), online, adam, replay);
-    l.rng_explore = stream(1, 1);
-    l.rng_sample = stream(1, 2);
-    l
-}
-
-/// Full DQN gradient steps per second (batch 128) for about `seconds`.
-pub fn bench_train_steps(seconds: f64) -> f64 {
-    let mut l = bench_learner();
-    steps_per_s(&mut [&mut || l.train_step()], seconds)[0]
-}
-
-/// As [`bench_train_steps`] with burn's `Adam` (its defaults, as [`crate::adam`]) and clipping
-/// by burn tensor operations in place of [`crate::adam`]: the baseline that shows what the
-/// hand-written update saves.
-pub fn bench_burn_adam_train_steps(seconds: f64) -> f64 {
-    let (mut l, mut optim) = (bench_learner(), burn_adam());
-    steps_per_s(&mut [&mut || burn_adam_step(&mut l, &mut optim)], seconds)[0]
-}
-
-/// Both of the above, interleaved in slices of a quarter of a second so that both see the
-/// same machine load: `(train_steps_per_s, burn_adam_train_steps_per_s)`, about `seconds` each.
-pub fn bench_train_steps_side_by_side(seconds: f64) -> (f64, f64) {
-    let mut l = bench_learner();
-    let (mut lb, mut optim) = (bench_learner(), burn_adam());
-    let r = steps_per_s(
-        &mut [&mut || l.train_step(), &mut || {
-            burn_adam_step(&mut lb, &mut optim)
-        }],
-        seconds,
-    );
-    (r[0], r[1])
-}
-
-fn burn_adam() -> burn::optim::ModuleOptimizer {
-    burn::optim::AdamConfig::new().init()
-}
-
-/// One gradient step of the baseline.
-fn burn_adam_step(l: &mut Learner, optim: &mut burn::optim::ModuleOptimizer) {
-    let Some((loss, net, mut gp)) = l.loss_gradients() else {
-        return;
-    };
-    if l.cfg.max_grad_norm > 0.0 {
-        burn_clip_global_norm(&mut gp, &net, l.cfg.max_grad_norm);
-    }
-    let net = optim.step(l.cfg.lr, net, gp);
-    l.online = net.to_mlp(&l.arch);
-    l.step_done(loss);
-}
-
-/// The baseline's clipping with burn tensor operations: scales all gradients so that their global
-/// L2 norm is at most `max` (how training clipped before [`crate::adam`]).
-fn burn_clip_global_norm(gp: &mut GradientsParams, net: &QNet, max: f64) {
-    let ids = net.param_ids();
-    let mut sq = 0.0f64;
-    for (i, &id) in ids.iter().enumerate() {
-        let s = if i % 2 == 0 {
-            gp.get::<2>(id)
-                .map(|g| g.square().sum().into_scalar::<f32>())
-        } else {
-            gp.get::<1>(id)
-                .map(|g| g.square().sum().into_scalar::<f32>())
-        };
-        sq += s.unwrap_or(0.0) as f64;
-    }
-    let norm = sq.sqrt();
-    if norm > max {
-        let scale = (max / (norm + 1e-6)) as f32;
-        for (i, &id) in ids.iter().enumerate() {
-            if i % 2 == 0 {
-                if let Some(g) = gp.remove::<2>(id) {
-                    gp.register::<2>(id, g.mul_scalar(scale));
-                }
-            } else if let Some(g) = gp.remove::<1>(id) {
-                gp.register::<1>(id, g.mul_scalar(scale));
-            }
-        }
-    }
-}
-
-/// Calls each of `steps` 20 times to warm up, then in turn for slices of a quarter of a
-/// second (50 calls at a time) until each has run about `seconds`: calls per second of each.
-fn steps_per_s<const N: usize>(steps: &mut [&mut dyn FnMut(); N], seconds: f64) -> [f64; N] {
-    use std::time::{Duration, Instant};
-    for step in steps.iter_mut() {
-        for _ in 0..20 {
-            step();
-        }
-    }
-    let mut calls = [0u64; N];
-    let mut spent = [Duration::ZERO; N];
-    let slice = 0.25f64.min(seconds);
-    while spent.iter().any(|d| d.as_secs_f64() < seconds) {
-        for (k, step) in steps.iter_mut().enumerate() {
-            let t0 = Instant::now();
-            while t0.elapsed().as_secs_f64() < slice {
-                for _ in 0..50 {
-                    step();
-                }
-                calls[k] += 50;
-            }
-            spent[k] += t0.elapsed();
-        }
-    }
-    std::array::from_fn(|k| calls[k] as f64 / spent[k].as_secs_f64())
-}
-
-/// Random inputs and weights of the inference benchmarks (batch 4,096).
-fn bench_inputs() -> (Mlp, Vec<f32>, usize) {
-    let cfg = DsrqnConfig::default();
-    let arch = Arch {
-        input: N_FEATURES,
-        hidden: cfg.hidden,
-    };
-    let online = Mlp::init(arch, &mut stream(1, 0));
-    let mut rng = stream(1, 10);
-    let n = 4096;
-    let x: Vec<f32> = (0..n * N_FEATURES)
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    (online, x, n)
-}
-
-/// States per second through the hand-written forward at batch 4,096 for about `seconds`.
-pub fn bench_infer(seconds: f64) -> f64 {
-    use std::time::Instant;
-    let (online, x, n) = bench_inputs();
-    let mut scratch = Scratch::default();
-    let mut q = Vec::new();
-    online.forward(&x, n, &mut scratch, &mut q);
-    let t0 = Instant::now();
-    let mut rows = 0usize;
-    while t0.elapsed().as_secs_f64() < seconds {
-        online.forward(&x, n, &mut scratch, &mut q);
-        rows += n;
-    }
-    rows as f64 / t0.elapsed().as_secs_f64()
-}
-
-/// States per second through burn's forward (flex, no autodiff) at batch 4,096.
-pub fn bench_burn_infer(seconds: f64) -> f64 {
-    use std::time::Instant;
-    let (online, x, n) = bench_inputs();
-    let dev = Device::flex();
-    let net = QNet::from_mlp(&online, &dev);
-    let run = || {
-        let t = Tensor::<2>::from_data(TensorData::new(x.clone(), [n, N_FEATURES]), &dev);
-        net.forward(t).into_data()
-    };
-    let _ = run();
-    let t0 = Instant::now();
-    let mut rows = 0usize;
-    while t0.elapsed().as_secs_f64() < seconds {
-        let _ = run();
-        rows += n;
-    }
-    rows as f64 / t0.elapsed().as_secs_f64()
-}
-
-/// Runs `steps` gradient steps of the benchmark learner and hashes the resulting online and
-/// target weights and the loss sum (xxh3-64 of their little-endian bytes): a fingerprint that
-/// shows whether a change of the training path changed its arithmetic.
-pub fn bench_train_fingerprint(steps: u64) -> u64 {
-    let mut l = bench_learner();
-    for _ in 0..steps {
-        l.train_step();
-    }
-    let online = &l.online;
-    let mut bytes = Vec::new();
-    for p in online.params.iter().chain(l.target.params.iter()) {
-        for v in p {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    bytes.extend_from_slice(&l.loss_sum.to_le_bytes());
-    xxh3_64(&bytes)
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use burn::tensor::Int;
-
-    /// The closed-form Huber gradient back-propagated as `sum(Q * C)` gives burn's gradients of
-    /// the Huber loss written in tensor operations (gather, abs, clamp, square, mean), and the
-    /// same loss value.
-    #[test]
-    fn huber_surrogate_matches_the_tensor_loss() {
-        let mut l = random_learner(512);
-        // Make some errors exceed delta so that both branches of the loss are used.
-        l.cfg.huber_delta = 0.3;
-        l.target = Mlp::init(l.arch.clone(), &mut stream(7, 0));
-        let (loss, net, mut gp) = l.loss_gradients().expect("finite loss");
-        // The reference, on the batch the step sampled.
-        let b = l.cfg.batch_size;
-        let dev = &l.device;
-        let batch = &l.batch;
-        let mut tq = Vec::new();
-        l.target
-            .forward_serial(&batch.next, b, &mut Scratch::default(), &mut tq);
-        let y: Vec<f32> = (0..b)
-            .map(|i| {
-                let next = if batch.done[i] {
-                    0.0
-                } else {
-                    masked_max(&tq[i * N_ACTIONS..(i + 1) * N_ACTIONS], &batch.mask[i])
-                        .unwrap_or(0.0)
-                };
-                batch.reward[i] + l.cfg.gamma as f32 * next
-            })
-            .collect();
-        let rnet = QNet::from_mlp(&l.online, dev);
-        let x = Tensor::<2>::from_data(TensorData::new(batch.state.clone(), [b, N_FEATURES]), dev);
-        let a = Tensor::<2, Int>::from_data(TensorData::new(batch.action.clone(), [b, 1]), dev);
-        let qa = rnet.forward(x).gather(1, a);
-        let qa_v = qa.clone().into_data().try_to_vec::<f32>().unwrap();
-        let delta = l.cfg.huber_delta;
-        let beyond = qa_v
-            .iter()
-            .zip(&y)
-            .filter(|(q, y)| ((*q - *y).abs() as f64) > delta)
-            .count();
-        assert!(
-            beyond > 0 && beyond < b,
-            "both branches of the loss: {beyond} of {b} beyond delta"
-        );
-        let y = Tensor::<2>::from_data(TensorData::new(y, [b, 1]), dev);
-        let abs = (qa - y).abs();
-        let quad = abs.clone().clamp_max(delta);
-        let lin = abs - quad.clone();
-        let rloss = (quad.square().mul_scalar(0.5) + lin.mul_scalar(delta)).mean();
-        let rloss_v = rloss.clone().into_scalar::<f32>() as f64;
-        let mut rgp = GradientsParams::from_grads(rloss.backward(), &rnet);
-        assert!(
-            (loss - rloss_v).abs() <= 1e-5 * rloss_v.abs().max(1.0),
-            "{loss} vs {rloss_v}"
-        );
-        for (i, (&id, &rid)) in net.param_ids().iter().zip(&rnet.param_ids()).enumerate() {
-            let (g, r) = if i % 2 == 0 {
-                (
-                    gp.remove::<2>(id).unwrap().into_data(),
-                    rgp.remove::<2>(rid).unwrap().into_data(),
-                )
-            } else {
-                (
-                    gp.remove::<1>(id).unwrap().into_data(),
-                    rgp.remove::<1>(rid).unwrap().into_data(),
-                )
-            };
-            let (g, r) = (
-                g.try_to_vec::<f32>().unwrap(),
-                r.try_to_vec::<f32>().unwrap(),
-            );
-            let scale = r.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-            assert!(scale > 0.0, "parameter {i} has no gradient");
-            for (k, (u, v)) in g.iter().zip(&r).enumerate() {
-                assert!(
-                    (u - v).abs() <= 1e-4 * scale,
-                    "parameter {i}[{k}]: {u} vs {v}"
-                );
-            }
-        }
-    }
-}
+mod tests;
