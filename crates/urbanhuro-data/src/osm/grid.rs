@@ -1,0 +1,297 @@
+//! The road network on the simulator's grid (model-spec section 2): road cells for the robots,
+//! courier move speeds, the calibrated open-grid speed and snapping a scenario to the roads (see
+//! the parent module's doc, "On the grid").
+
+use super::{centre_of, graph, rules, RoadNetwork};
+use crate::place::Equirectangular;
+use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::path::Path;
+use urbanhuro_sim::{CellId, CourierRoads, Dir, Grid, Scenario};
+
+/// Rasterizes the segment `a -> b` (grid metres) onto `grid`: calls `f` on the cell of a point
+/// every quarter cell along it, in order (consecutive cells are equal or 8-neighbours; points
+/// outside the grid are skipped).
+fn edge_cells(grid: &Grid, a: (f64, f64), b: (f64, f64), mut f: impl FnMut(CellId)) {
+    let len = (a.0 - b.0).hypot(a.1 - b.1);
+    let steps = ((len / (grid.cell_m / 4.0)).ceil() as usize).clamp(1, 1_000_000);
+    for i in 0..=steps {
+        let t = i as f64 / steps as f64;
+        if let Some(c) = grid.cell_of_point(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t) {
+            f(c);
+        }
+    }
+}
+
+/// Courier speed of a move that no road makes (walking the bike across a square, or through a
+/// gap of a clipped extract), km/h. It keeps every cell reachable while routes stay on roads.
+pub const OFFROAD_COURIER_KMH: f64 = 4.0;
+
+/// Road cells on a grid (see the module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadCells {
+    /// Per cell: a kept road crosses it and it is in the largest 8-connected group.
+    pub open: Vec<bool>,
+    /// Road cells dropped because they were in smaller groups.
+    pub dropped_island_cells: u64,
+    /// Kept edges with no point inside the grid.
+    pub edges_outside_grid: u64,
+}
+
+impl RoadCells {
+    /// Number of road cells kept.
+    pub fn count(&self) -> usize {
+        self.open.iter().filter(|&&o| o).count()
+    }
+}
+
+impl RoadNetwork {
+    /// The projection about the extract's centre (its `<bounds>`, else the mean node).
+    pub fn centre_projection(&self) -> Equirectangular {
+        centre_of(self.bounds, &self.nodes)
+    }
+
+    /// Rasterizes the kept edges onto `grid`; `to_metres(lat, lon)` gives grid metres.
+    pub fn road_cells(&self, grid: &Grid, to_metres: &dyn Fn(f64, f64) -> (f64, f64)) -> RoadCells {
+        let mut open = vec![false; grid.len()];
+        let xy: Vec<(f64, f64)> = self.nodes.iter().map(|n| to_metres(n.lat, n.lon)).collect();
+        let mut outside = 0;
+        for e in &self.edges {
+            let mut any = false;
+            edge_cells(grid, xy[e.from as usize], xy[e.to as usize], |c| {
+                open[c as usize] = true;
+                any = true;
+            });
+            if !any {
+                outside += 1;
+            }
+        }
+        // Largest 8-connected group (ties: the group with the smallest cell).
+        let mut group = vec![u32::MAX; grid.len()];
+        let mut best: Option<(usize, u32)> = None;
+        let mut sizes = Vec::new();
+        let mut queue = Vec::new();
+        for s in 0..grid.len() {
+            if !open[s] || group[s] != u32::MAX {
+                continue;
+            }
+            let g = sizes.len() as u32;
+            group[s] = g;
+            queue.push(s as CellId);
+            let mut n = 0usize;
+            while let Some(c) = queue.pop() {
+                n += 1;
+                for d in Dir::ALL {
+                    if let Some(nb) = grid.neighbour(c, d) {
+                        if open[nb as usize] && group[nb as usize] == u32::MAX {
+                            group[nb as usize] = g;
+                            queue.push(nb);
+                        }
+                    }
+                }
+            }
+            sizes.push(n);
+            if best.is_none_or(|(bn, _)| n > bn) {
+                best = Some((n, g));
+            }
+        }
+        let mut dropped = 0;
+        for c in 0..grid.len() {
+            if open[c] && Some(group[c]) != best.map(|b| b.1) {
+                open[c] = false;
+                dropped += 1;
+            }
+        }
+        RoadCells {
+            open,
+            dropped_island_cells: dropped,
+            edges_outside_grid: outside,
+        }
+    }
+
+    /// Courier move speeds on `grid` (see the module doc): each kept edge, rasterized as in
+    /// [`RoadNetwork::road_cells`], gives its class speed to the moves between consecutive cells
+    /// in its direction (the fastest edge wins); moves no road makes get
+    /// [`OFFROAD_COURIER_KMH`].
+    pub fn courier_roads(
+        &self,
+        grid: &Grid,
+        to_metres: &dyn Fn(f64, f64) -> (f64, f64),
+    ) -> CourierRoads {
+        let xy: Vec<(f64, f64)> = self.nodes.iter().map(|n| to_metres(n.lat, n.lon)).collect();
+        let mut speed = vec![[0.0f32; 8]; grid.len()];
+        for e in &self.edges {
+            let mut prev: Option<CellId> = None;
+            edge_cells(grid, xy[e.from as usize], xy[e.to as usize], |c| {
+                if let Some(p) = prev.filter(|&p| p != c) {
+                    let ((px, py), (x, y)) = (grid.xy(p), grid.xy(c));
+                    if let Some(d) = Dir::from_delta(x - px, y - py) {
+                        let v = &mut speed[p as usize][d.index()];
+                        *v = v.max(e.speed_m_per_min as f32);
+                    }
+                }
+                prev = Some(c);
+            });
+        }
+        CourierRoads::new(speed, (OFFROAD_COURIER_KMH * 1000.0 / 60.0) as f32)
+    }
+
+    /// The courier speed (m/min) at which octile travel times match road-graph travel times on
+    /// average (see the module doc); `None` when the kept network has too few node pairs.
+    pub fn calibrated_courier_speed(&self) -> Option<f64> {
+        let proj = self.centre_projection();
+        let xy: Vec<(f64, f64)> = self
+            .nodes
+            .iter()
+            .map(|n| proj.project(n.lat, n.lon))
+            .collect();
+        let kept: Vec<u32> = (0..self.nodes.len() as u32)
+            .filter(|&v| self.in_largest[v as usize])
+            .collect();
+        if kept.len() < 2 {
+            return None;
+        }
+        let graph = graph::travel_minutes(self.nodes.len(), &self.edges);
+        let mut r = ChaCha8Rng::seed_from_u64(0);
+        let (mut sum_m, mut sum_min) = (0.0, 0.0);
+        for _ in 0..64 {
+            let s = kept[r.random_range(0..kept.len())] as usize;
+            let dist = graph::fastest_minutes_from(&graph, s);
+            let mut found = 0;
+            for _ in 0..32 {
+                if found == 4 {
+                    break;
+                }
+                let t = kept[r.random_range(0..kept.len())] as usize;
+                let (dx, dy) = ((xy[s].0 - xy[t].0).abs(), (xy[s].1 - xy[t].1).abs());
+                if dx.hypot(dy) < 200.0 || !dist[t].is_finite() {
+                    continue;
+                }
+                let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
+                sum_m += hi + (std::f64::consts::SQRT_2 - 1.0) * lo;
+                sum_min += dist[t];
+                found += 1;
+            }
+        }
+        (sum_min > 0.0).then_some(sum_m / sum_min)
+    }
+}
+
+#[derive(PartialEq, Clone, Copy)]
+struct OrdF(f64);
+impl Eq for OrdF {}
+impl PartialOrd for OrdF {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for OrdF {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+/// For every cell, the nearest open cell and its octile distance in cells (multi-source
+/// Dijkstra over the whole grid); `None` where no open cell exists.
+pub fn nearest_open(grid: &Grid, open: &[bool]) -> Vec<Option<(CellId, f64)>> {
+    let mut best: Vec<Option<(CellId, f64)>> = vec![None; grid.len()];
+    let mut heap = BinaryHeap::new();
+    for (c, &o) in open.iter().enumerate().take(grid.len()) {
+        if o {
+            best[c] = Some((c as CellId, 0.0));
+            heap.push((Reverse(OrdF(0.0)), c as CellId, c as CellId));
+        }
+    }
+    while let Some((Reverse(OrdF(d)), c, src)) = heap.pop() {
+        if best[c as usize].is_some_and(|(s, bd)| bd < d || (bd == d && s != src)) {
+            continue;
+        }
+        for dir in Dir::ALL {
+            let Some(nb) = grid.neighbour(c, dir) else {
+                continue;
+            };
+            let nd = d + dir.len();
+            if best[nb as usize].is_none_or(|(_, bd)| nd < bd - 1e-12) {
+                best[nb as usize] = Some((src, nd));
+                heap.push((Reverse(OrdF(nd)), nb, src));
+            }
+        }
+    }
+    best
+}
+
+/// Sets the scenario's robot mask to `open` (intersected with any mask it has) and snaps pickups,
+/// drop-offs and courier starts to the nearest open cell (see the module doc). Returns the snap
+/// report (rows = orders then couriers; file = `roads_file (snapping)`).
+pub fn snap_scenario(
+    s: &mut Scenario,
+    open: &[bool],
+    max_snap_m: f64,
+    roads_file: &Path,
+) -> Result<LoadReport, LoadError> {
+    let n = s.grid.len();
+    let mut mask: Vec<bool> = (0..n)
+        .map(|c| open.get(c).copied().unwrap_or(false))
+        .collect();
+    if let Some(old) = &s.grid.rv_open {
+        for (m, o) in mask.iter_mut().zip(old) {
+            *m &= *o;
+        }
+    }
+    if !mask.iter().any(|&o| o) {
+        return Err(LoadError::new(
+            LoadErrorKind::Config,
+            roads_file,
+            "no road of the extract's largest component crosses the scenario's box; use an \
+             extract that covers the scenario",
+        ));
+    }
+    let near = nearest_open(&s.grid, &mask);
+    let mut report = LoadReport {
+        file: format!("{} (snapping)", roads_file.display()),
+        ..LoadReport::default()
+    };
+    let max_cells = if max_snap_m.is_finite() {
+        max_snap_m / s.grid.cell_m
+    } else {
+        f64::INFINITY
+    };
+    let snap = |c: CellId| near.get(c as usize).copied().flatten();
+    let mut orders = Vec::with_capacity(s.orders.len());
+    for mut o in std::mem::take(&mut s.orders) {
+        report.rows_read += 1;
+        let (Some((p, dp)), Some((d, dd))) = (snap(o.pickup), snap(o.dropoff)) else {
+            report.reject(rules::OFF_ROAD_NETWORK);
+            continue;
+        };
+        if dp > max_cells + 1e-9 || dd > max_cells + 1e-9 {
+            report.reject(rules::OFF_ROAD_NETWORK);
+            continue;
+        }
+        if p != o.pickup {
+            report.repair(rules::SNAPPED_PICKUP);
+            o.pickup = p;
+        }
+        if d != o.dropoff {
+            report.repair(rules::SNAPPED_DROPOFF);
+            o.dropoff = d;
+        }
+        orders.push(o);
+    }
+    s.orders = orders;
+    for c in &mut s.couriers {
+        report.rows_read += 1;
+        if let Some((p, _)) = snap(c.start) {
+            if p != c.start {
+                report.repair(rules::SNAPPED_COURIER_START);
+                c.start = p;
+            }
+        }
+    }
+    report.rows_accepted = (s.orders.len() + s.couriers.len()) as u64;
+    s.grid.rv_open = Some(mask);
+    Ok(report)
+}

@@ -1,0 +1,443 @@
+//! OpenStreetMap road extracts (OSM XML 0.6, e.g. an OSMnx export) for the Environment's road
+//! network (paper Sec. III-A; model-spec section 2: couriers follow the road graph when loaded,
+//! inaccessible cells are masked for robots).
+//!
+//! # Parsing
+//!
+//! `<node id lat lon>` elements, `<way>` elements with `<nd ref>` children and `<tag k v>` tags
+//! (`highway`, `oneway`, `junction`, `maxspeed`), and the optional `<bounds>`; everything else is
+//! skipped. Parsed with `quick-xml`; a leading byte-order mark is skipped. Structural faults stop
+//! the load with a [`LoadError`] naming the file and line (and the attribute, as the column, when
+//! one is at fault): bytes that are not UTF-8, XML that is not well formed (including a file that
+//! ends inside an element, as a truncated one does), a node without a
+//! numeric `id`, `lat` or `lon` or with degrees out of range, a way without a numeric `id`, an
+//! `<nd>` without a numeric `ref`. A second `<node>` with an id already read is ignored (the first
+//! is kept) and counted in [`NetworkStats::duplicate_nodes`]; nodes are not rows of the report.
+//!
+//! # The road graph
+//!
+//! Rows of the report are the file's `<way>` elements. A way is a road when it has a `highway`
+//! tag whose value is not one of [`NOT_ROADS`]. Each pair of consecutive `<nd>` refs that both
+//! name a node of the file is a segment (a ref to a node absent from the clipped extract breaks the
+//! way there; a segment from a node to itself is skipped). Direction: `oneway=yes|true|1` gives
+//! the way's direction only, `oneway=-1|reverse` the opposite one only; `oneway=no|false|0`, any
+//! other value, or no tag give both directions, except that `junction=roundabout|circular` and
+//! `highway=motorway` without a `oneway` tag are one-way (the OSM convention).
+//!
+//! Clipped extracts leave dead ends and fragments that cannot be left or reached. The loader
+//! keeps the largest strongly connected component of the directed graph (most nodes; ties to the
+//! component with the smallest node index) and drops every edge with an endpoint outside it.
+//! [`NetworkStats::components`] counts components over all nodes of the file, a node that no
+//! segment touches being one by itself (for the README's extract: 1,300, the largest of 1,505).
+//!
+//! | key | policy |
+//! |---|---|
+//! | `rejected.duplicate_id` | the way's `id` was taken by an earlier `<way>` (concatenated or repeated extracts): the first is kept |
+//! | `rejected.not_a_road` | no `highway` tag, or a value of [`NOT_ROADS`] (not built, not a way for vehicles) |
+//! | `rejected.too_few_nodes` | fewer than one segment between nodes present in the file |
+//! | `rejected.outside_largest_component` | no segment of the way is in the largest strongly connected component |
+//! | `repaired.missing_node_refs` | some `<nd>` refs name nodes absent from the extract: the way is broken at them |
+//! | `note.partly_outside_largest_component` | some, not all, of its segments were dropped |
+//! | `note.oneway` | the way is one-way (oneway honoured) |
+//!
+//! # Speeds by road class
+//!
+//! Courier (e-bike) speeds in km/h: motorway and trunk 20, primary and secondary 18, tertiary 16,
+//! unclassified 14, residential 12, service 10, living_street 8, pedestrian, footway, path,
+//! cycleway, track 10, any other class 12; `*_link` as its class. A `maxspeed` tag (km/h, or
+//! `N mph`) caps the class speed; a value below [`MIN_MAXSPEED_KMH`] (1 km/h, not a speed limit of
+//! a road; `0`, `1e-300`) or one that is not a number (`walk`, `none`) is ignored. These are documented assumptions for central-city riding,
+//! not values fitted to a data set.
+//!
+//! # On the grid
+//!
+//! * [`RoadNetwork::road_cells`] rasterizes every kept edge (points every quarter cell along the
+//!   segment, so its cells form an 8-connected path) and keeps the largest 8-connected group of
+//!   road cells inside the grid (a road leaving and re-entering the box would otherwise leave
+//!   islands robots could not leave); these cells are the robots' accessible cells (`rv_open`).
+//! * [`snap_scenario`] moves each pickup, drop-off and courier start to the nearest road cell
+//!   (octile distance over the grid); an order whose pickup or drop-off is farther than
+//!   `max_snap_m` from every road cell is rejected (the extract does not cover it).
+//! * Courier routing ([`RoadNetwork::courier_roads`]): couriers follow the road graph on the
+//!   grid. Each kept edge, rasterized as above, gives its class speed to the moves between its
+//!   consecutive cells in its own direction (so one-way streets are one-way moves; where several
+//!   edges make the same move the fastest wins). A move that no road makes has the off-road
+//!   speed [`OFFROAD_COURIER_KMH`] (4 km/h), so a courier can still reach a cell that a clipped
+//!   extract cut off, at a walking pace. The simulator's A* over these move times
+//!   (`Grid::courier_path`) gives couriers' routes and travel times, for movement and for every
+//!   dispatch estimate. Rasterizing on 50 m cells is the documented approximation: two roads
+//!   crossing one cell are joined there, and a road's length is its grid path's length.
+//! * [`RoadNetwork::calibrated_courier_speed`] gives the one speed at which open-grid (octile)
+//!   travel times equal road-graph travel times on average:
+//!   `sum of octile metres / sum of fastest-path minutes` over node pairs of the kept network
+//!   (64 sources drawn from a ChaCha8 stream of seed 0, 4 targets each at least 200 m away
+//!   straight). The experiment uses it only when road routing is turned off
+//!   (`courier_routing = "calibrated"`), and reports it either way.
+
+mod graph;
+mod grid;
+mod xml;
+
+pub use grid::{nearest_open, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
+
+use crate::place::Equirectangular;
+use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use xml::Extract;
+
+/// `highway` values that are not roads for the simulation.
+pub const NOT_ROADS: &[&str] = &[
+    "proposed",
+    "construction",
+    "abandoned",
+    "disused",
+    "razed",
+    "platform",
+    "raceway",
+    "bus_stop",
+    "elevator",
+    "steps",
+    "corridor",
+    "escape",
+    "emergency_bay",
+    "rest_area",
+    "services",
+];
+
+/// Smallest `maxspeed` honoured, km/h (see the module doc).
+pub const MIN_MAXSPEED_KMH: f64 = 1.0;
+
+/// Rule names of this loader.
+pub mod rules {
+    /// A way id already read.
+    pub const DUPLICATE_ID: &str = "duplicate_id";
+    /// Not a road.
+    pub const NOT_A_ROAD: &str = "not_a_road";
+    /// No segment between nodes present.
+    pub const TOO_FEW_NODES: &str = "too_few_nodes";
+    /// Entirely outside the largest strongly connected component.
+    pub const OUTSIDE_LARGEST_COMPONENT: &str = "outside_largest_component";
+    /// Refs to absent nodes.
+    pub const MISSING_NODE_REFS: &str = "missing_node_refs";
+    /// Partly outside the largest component.
+    pub const PARTLY_OUTSIDE_LARGEST_COMPONENT: &str = "partly_outside_largest_component";
+    /// One-way way.
+    pub const ONEWAY: &str = "oneway";
+    /// Snap report: pickup moved to a road cell.
+    pub const SNAPPED_PICKUP: &str = "snapped_pickup";
+    /// Snap report: drop-off moved to a road cell.
+    pub const SNAPPED_DROPOFF: &str = "snapped_dropoff";
+    /// Snap report: courier start moved to a road cell.
+    pub const SNAPPED_COURIER_START: &str = "snapped_courier_start";
+    /// Snap report: too far from every road cell.
+    pub const OFF_ROAD_NETWORK: &str = "off_road_network";
+}
+
+/// Courier speed of a class in km/h (see the module doc).
+pub fn class_speed_kmh(highway: &str) -> f64 {
+    let base = highway.strip_suffix("_link").unwrap_or(highway);
+    match base {
+        "motorway" | "trunk" => 20.0,
+        "primary" | "secondary" => 18.0,
+        "tertiary" => 16.0,
+        "unclassified" => 14.0,
+        "residential" => 12.0,
+        "service" => 10.0,
+        "living_street" => 8.0,
+        "pedestrian" | "footway" | "path" | "cycleway" | "track" => 10.0,
+        _ => 12.0,
+    }
+}
+
+fn parse_maxspeed(v: &str) -> Option<f64> {
+    let v = v.trim();
+    let (num, mph) = match v.strip_suffix("mph") {
+        Some(n) => (n.trim(), true),
+        None => (v, false),
+    };
+    let n: f64 = num.parse().ok()?;
+    let kmh = if mph { n * 1.609_344 } else { n };
+    (kmh.is_finite() && kmh >= MIN_MAXSPEED_KMH).then_some(kmh)
+}
+
+/// A node of the file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoadNode {
+    /// OSM id.
+    pub id: i64,
+    /// Latitude.
+    pub lat: f64,
+    /// Longitude.
+    pub lon: f64,
+}
+
+/// A directed edge (one segment in one direction).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoadEdge {
+    /// Tail node index.
+    pub from: u32,
+    /// Head node index.
+    pub to: u32,
+    /// Length, metres.
+    pub len_m: f64,
+    /// Courier speed, metres per minute.
+    pub speed_m_per_min: f64,
+    /// Index of the way in the file's ways.
+    pub way: u32,
+}
+
+/// Counts that describe the extract.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NetworkStats {
+    /// `<node>` elements.
+    pub nodes: u64,
+    /// `<node>` elements whose id was already read (ignored; the first is kept).
+    pub duplicate_nodes: u64,
+    /// `<way>` elements.
+    pub ways: u64,
+    /// Ways that are roads.
+    pub road_ways: u64,
+    /// Directed edges of the road graph before the component filter.
+    pub directed_edges: u64,
+    /// Nodes touched by some segment.
+    pub graph_nodes: u64,
+    /// Strongly connected components over all nodes of the file (a node that no segment touches
+    /// is a component by itself).
+    pub components: u64,
+    /// Nodes of the largest one.
+    pub largest_component_nodes: u64,
+    /// Directed edges kept.
+    pub kept_edges: u64,
+}
+
+/// A loaded road network.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadNetwork {
+    /// Every node of the file.
+    pub nodes: Vec<RoadNode>,
+    /// Kept directed edges (both endpoints in the largest component).
+    pub edges: Vec<RoadEdge>,
+    /// Per node: in the largest strongly connected component.
+    pub in_largest: Vec<bool>,
+    /// `<bounds>` as (south, west, north, east), when present.
+    pub bounds: Option<(f64, f64, f64, f64)>,
+    /// Counts.
+    pub stats: NetworkStats,
+    /// Report over the ways.
+    pub report: LoadReport,
+}
+
+/// Loads an OSM XML file (see the module doc).
+pub fn load_osm(path: &Path) -> Result<RoadNetwork, LoadError> {
+    let bytes =
+        std::fs::read(path).map_err(|e| LoadError::new(LoadErrorKind::Io, path, e.to_string()))?;
+    load_osm_bytes(path, &bytes)
+}
+
+/// Like [`load_osm`], from bytes in memory (`file` names the input in errors and reports).
+/// Three stages: read the XML, turn each way into directed edges by the per-way rules, keep the
+/// largest strongly connected component.
+pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError> {
+    let mut extract = xml::read_extract(file, data)?;
+    let ways = way_edges(file, &mut extract);
+    Ok(keep_largest_component(extract, ways))
+}
+
+/// The directed edges of every way, with each way's verdict so far.
+struct WayEdges {
+    report: LoadReport,
+    all_edges: Vec<RoadEdge>,
+    /// Per way: its range in `all_edges`.
+    way_edges: Vec<(usize, usize)>,
+    /// Per way: a road with at least one edge.
+    way_ok: Vec<bool>,
+    way_oneway: Vec<bool>,
+    /// Per way: some ref names a node absent from the extract (a repair, counted once accepted).
+    way_missing: Vec<bool>,
+}
+
+/// The projection about an extract's centre: its `<bounds>`, else the mean node.
+fn centre_of(bounds: Option<(f64, f64, f64, f64)>, nodes: &[RoadNode]) -> Equirectangular {
+    match bounds {
+        Some((s, w, n, e)) => Equirectangular {
+            lat0: (s + n) / 2.0,
+            lng0: (w + e) / 2.0,
+        },
+        None => {
+            let k = nodes.len().max(1) as f64;
+            Equirectangular {
+                lat0: nodes.iter().map(|n| n.lat).sum::<f64>() / k,
+                lng0: nodes.iter().map(|n| n.lon).sum::<f64>() / k,
+            }
+        }
+    }
+}
+
+/// The per-way rules: duplicate ids, roads, direction, speed, segments between present nodes.
+fn way_edges(file: &Path, x: &mut Extract) -> WayEdges {
+    let Extract {
+        nodes,
+        index,
+        ways,
+        bounds,
+        stats,
+    } = x;
+    let proj = centre_of(*bounds, nodes);
+    let xy: Vec<(f64, f64)> = nodes.iter().map(|n| proj.project(n.lat, n.lon)).collect();
+    let mut report = LoadReport::new(file);
+    report.rows_read = ways.len() as u64;
+    // Per way: verdict so far (None = road with edges) and its edge range.
+    let mut all_edges: Vec<RoadEdge> = Vec::new();
+    let mut way_edges: Vec<(usize, usize)> = Vec::with_capacity(ways.len());
+    let mut way_ok: Vec<bool> = Vec::with_capacity(ways.len());
+    let mut way_oneway: Vec<bool> = vec![false; ways.len()];
+    // Repairs are counted for accepted ways only, so they wait for the component filter.
+    let mut way_missing: Vec<bool> = vec![false; ways.len()];
+    let mut way_ids = std::collections::HashSet::with_capacity(ways.len());
+    for (wi, w) in ways.iter().enumerate() {
+        let start = all_edges.len();
+        if !way_ids.insert(w.id) {
+            report.reject_at(rules::DUPLICATE_ID, w.line);
+            way_edges.push((start, start));
+            way_ok.push(false);
+            continue;
+        }
+        let Some(hw) = w.highway.as_deref().filter(|h| !NOT_ROADS.contains(h)) else {
+            report.reject_at(rules::NOT_A_ROAD, w.line);
+            way_edges.push((start, start));
+            way_ok.push(false);
+            continue;
+        };
+        stats.road_ways += 1;
+        let ow = w.oneway.as_deref().map(str::trim);
+        let (fwd, bwd) = match ow {
+            Some("yes" | "true" | "1") => (true, false),
+            Some("-1" | "reverse") => (false, true),
+            Some(_) => (true, true),
+            None => {
+                let implied = hw == "motorway"
+                    || matches!(w.junction.as_deref(), Some("roundabout" | "circular"));
+                (true, !implied)
+            }
+        };
+        let kmh = match w.maxspeed.as_deref().and_then(parse_maxspeed) {
+            Some(m) => class_speed_kmh(hw).min(m),
+            None => class_speed_kmh(hw),
+        };
+        let speed = kmh * 1000.0 / 60.0;
+        let mut missing = false;
+        for pair in w.refs.windows(2) {
+            let (a, b) = (index.get(&pair[0]), index.get(&pair[1]));
+            let (Some(&a), Some(&b)) = (a, b) else {
+                missing = true;
+                continue;
+            };
+            if a == b {
+                continue;
+            }
+            let (pa, pb) = (xy[a as usize], xy[b as usize]);
+            let len_m = (pa.0 - pb.0).hypot(pa.1 - pb.1);
+            if fwd {
+                all_edges.push(RoadEdge {
+                    from: a,
+                    to: b,
+                    len_m,
+                    speed_m_per_min: speed,
+                    way: wi as u32,
+                });
+            }
+            if bwd {
+                all_edges.push(RoadEdge {
+                    from: b,
+                    to: a,
+                    len_m,
+                    speed_m_per_min: speed,
+                    way: wi as u32,
+                });
+            }
+        }
+        if w.refs.iter().any(|r| !index.contains_key(r)) {
+            missing = true;
+        }
+        let end = all_edges.len();
+        way_edges.push((start, end));
+        if end == start {
+            report.reject_at(rules::TOO_FEW_NODES, w.line);
+            way_ok.push(false);
+            continue;
+        }
+        way_missing[wi] = missing;
+        way_ok.push(true);
+        way_oneway[wi] = fwd != bwd;
+    }
+    stats.directed_edges = all_edges.len() as u64;
+    WayEdges {
+        report,
+        all_edges,
+        way_edges,
+        way_ok,
+        way_oneway,
+        way_missing,
+    }
+}
+
+/// Keeps the largest strongly connected component (the accept stage): the report's verdict on
+/// every road way and the kept edges.
+fn keep_largest_component(x: Extract, w: WayEdges) -> RoadNetwork {
+    let Extract {
+        nodes,
+        ways,
+        bounds,
+        mut stats,
+        ..
+    } = x;
+    let WayEdges {
+        mut report,
+        all_edges,
+        way_edges,
+        way_ok,
+        way_oneway,
+        way_missing,
+    } = w;
+    let largest = graph::largest_component(nodes.len(), &all_edges);
+    stats.graph_nodes = largest.graph_nodes;
+    stats.components = largest.components;
+    stats.largest_component_nodes = largest.nodes;
+    let in_largest = largest.member;
+    let keep = |e: &RoadEdge| in_largest[e.from as usize] && in_largest[e.to as usize];
+    for (wi, w) in ways.iter().enumerate() {
+        if !way_ok[wi] {
+            continue;
+        }
+        let (s, e) = way_edges[wi];
+        let kept = all_edges[s..e].iter().filter(|x| keep(x)).count();
+        if kept == 0 {
+            report.reject_at(rules::OUTSIDE_LARGEST_COMPONENT, w.line);
+        } else {
+            report.rows_accepted += 1;
+            if way_missing[wi] {
+                report.repair_at(rules::MISSING_NODE_REFS, w.line);
+            }
+            if way_oneway[wi] {
+                report.note_at(rules::ONEWAY, w.line);
+            }
+            if kept < e - s {
+                report.note_at(rules::PARTLY_OUTSIDE_LARGEST_COMPONENT, w.line);
+            }
+        }
+    }
+    let edges: Vec<RoadEdge> = all_edges.into_iter().filter(|e| keep(e)).collect();
+    stats.kept_edges = edges.len() as u64;
+    RoadNetwork {
+        nodes,
+        edges,
+        in_largest,
+        bounds,
+        stats,
+        report,
+    }
+}
+
+#[cfg(test)]
+mod tests;
