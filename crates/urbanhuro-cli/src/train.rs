@@ -1,7 +1,8 @@
 //! `urbanhuro train <experiment.toml> [--out DIR] [--resume]`: trains DSRQN with KSubMR dispatch
 //! active (the generic trainer of `urbanhuro-dsrqn`, wired to `urbanhuro-policy`'s KSubMR here),
 //! draws a progress bar with loss, epsilon and reward, and writes `train.ckpt` (full state),
-//! `dsrqn.ckpt` (weights only, what `[dsrqn] checkpoint` points at), `curve.csv` and `curve.svg`.
+//! `dsrqn.ckpt` (weights only, what `[dsrqn] checkpoint` points at), `curve.csv`, and its plot
+//! `curve.svg` and `curve.png` (`urbanhuro_experiment::training_curve`).
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -10,6 +11,7 @@ use std::path::PathBuf;
 use urbanhuro_dsrqn::checkpoint::{export_weights, load_any_train_state};
 use urbanhuro_dsrqn::train::{CurveRow, Progress, TrainObserver};
 use urbanhuro_dsrqn::TrainOptions;
+use urbanhuro_experiment::training_curve::plot_training_curve;
 use urbanhuro_experiment::ExperimentConfig;
 use urbanhuro_policy::ksubmr::Ksubmr;
 
@@ -100,10 +102,16 @@ pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result
     let weights = out.join("dsrqn.ckpt");
     let state = load_any_train_state(&outcome.checkpoint)?;
     export_weights(&state, &weights).with_context(|| format!("exporting {}", weights.display()))?;
+    let figures = plot_training_curve(&out)?;
     tracing::info!(
         wall_s = format!("{:.1}", t0.elapsed().as_secs_f64()),
         checkpoint = %outcome.checkpoint.display(),
         weights = %weights.display(),
+        curve = %figures
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         "training finished"
     );
     Ok(())

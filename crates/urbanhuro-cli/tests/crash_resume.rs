@@ -60,7 +60,17 @@ fn reference() -> (tempfile::TempDir, Duration) {
     let dir = tempfile::tempdir().unwrap();
     let t0 = Instant::now();
     finish(dir.path(), false, &["-q"]);
-    (dir, t0.elapsed())
+    let elapsed = t0.elapsed();
+    // The training curve and its plot (drawn by `urbanhuro train` from curve.csv).
+    let svg = std::fs::read_to_string(dir.path().join("curve.svg")).expect("curve.svg");
+    assert!(svg.contains("Reward per transition") && svg.contains("Loss"));
+    assert!(
+        std::fs::metadata(dir.path().join("curve.png"))
+            .unwrap()
+            .len()
+            > 0
+    );
+    (dir, elapsed)
 }
 
 /// Episodes done according to the checkpoint in `dir` (0 while there is none: between the

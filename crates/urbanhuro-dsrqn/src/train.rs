@@ -35,8 +35,9 @@
 //!    resumed run ends bit-identical to an uninterrupted one (burn's flex backend runs single
 //!    threaded here, so its reductions have a fixed order).
 //!
-//! Outputs in the output directory: `train.ckpt` (full state), `curve.csv` (one row per episode)
-//! and `curve.svg` (its plot).
+//! Outputs in the output directory: `train.ckpt` (full state) and `curve.csv` (one row per
+//! episode; `urbanhuro train` plots it as `curve.svg` and `curve.png` with
+//! `urbanhuro_experiment::training_curve`).
 
 use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
@@ -89,23 +90,15 @@ pub enum TrainError {
         /// Episode.
         episode: u32,
     },
-    /// A checkpoint problem.
+    /// A checkpoint problem (also a failed write of `curve.csv`).
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
-    /// Writing the curve failed.
-    #[error("{path}: {message}")]
-    Output {
-        /// File.
-        path: PathBuf,
-        /// Cause.
-        message: String,
-    },
 }
 
 /// Where training writes and whether it resumes.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
-    /// Output directory (`train.ckpt`, `curve.csv`, `curve.svg`).
+    /// Output directory (`train.ckpt`, `curve.csv`).
     pub out_dir: PathBuf,
     /// Continue from `out_dir/train.ckpt` if it exists (it must match the configuration).
     pub resume: bool,
@@ -765,74 +758,14 @@ pub fn train(
 }
 
 fn write_curve(dir: &Path, curve: &[CurveRow]) -> Result<(), TrainError> {
-    let path = dir.join("curve.csv");
     let mut text = String::from(CURVE_HEADER);
     text.push('\n');
     for r in curve {
         text.push_str(&r.csv());
         text.push('\n');
     }
-    crate::checkpoint::write_atomic(&path, text.as_bytes())?;
-    plot_curve(&dir.join("curve.svg"), curve).map_err(|message| TrainError::Output {
-        path: dir.join("curve.svg"),
-        message,
-    })
-}
-
-/// Plots reward per transition and robot fresh cells per episode as a two-panel SVG (written by
-/// hand: plotters' text rendering needs system fonts, which build machines may lack).
-fn plot_curve(path: &Path, curve: &[CurveRow]) -> Result<(), String> {
-    let (w, h, m) = (900.0f64, 300.0f64, 50.0f64);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
-        2.0 * h
-    );
-    let series: [(&str, Vec<f64>); 2] = [
-        (
-            "reward per transition",
-            curve.iter().map(|r| r.reward_per_transition).collect(),
-        ),
-        (
-            "robot fresh cells per episode",
-            curve.iter().map(|r| r.rv_fresh_cells as f64).collect(),
-        ),
-    ];
-    for (k, (name, ys)) in series.iter().enumerate() {
-        let top = k as f64 * h;
-        let (lo, hi) = ys
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &y| (a.min(y), b.max(y)));
-        let (lo, hi) = if lo > hi {
-            (0.0, 1.0)
-        } else {
-            (lo, hi.max(lo + 1e-9))
-        };
-        let n = (ys.len().max(2) - 1) as f64;
-        let px = |i: usize| m + (w - 2.0 * m) * i as f64 / n;
-        let py = |y: f64| top + h - m + (y - lo) / (hi - lo) * -(h - 2.0 * m);
-        svg.push_str(&format!(
-            "<text x=\"{m}\" y=\"{}\">{name} (episodes 0..{}; min {lo:.4}, max {hi:.4})</text>\n",
-            top + 20.0,
-            ys.len()
-        ));
-        svg.push_str(&format!(
-            "<rect x=\"{m}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#888\"/>\n",
-            top + m,
-            w - 2.0 * m,
-            h - 2.0 * m
-        ));
-        let pts: Vec<String> = ys
-            .iter()
-            .enumerate()
-            .map(|(i, &y)| format!("{:.1},{:.1}", px(i), py(y)))
-            .collect();
-        svg.push_str(&format!(
-            "<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n",
-            pts.join(" ")
-        ));
-    }
-    svg.push_str("</svg>\n");
-    crate::checkpoint::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+    crate::checkpoint::write_atomic(&dir.join("curve.csv"), text.as_bytes())?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -195,7 +195,8 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     let mlp = load_policy(&w).unwrap();
     assert_eq!(mlp, full.online);
     assert!(TrainState::load(&w, h).is_err());
-    assert!(a.path().join("curve.csv").exists() && a.path().join("curve.svg").exists());
+    // The curve is a CSV only: `urbanhuro train` draws it (urbanhuro_experiment::training_curve).
+    assert!(a.path().join("curve.csv").exists() && !a.path().join("curve.svg").exists());
 
     // The trained router runs a window and never makes a rejected move.
     let mut sim = Simulator::new(

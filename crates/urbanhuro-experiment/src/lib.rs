@@ -17,6 +17,7 @@ pub mod records;
 pub mod report;
 pub mod runner;
 pub mod scenario_source;
+pub mod training_curve;
 
 pub use config::{ExperimentConfig, LoadConfig, ScenarioConfig, ScenarioKind, SweepConfig};
 pub use runner::{plan, run_sweep, RunObserver, RunRecord, RunSpec};
