@@ -508,8 +508,9 @@ impl Grid {
     /// move costs); `cost(cell, dir, neighbour)` is a move's cost, `None` when it is not allowed.
     /// Written by hand because the search needs the grid's own move costs and masks; it is a
     /// textbook A* (Hart, Nilsson, Raphael 1968). Per-cell labels live in a per-thread scratch
-    /// reset by a generation stamp, so a search allocates nothing but its path.
-    fn astar(
+    /// reset by a generation stamp, so a search allocates nothing but its path. The one A* of the
+    /// workspace: robot paths, courier road paths and SDPR's penalised detours all use it.
+    pub fn astar(
         &self,
         a: CellId,
         b: CellId,

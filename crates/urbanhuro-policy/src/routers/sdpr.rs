@@ -31,7 +31,6 @@
 use crate::routers::shortest::step_to_next_stop;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 use urbanhuro_sim::{
     AgentIdx, AgentKind, CellId, City, Dir, Mover, OrderState, RoutingPolicy, SensingValue,
 };
@@ -288,23 +287,6 @@ impl BoxArea {
     }
 }
 
-#[derive(PartialEq)]
-struct Node {
-    f: f64,
-    idx: usize,
-}
-impl Eq for Node {}
-impl Ord for Node {
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.f.total_cmp(&self.f).then_with(|| o.idx.cmp(&self.idx))
-    }
-}
-impl PartialOrd for Node {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-
 /// A* inside `area` over robot-open cells; entering a cell used `u` times costs
 /// `len * (1 + penalty * u)`. Returns the path and its true (unpenalised) length.
 fn penalised_astar(
@@ -319,78 +301,22 @@ fn penalised_astar(
     if !grid.rv_accessible(to) || !area.contains(grid.xy(from)) || !area.contains(grid.xy(to)) {
         return None;
     }
-    let n = area.len();
-    let mut g = vec![f64::INFINITY; n];
-    let mut parent = vec![usize::MAX; n];
-    let mut closed = vec![false; n];
-    let cell_of = |i: usize| -> CellId {
-        let x = area.x0 + (i as i32 % area.w);
-        let y = area.y0 + (i as i32 / area.w);
-        grid.cell(x, y).expect("box inside the grid")
-    };
-    let start = area.local(grid.xy(from));
-    let goal = area.local(grid.xy(to));
-    g[start] = 0.0;
-    let mut heap = BinaryHeap::new();
-    heap.push(Node {
-        f: grid.octile(from, to),
-        idx: start,
-    });
-    while let Some(Node { idx, .. }) = heap.pop() {
-        if closed[idx] {
-            continue;
-        }
-        closed[idx] = true;
-        if idx == goal {
-            break;
-        }
-        let c = cell_of(idx);
-        for d in Dir::ALL {
-            let Some(nc) = grid.neighbour(c, d) else {
-                continue;
-            };
-            let nxy = grid.xy(nc);
-            if !area.contains(nxy) || !grid.rv_accessible(nc) {
-                continue;
-            }
-            let ni = area.local(nxy);
-            if closed[ni] {
-                continue;
-            }
-            let ng = g[idx] + d.len() * (1.0 + penalty * uses[ni] as f64);
-            if ng < g[ni] - 1e-12 {
-                g[ni] = ng;
-                parent[ni] = idx;
-                heap.push(Node {
-                    f: ng + grid.octile(nc, to),
-                    idx: ni,
-                });
-            }
-        }
+    // The grid's one A* (octile heuristic, still a lower bound since penalties only add).
+    let found = grid.astar(from, to, 1.0, |_, d, n| {
+        let xy = grid.xy(n);
+        (area.contains(xy) && grid.rv_accessible(n))
+            .then(|| d.len() * (1.0 + penalty * uses[area.local(xy)] as f64))
+    })?;
+    let mut cells = Vec::with_capacity(found.moves.len() + 1);
+    cells.push(from);
+    let (mut c, mut len) = (from, 0.0);
+    for d in &found.moves {
+        c = grid
+            .neighbour(c, *d)
+            .expect("a path move stays inside the grid");
+        cells.push(c);
+        len += d.len();
     }
-    if !closed[goal] {
-        return None;
-    }
-    let mut rev = vec![goal];
-    let mut i = goal;
-    while i != start {
-        i = parent[i];
-        rev.push(i);
-    }
-    rev.reverse();
-    let cells: Vec<CellId> = rev.into_iter().map(cell_of).collect();
-    let len = cells
-        .windows(2)
-        .map(|w| {
-            let (ax, ay) = grid.xy(w[0]);
-            let (bx, by) = grid.xy(w[1]);
-            if ax != bx && ay != by {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            }
-        })
-        .sum();
     Some(Path { cells, len })
 }
 
