@@ -250,6 +250,78 @@ pub fn dense(
 mod avx512 {
     use std::arch::x86_64::*;
 
+    /// A SIMD register of `f32` lanes and the operations the kernel does on it. One generic
+    /// body ([`rows`], [`tile`]) serves both register widths; each operation is one AVX-512 or
+    /// AVX2 intrinsic, so each width does the same operations in the same order as a kernel
+    /// written out for it.
+    trait Lanes: Copy {
+        /// Lanes per register.
+        const WIDTH: usize;
+        /// Unaligned load of `WIDTH` values.
+        unsafe fn load(p: *const f32) -> Self;
+        /// `v` in every lane.
+        unsafe fn splat(v: f32) -> Self;
+        /// `a * b + c` with one rounding per lane (FMA).
+        unsafe fn mul_add(a: Self, b: Self, c: Self) -> Self;
+        /// `max(v, 0)` per lane: the second operand (0) for NaN and for zeros of either sign,
+        /// as `f32::max(v, 0.0)` in the portable kernel.
+        unsafe fn relu(v: Self) -> Self;
+        /// Unaligned store of `WIDTH` values.
+        unsafe fn store(self, p: *mut f32);
+    }
+
+    /// `impl Lanes` for one register type from its intrinsics.
+    macro_rules! lanes {
+        (
+            $t:ty, $width:expr, $load:ident, $set1:ident, $fmadd:ident, $max:ident, $zero:ident,
+            $store:ident
+        ) => {
+            impl Lanes for $t {
+                const WIDTH: usize = $width;
+                #[inline(always)]
+                unsafe fn load(p: *const f32) -> Self {
+                    $load(p)
+                }
+                #[inline(always)]
+                unsafe fn splat(v: f32) -> Self {
+                    $set1(v)
+                }
+                #[inline(always)]
+                unsafe fn mul_add(a: Self, b: Self, c: Self) -> Self {
+                    $fmadd(a, b, c)
+                }
+                #[inline(always)]
+                unsafe fn relu(v: Self) -> Self {
+                    $max(v, $zero())
+                }
+                #[inline(always)]
+                unsafe fn store(self, p: *mut f32) {
+                    $store(p, self)
+                }
+            }
+        };
+    }
+    lanes!(
+        __m512,
+        16,
+        _mm512_loadu_ps,
+        _mm512_set1_ps,
+        _mm512_fmadd_ps,
+        _mm512_max_ps,
+        _mm512_setzero_ps,
+        _mm512_storeu_ps
+    );
+    lanes!(
+        __m256,
+        8,
+        _mm256_loadu_ps,
+        _mm256_set1_ps,
+        _mm256_fmadd_ps,
+        _mm256_max_ps,
+        _mm256_setzero_ps,
+        _mm256_storeu_ps
+    );
+
     /// AVX-512 `dense`: tiles of 8 rows x 32 outputs (16 accumulators), 8 x 16 where `m` is a
     /// multiple of 16 only, 8 x 8 (AVX2 registers) where it is a multiple of 8 only; shorter
     /// tiles for the last rows; other widths fall back to the portable code.
@@ -266,20 +338,21 @@ mod avx512 {
         out: &mut [f32],
     ) {
         if m.is_multiple_of(32) {
-            rows::<2>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 2>(x, n, k, w, b, m, relu, out)
         } else if m.is_multiple_of(16) {
-            rows::<1>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 1>(x, n, k, w, b, m, relu, out)
         } else if m.is_multiple_of(8) {
-            rows_ymm(x, n, k, w, b, m, relu, out)
+            rows::<__m256, 1>(x, n, k, w, b, m, relu, out)
         } else {
             super::dense_generic(x, n, k, w, b, m, relu, out)
         }
     }
 
+    /// Rows in tiles of 8, outputs in tiles of `V` registers of `L`.
     #[inline]
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn rows<const V: usize>(
+    unsafe fn rows<L: Lanes, const V: usize>(
         x: &[f32],
         n: usize,
         k: usize,
@@ -298,25 +371,26 @@ mod avx512 {
                 let (xr, orow) = (xp.add(r0 * k), op.add(r0 * m + j0));
                 let (wj, bj) = (wp.add(j0), bp.add(j0));
                 match rows {
-                    8 => tile::<8, V>(xr, k, wj, bj, m, relu, orow),
-                    7 => tile::<7, V>(xr, k, wj, bj, m, relu, orow),
-                    6 => tile::<6, V>(xr, k, wj, bj, m, relu, orow),
-                    5 => tile::<5, V>(xr, k, wj, bj, m, relu, orow),
-                    4 => tile::<4, V>(xr, k, wj, bj, m, relu, orow),
-                    3 => tile::<3, V>(xr, k, wj, bj, m, relu, orow),
-                    2 => tile::<2, V>(xr, k, wj, bj, m, relu, orow),
-                    _ => tile::<1, V>(xr, k, wj, bj, m, relu, orow),
+                    8 => tile::<L, 8, V>(xr, k, wj, bj, m, relu, orow),
+                    7 => tile::<L, 7, V>(xr, k, wj, bj, m, relu, orow),
+                    6 => tile::<L, 6, V>(xr, k, wj, bj, m, relu, orow),
+                    5 => tile::<L, 5, V>(xr, k, wj, bj, m, relu, orow),
+                    4 => tile::<L, 4, V>(xr, k, wj, bj, m, relu, orow),
+                    3 => tile::<L, 3, V>(xr, k, wj, bj, m, relu, orow),
+                    2 => tile::<L, 2, V>(xr, k, wj, bj, m, relu, orow),
+                    _ => tile::<L, 1, V>(xr, k, wj, bj, m, relu, orow),
                 }
-                j0 += 16 * V;
+                j0 += L::WIDTH * V;
             }
             r0 += 8;
         }
     }
 
-    /// `R` rows x `16 V` outputs: `x` at the tile's first row (row stride `k`), `w` and `b` at
-    /// its first output column (row stride `m` for `w`), `out` at its first element (stride `m`).
+    /// `R` rows x `V * L::WIDTH` outputs: `x` at the tile's first row (row stride `k`), `w` and
+    /// `b` at its first output column (row stride `m` for `w`), `out` at its first element
+    /// (stride `m`). Each accumulator starts at the bias and takes one FMA per `k` in order.
     #[inline(always)]
-    unsafe fn tile<const R: usize, const V: usize>(
+    unsafe fn tile<L: Lanes, const R: usize, const V: usize>(
         x: *const f32,
         k: usize,
         w: *const f32,
@@ -325,88 +399,22 @@ mod avx512 {
         relu: bool,
         out: *mut f32,
     ) {
-        let bias: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(b.add(16 * v)));
+        let bias: [L; V] = std::array::from_fn(|v| L::load(b.add(L::WIDTH * v)));
         let mut acc = [bias; R];
         for kk in 0..k {
-            let wv: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(w.add(kk * m + 16 * v)));
+            let wv: [L; V] = std::array::from_fn(|v| L::load(w.add(kk * m + L::WIDTH * v)));
             for (r, row) in acc.iter_mut().enumerate() {
-                let a = _mm512_set1_ps(*x.add(r * k + kk));
+                let a = L::splat(*x.add(r * k + kk));
                 for v in 0..V {
-                    row[v] = _mm512_fmadd_ps(a, wv[v], row[v]);
+                    row[v] = L::mul_add(a, wv[v], row[v]);
                 }
             }
         }
-        let zero = _mm512_setzero_ps();
         for (r, row) in acc.iter().enumerate() {
             for (v, &val) in row.iter().enumerate() {
-                // max(v, 0) returns the second operand (0) for NaN and for zeros of either
-                // sign, as `f32::max(v, 0.0)` does in the portable kernel.
-                let val = if relu { _mm512_max_ps(val, zero) } else { val };
-                _mm512_storeu_ps(out.add(r * m + 16 * v), val);
+                let val = if relu { L::relu(val) } else { val };
+                val.store(out.add(r * m + L::WIDTH * v));
             }
-        }
-    }
-
-    /// Outputs in lanes of 8 (AVX2 registers), rows in tiles of 8.
-    #[inline]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn rows_ymm(
-        x: &[f32],
-        n: usize,
-        k: usize,
-        w: &[f32],
-        b: &[f32],
-        m: usize,
-        relu: bool,
-        out: &mut [f32],
-    ) {
-        let (xp, wp, bp, op) = (x.as_ptr(), w.as_ptr(), b.as_ptr(), out.as_mut_ptr());
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = (n - r0).min(8);
-            let mut j0 = 0;
-            while j0 < m {
-                let (xr, orow) = (xp.add(r0 * k), op.add(r0 * m + j0));
-                let (wj, bj) = (wp.add(j0), bp.add(j0));
-                match rows {
-                    8 => tile_ymm::<8>(xr, k, wj, bj, m, relu, orow),
-                    7 => tile_ymm::<7>(xr, k, wj, bj, m, relu, orow),
-                    6 => tile_ymm::<6>(xr, k, wj, bj, m, relu, orow),
-                    5 => tile_ymm::<5>(xr, k, wj, bj, m, relu, orow),
-                    4 => tile_ymm::<4>(xr, k, wj, bj, m, relu, orow),
-                    3 => tile_ymm::<3>(xr, k, wj, bj, m, relu, orow),
-                    2 => tile_ymm::<2>(xr, k, wj, bj, m, relu, orow),
-                    _ => tile_ymm::<1>(xr, k, wj, bj, m, relu, orow),
-                }
-                j0 += 8;
-            }
-            r0 += 8;
-        }
-    }
-
-    #[inline(always)]
-    unsafe fn tile_ymm<const R: usize>(
-        x: *const f32,
-        k: usize,
-        w: *const f32,
-        b: *const f32,
-        m: usize,
-        relu: bool,
-        out: *mut f32,
-    ) {
-        let mut acc = [_mm256_loadu_ps(b); R];
-        for kk in 0..k {
-            let wv = _mm256_loadu_ps(w.add(kk * m));
-            for (r, row) in acc.iter_mut().enumerate() {
-                let a = _mm256_set1_ps(*x.add(r * k + kk));
-                *row = _mm256_fmadd_ps(a, wv, *row);
-            }
-        }
-        let zero = _mm256_setzero_ps();
-        for (r, &val) in acc.iter().enumerate() {
-            let val = if relu { _mm256_max_ps(val, zero) } else { val };
-            _mm256_storeu_ps(out.add(r * m), val);
         }
     }
 }
