@@ -16,7 +16,7 @@ pub mod plots;
 pub mod records;
 pub mod report;
 pub mod runner;
-pub mod scenario_source;
+pub mod scenario;
 pub mod training_curve;
 
 pub use config::{ExperimentConfig, LoadConfig, ScenarioConfig, ScenarioKind, SweepConfig};

@@ -31,7 +31,8 @@
 use crate::config::ExperimentConfig;
 use crate::plots::{panels_chart, LineSpec};
 use crate::records::{self, RESOLVED_TOML};
-use crate::report::{self, display_name, mean_sd, model_rank, ReportError, SummaryRow};
+use crate::records::{display_name, mean_sd, model_rank, Records, ReportError, SummaryRow};
+use crate::report;
 use crate::runner::{plan, run_sweep, RunError, RunObserver};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -297,7 +298,7 @@ pub fn run_load<O: LoadObserver>(
             &dir,
             &format!("{}, {n} couriers at noon", pc.name),
         )?);
-        summaries.push((n, report::Records::read(&dir)?.summary));
+        summaries.push((n, Records::read(&dir)?.summary));
         observer.point_written(n, &dir);
     }
     let rows = aggregate(&summaries);

@@ -18,11 +18,11 @@
 //!   judge), the share of delivered orders over the target (this project's: the evaluator does
 //!   not print it), and a mean over instances per model.
 
+use crate::config::scenario::MdrpRuleSet;
 use crate::config::ExperimentConfig;
+use crate::records::display_name;
 use crate::records::{self, mdrp_solution_dir, MDRP_COLUMNS};
-use crate::report::display_name;
 use crate::runner::{run_sweep, RunError, RunObserver};
-use crate::scenario_source::MdrpRuleSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;

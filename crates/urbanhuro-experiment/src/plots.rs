@@ -16,7 +16,7 @@
 //! [`crate::load`] draws its two-panel figure (`load_overdue_income`) with the same line style
 //! through [`panels_chart`].
 
-use crate::report::{display_name, HourlyRow, Records, ReportError};
+use crate::records::{display_name, mean_sd, HourlyRow, Records, ReportError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -404,7 +404,7 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
                         .filter(|s| &s.model == m && s.rvs == r)
                         .map(|s| s.courier_income_per_hour)
                         .collect();
-                    crate::report::mean_sd(&v).map(|(mean, _)| (r as f64, mean))
+                    mean_sd(&v).map(|(mean, _)| (r as f64, mean))
                 })
                 .collect();
             (display_name(m), pts)

@@ -32,7 +32,8 @@
 
 use crate::config::ExperimentConfig;
 use crate::runner::RunRecord;
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// Folder of the MDRPLIB solution files, one subfolder per run.
 pub const MDRP_DIR: &str = "mdrp";
@@ -63,12 +64,8 @@ pub const TIMING_CSV: &str = "timing.csv";
 pub const HEATMAP_CSV: &str = "heatmap.csv";
 /// Resolved configuration file name.
 pub const RESOLVED_TOML: &str = "resolved.toml";
-/// What the scenario's input files did (load reports, notes, `[sim]` values replaced), Markdown.
-pub const LOAD_REPORT_MD: &str = "load_report.md";
-/// The same as JSON.
-pub const LOAD_REPORT_JSON: &str = "load_report.json";
-/// The hourly weather series used (only with `[scenario.weather]`).
-pub const WEATHER_CSV: &str = "weather.csv";
+/// The scenario's load reports and weather series (written by [`crate::scenario::ScenarioInputs::write`]).
+pub use crate::scenario::{LOAD_REPORT_JSON, LOAD_REPORT_MD, WEATHER_CSV};
 
 /// Columns of `summary.csv`, in order.
 pub const SUMMARY_COLUMNS: &[&str] = &[
@@ -138,11 +135,14 @@ pub fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     (mean, percentile(&v, 0.5), percentile(&v, 0.99))
 }
 
-/// Writes every record file of a sweep into `dir`.
+/// Writes every record file of a sweep into `dir`; `resolved.toml` is the configuration that
+/// ran ([`crate::runner::effective_config`]: `cfg` with the `[sim]` values the inputs replace).
 pub fn write_all(dir: &Path, cfg: &ExperimentConfig, records: &[RunRecord]) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join(RESOLVED_TOML), cfg.resolved_toml())?;
-    if let Some(inputs) = records.first().and_then(|r| r.inputs.as_deref()) {
+    let inputs = records.first().and_then(|r| r.inputs.as_deref());
+    let ran = crate::runner::effective_config(cfg, inputs);
+    std::fs::write(dir.join(RESOLVED_TOML), ran.resolved_toml())?;
+    if let Some(inputs) = inputs {
         inputs.write(dir)?;
     }
     write_summary(&dir.join(SUMMARY_CSV), records)?;
@@ -355,4 +355,263 @@ fn write_timing(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
         .map_err(io)?;
     }
     w.flush()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading records back (for Table I, the plots and the load and suite summaries).
+
+/// The paper's display name of a model result name.
+pub fn display_name(model: &str) -> String {
+    match model {
+        "highs" => "HighS".into(),
+        "fastd" => "FastD".into(),
+        "jointds" => "JointDS".into(),
+        "lstalloc" => "LSTAlloc".into(),
+        "ajrp" => "AJRP".into(),
+        "urbanhuro" => "UrbanHuRo".into(),
+        "urbanhuro-no-regional" => "UrbanHuRo(-r_R)".into(),
+        "urbanhuro-no-neighbor" => "UrbanHuRo(-r_N)".into(),
+        "urbanhuro-no-penalty" => "UrbanHuRo(-r_P)".into(),
+        other => other.into(),
+    }
+}
+
+/// Paper table order; unknown names sort after, alphabetically.
+pub(crate) fn model_rank(model: &str) -> (usize, String) {
+    const ORDER: [&str; 9] = [
+        "highs",
+        "fastd",
+        "jointds",
+        "lstalloc",
+        "ajrp",
+        "urbanhuro",
+        "urbanhuro-no-regional",
+        "urbanhuro-no-neighbor",
+        "urbanhuro-no-penalty",
+    ];
+    (
+        ORDER
+            .iter()
+            .position(|m| *m == model)
+            .unwrap_or(ORDER.len()),
+        model.to_string(),
+    )
+}
+
+/// A report problem: a missing or malformed record file.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct ReportError {
+    /// File.
+    pub file: PathBuf,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// One row of `summary.csv` (the columns the report uses).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Model name.
+    pub model: String,
+    /// Fleet size.
+    pub rvs: u64,
+    /// Seed.
+    pub seed: u64,
+    /// Overdue orders over the run.
+    pub overdue: f64,
+    /// Cell-hours sensed.
+    pub coverage_cells: f64,
+    /// C_N when the `urbanhuro` run is present.
+    pub coverage_normalized: Option<f64>,
+    /// Courier income per courier-hour (the paper's: revenue minus overdue penalties).
+    pub courier_income_per_hour: f64,
+    /// Overdue orders per hour of the run window (Table I's unit).
+    pub overdue_per_hour: f64,
+    /// Couriers' Eq. (1) revenue per courier-hour (no penalty).
+    pub courier_revenue_per_hour: f64,
+    /// Cell-hours sensed / (cells open to some agent x window hours).
+    pub coverage_ceiling_share: f64,
+}
+
+/// One row of `hourly.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HourlyRow {
+    /// Model name.
+    pub model: String,
+    /// Fleet size.
+    pub rvs: u64,
+    /// Seed.
+    pub seed: u64,
+    /// Hour since the scenario start.
+    pub hour: u64,
+    /// Overdue orders in the hour.
+    pub overdue: f64,
+    /// Distinct cells sensed in the hour.
+    pub coverage_cells: f64,
+    /// Courier income per courier-hour in the hour.
+    pub courier_income_per_hour: f64,
+}
+
+/// One row of `heatmap.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeatRow {
+    /// Model name.
+    pub model: String,
+    /// Fleet size.
+    pub rvs: u64,
+    /// Seed.
+    pub seed: u64,
+    /// Block column.
+    pub x: u32,
+    /// Block row.
+    pub y: u32,
+    /// Cell-hours sensed in the block.
+    pub cell_hours: f64,
+}
+
+/// Records read back from a run directory.
+#[derive(Clone, Debug, Default)]
+pub struct Records {
+    /// `summary.csv`.
+    pub summary: Vec<SummaryRow>,
+    /// `hourly.csv`.
+    pub hourly: Vec<HourlyRow>,
+    /// `heatmap.csv` (empty when absent).
+    pub heat: Vec<HeatRow>,
+}
+
+/// Reads a CSV file into rows of named string fields.
+fn read_rows(path: &Path) -> Result<Vec<BTreeMap<String, String>>, ReportError> {
+    let err = |m: String| ReportError {
+        file: path.to_path_buf(),
+        message: m,
+    };
+    let mut r = csv::Reader::from_path(path).map_err(|e| err(e.to_string()))?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| err(e.to_string()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let mut out = Vec::new();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        out.push(
+            header
+                .iter()
+                .cloned()
+                .zip(rec.iter().map(String::from))
+                .collect(),
+        );
+    }
+    Ok(out)
+}
+
+fn field<T: std::str::FromStr>(
+    path: &Path,
+    line: usize,
+    row: &BTreeMap<String, String>,
+    name: &str,
+) -> Result<T, ReportError> {
+    let v = row.get(name).ok_or_else(|| ReportError {
+        file: path.to_path_buf(),
+        message: format!("missing column `{name}`"),
+    })?;
+    v.parse().map_err(|_| ReportError {
+        file: path.to_path_buf(),
+        message: format!("line {line}: column `{name}`: cannot parse `{v}`"),
+    })
+}
+
+impl Records {
+    /// Reads the records of a run directory.
+    pub fn read(dir: &Path) -> Result<Records, ReportError> {
+        let p = dir.join(SUMMARY_CSV);
+        let mut summary = Vec::new();
+        for (i, row) in read_rows(&p)?.iter().enumerate() {
+            let line = i + 2;
+            let cn: String = field(&p, line, row, "coverage_normalized")?;
+            summary.push(SummaryRow {
+                model: field(&p, line, row, "model")?,
+                rvs: field(&p, line, row, "rvs")?,
+                seed: field(&p, line, row, "seed")?,
+                overdue: field(&p, line, row, "overdue")?,
+                coverage_cells: field(&p, line, row, "coverage_cells")?,
+                coverage_normalized: if cn.is_empty() {
+                    None
+                } else {
+                    Some(field(&p, line, row, "coverage_normalized")?)
+                },
+                courier_income_per_hour: field(&p, line, row, "courier_income_per_hour")?,
+                overdue_per_hour: field(&p, line, row, "overdue_per_hour")?,
+                courier_revenue_per_hour: field(&p, line, row, "courier_revenue_per_hour")?,
+                coverage_ceiling_share: field(&p, line, row, "coverage_ceiling_share")?,
+            });
+        }
+        let p = dir.join(HOURLY_CSV);
+        let mut hourly = Vec::new();
+        for (i, row) in read_rows(&p)?.iter().enumerate() {
+            let line = i + 2;
+            hourly.push(HourlyRow {
+                model: field(&p, line, row, "model")?,
+                rvs: field(&p, line, row, "rvs")?,
+                seed: field(&p, line, row, "seed")?,
+                hour: field(&p, line, row, "hour")?,
+                overdue: field(&p, line, row, "overdue")?,
+                coverage_cells: field(&p, line, row, "coverage_cells")?,
+                courier_income_per_hour: field(&p, line, row, "courier_income_per_hour")?,
+            });
+        }
+        let p = dir.join(HEATMAP_CSV);
+        let mut heat = Vec::new();
+        if p.is_file() {
+            for (i, row) in read_rows(&p)?.iter().enumerate() {
+                let line = i + 2;
+                heat.push(HeatRow {
+                    model: field(&p, line, row, "model")?,
+                    rvs: field(&p, line, row, "rvs")?,
+                    seed: field(&p, line, row, "seed")?,
+                    x: field(&p, line, row, "block_x")?,
+                    y: field(&p, line, row, "block_y")?,
+                    cell_hours: field(&p, line, row, "cell_hours")?,
+                });
+            }
+        }
+        Ok(Records {
+            summary,
+            hourly,
+            heat,
+        })
+    }
+
+    /// Models present, in paper order.
+    pub fn models(&self) -> Vec<String> {
+        let mut m: Vec<String> = self.summary.iter().map(|r| r.model.clone()).collect();
+        m.sort_by_key(|x| model_rank(x));
+        m.dedup();
+        m
+    }
+
+    /// Fleet sizes present, ascending.
+    pub fn fleet_sizes(&self) -> Vec<u64> {
+        let mut v: Vec<u64> = self.summary.iter().map(|r| r.rvs).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
+/// Mean and sample standard deviation (0 for one value).
+pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = if v.len() > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Some((mean, sd))
 }

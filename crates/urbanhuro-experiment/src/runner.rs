@@ -5,8 +5,8 @@
 //! largest fleet of the sweep, and smaller fleets are its prefixes.
 
 use crate::config::ExperimentConfig;
-use crate::scenario_source::ScenarioInputs;
-pub use crate::scenario_source::{build_scenario, build_scenario_with_report};
+pub use crate::scenario::{build_scenario, build_scenario_with_report};
+use crate::scenario::{ScenarioError, ScenarioInputs};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -83,13 +83,8 @@ pub fn plan(cfg: &ExperimentConfig) -> Vec<RunSpec> {
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The scenario could not be built.
-    #[error("scenario (seed {seed}): {message}")]
-    Scenario {
-        /// Seed.
-        seed: u64,
-        /// Cause.
-        message: String,
-    },
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
     /// A run could not start or broke an invariant.
     #[error("run {model} rvs={rvs} seed={seed}: {message}")]
     Run {
@@ -102,6 +97,21 @@ pub enum RunError {
         /// Cause.
         message: String,
     },
+}
+
+/// The configuration a sweep runs: `cfg` with the `[sim]` values its inputs replace (MDRPLIB
+/// parameters, the road-calibrated courier speed). They come from the files, not the seed, so the
+/// first seed's apply to every run; this is also what `resolved.toml` records. Applying them
+/// again changes nothing, so rerunning a `resolved.toml` runs the same configuration.
+pub fn effective_config(
+    cfg: &ExperimentConfig,
+    inputs: Option<&ScenarioInputs>,
+) -> ExperimentConfig {
+    let mut eff = cfg.clone();
+    if let Some(i) = inputs {
+        i.sim_overrides.apply(&mut eff.sim);
+    }
+    eff
 }
 
 /// Runs one cell of the matrix on a prepared scenario.
@@ -180,7 +190,7 @@ pub fn run_sweep_with(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()
-        .map_err(|e| RunError::Scenario {
+        .map_err(|e| ScenarioError {
             seed: 0,
             message: format!("thread pool: {e}"),
         })?;
@@ -195,12 +205,7 @@ pub fn run_sweep_with(
                     .map(|b| (s, Arc::new(b.scenario), Arc::new(b.inputs)))
             })
             .collect::<Result<_, _>>()?;
-        // `[sim]` values the inputs replace (MDRPLIB parameters, road-calibrated courier speed);
-        // they come from the files, not the seed, so the first seed's apply to every run.
-        let mut eff = cfg.clone();
-        if let Some((_, _, inputs)) = built.first() {
-            inputs.sim_overrides.apply(&mut eff.sim);
-        }
+        let eff = effective_config(cfg, built.first().map(|(_, _, i)| i.as_ref()));
         let cfg = &eff;
         let scenarios: Vec<(u64, Arc<Scenario>)> =
             built.iter().map(|(s, sc, _)| (*s, sc.clone())).collect();

@@ -7,7 +7,7 @@
 //! Sans embedded).
 
 use crate::plots::{panels_chart, LineSpec};
-use crate::report::ReportError;
+use crate::records::ReportError;
 use std::path::{Path, PathBuf};
 
 /// The training curve file name.

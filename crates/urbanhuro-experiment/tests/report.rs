@@ -3,7 +3,8 @@
 
 use std::path::Path;
 use urbanhuro_experiment::records::write_all;
-use urbanhuro_experiment::report::{build_report, mean_sd, Records, TABLE1_MD, TABLE1_TEX};
+use urbanhuro_experiment::records::{mean_sd, Records};
+use urbanhuro_experiment::report::{build_report, TABLE1_MD, TABLE1_TEX};
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 

@@ -31,7 +31,9 @@
 //! | `scenario.road_options.max_snap_m` | a number >= 0 |
 //! | `scenario.weather.date` | a date `YYYY-MM-DD` |
 
-pub use crate::scenario_source::{ScenarioConfig, ScenarioKind};
+pub mod scenario;
+
+pub use scenario::{ScenarioConfig, ScenarioKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use urbanhuro_data::csv_orders::MAX_MINUTE;
