@@ -102,7 +102,7 @@
 //!
 //! Repairs and notes are counted for accepted rows only. The loader never panics, whatever the
 //! bytes.
-use crate::place::{bounds, make_grid, Placer};
+use crate::place::{bounds, degree_box, degree_box_around, make_grid, Placer};
 pub use crate::place::{
     BoxSpec, CoordSystem, Equirectangular, MetreBox, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
     EARTH_RADIUS_M,
@@ -408,21 +408,8 @@ fn make_box(
             },
             CoordSystem::Degrees,
         ) => {
-            let p = Equirectangular {
-                lat0: (south + north) / 2.0,
-                lng0: (west + east) / 2.0,
-            };
-            let (min_x, min_y) = p.project(south, west);
-            let (max_x, max_y) = p.project(north, east);
-            Ok((
-                MetreBox {
-                    min_x,
-                    min_y,
-                    max_x,
-                    max_y,
-                },
-                Some(p),
-            ))
+            let (b, p) = degree_box(south, west, north, east);
+            Ok((b, Some(p)))
         }
         (BoxSpec::Degrees { .. }, CoordSystem::Metres) => mismatch("degrees"),
         (&BoxSpec::FromData { margin_m }, _) => {
@@ -441,29 +428,22 @@ fn make_box(
                 };
                 return Ok((b, projection));
             };
-            let (lo, hi, projection) = match coords {
-                CoordSystem::Metres => (lo, hi, None),
+            match coords {
+                CoordSystem::Metres => Ok((
+                    MetreBox {
+                        min_x: lo.0 - margin_m,
+                        min_y: lo.1 - margin_m,
+                        max_x: hi.0 + margin_m,
+                        max_y: hi.1 + margin_m,
+                    },
+                    None,
+                )),
+                // Points are (lat, lng).
                 CoordSystem::Degrees => {
-                    // Points are (lat, lng); the projection is monotone in each, so the
-                    // projected corners bound the projected points.
-                    let p = Equirectangular {
-                        lat0: (lo.0 + hi.0) / 2.0,
-                        lng0: (lo.1 + hi.1) / 2.0,
-                    };
-                    let (x0, y0) = p.project(lo.0, lo.1);
-                    let (x1, y1) = p.project(hi.0, hi.1);
-                    ((x0, y0), (x1, y1), Some(p))
+                    let (b, p) = degree_box_around(lo, hi, margin_m);
+                    Ok((b, Some(p)))
                 }
-            };
-            Ok((
-                MetreBox {
-                    min_x: lo.0 - margin_m,
-                    min_y: lo.1 - margin_m,
-                    max_x: hi.0 + margin_m,
-                    max_y: hi.1 + margin_m,
-                },
-                projection,
-            ))
+            }
         }
     }
 }

@@ -50,8 +50,8 @@
 
 use crate::csv_orders::{CsvOrdersOptions, LoadedOrders};
 use crate::place::{
-    bounds, make_grid, BoxSpec, CoordSystem, Equirectangular, MetreBox, Placer, DEFAULT_MARGIN_M,
-    DEFAULT_MAX_CELLS,
+    bounds, degree_box, degree_box_around, make_grid, BoxSpec, CoordSystem, Equirectangular,
+    MetreBox, Placer, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
 };
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
 use crate::table::{Columns, Reader};
@@ -59,7 +59,7 @@ use crate::time::{CivilDate, RawTime, MAX_MINUTE};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::Path;
-use urbanhuro_sim::OrderSpec;
+use urbanhuro_sim::{Grid, OrderSpec};
 
 /// Rule names of this loader.
 pub mod rules {
@@ -216,6 +216,8 @@ fn validate(file: &Path, o: &ElemeOptions) -> Result<(), LoadError> {
 }
 
 /// Like [`load_eleme`], from bytes in memory (`file` names the input in errors and reports).
+/// Stages: read the rows and apply the per-row rules, apply the file-level rules (which need
+/// the file's medians and extremes), place the box and grid, accept the orders.
 pub fn load_eleme_bytes(
     file: &Path,
     data: &[u8],
@@ -223,8 +225,58 @@ pub fn load_eleme_bytes(
 ) -> Result<LoadedOrders, LoadError> {
     validate(file, opts)?;
     let mut report = LoadReport::new(file);
+    let rows = read_rows(file, data, opts, &mut report)?;
+    let (kept, medians) = file_rules(rows, opts, &mut report);
+    let (bbox, projection) = match explicit_box(opts) {
+        Some((south, west, north, east)) => degree_box(south, west, north, east),
+        None => {
+            let margin = match opts.bbox {
+                BoxSpec::FromData { margin_m } => margin_m,
+                _ => DEFAULT_MARGIN_M,
+            };
+            match bounds(kept.iter().flat_map(|r| [r.shop, r.user])) {
+                Some((lo, hi)) => degree_box_around(lo, hi, margin),
+                None => (
+                    MetreBox {
+                        min_x: 0.0,
+                        min_y: 0.0,
+                        max_x: opts.cell_m,
+                        max_y: opts.cell_m,
+                    },
+                    Equirectangular {
+                        lat0: 0.0,
+                        lng0: 0.0,
+                    },
+                ),
+            }
+        }
+    };
+    let grid = make_grid(file, &bbox, opts.cell_m, opts.max_cells)?;
+    Ok(accept(kept, grid, bbox, projection, &medians, opts, report))
+}
+
+/// The explicit box in degrees, `(south, west, north, east)`, when one is given.
+fn explicit_box(opts: &ElemeOptions) -> Option<(f64, f64, f64, f64)> {
+    match opts.bbox {
+        BoxSpec::Degrees {
+            south,
+            west,
+            north,
+            east,
+        } => Some((south, west, north, east)),
+        _ => None,
+    }
+}
+
+/// Reads the rows and applies the per-row rules (values, degrees, time range, duplicate rows).
+fn read_rows(
+    file: &Path,
+    data: &[u8],
+    opts: &ElemeOptions,
+    report: &mut LoadReport,
+) -> Result<Vec<Raw>, LoadError> {
     let mut recs = Reader::new(file, data);
-    let header = recs.header(COLUMNS, opts.allow_extra_columns, &mut report)?;
+    let header = recs.header(COLUMNS, opts.allow_extra_columns, report)?;
     let cells = Columns {
         file,
         header: &header,
@@ -239,7 +291,6 @@ pub fn load_eleme_bytes(
     let c_amt = header.index.get("amt").copied();
     let c_hour = header.index.get("hour").copied();
 
-    // Pass 1: parse, per-row rules, duplicates.
     let mut seen: HashSet<String> = HashSet::new();
     let mut rows: Vec<Raw> = Vec::new();
     while let Some(line) = recs.next()? {
@@ -300,7 +351,18 @@ pub fn load_eleme_bytes(
         }
     }
 
-    // File statistics over the rows that passed.
+    Ok(rows)
+}
+
+/// The file's medians used by the repairs.
+struct Medians {
+    fee: f64,
+    promised_s: f64,
+}
+
+/// The file-level rules over the rows that passed the per-row rules: clamped coordinates, far
+/// outliers (from the median point), points outside an explicit box.
+fn file_rules(rows: Vec<Raw>, opts: &ElemeOptions, report: &mut LoadReport) -> (Vec<Raw>, Medians) {
     let fee_median =
         median(rows.iter().map(|r| r.fee).filter(|f| *f >= 0.0).collect()).unwrap_or(0.0);
     let pt_median = median(
@@ -326,17 +388,7 @@ pub fn load_eleme_bytes(
         lat0: median(lats).unwrap_or(0.0),
         lng0: median(lngs).unwrap_or(0.0),
     };
-    let explicit = match opts.bbox {
-        BoxSpec::Degrees {
-            south,
-            west,
-            north,
-            east,
-        } => Some((south, west, north, east)),
-        _ => None,
-    };
-
-    // Pass 2: file-level rejections.
+    let explicit = explicit_box(opts);
     let mut kept: Vec<Raw> = Vec::with_capacity(rows.len());
     for r in rows {
         let clamped = [r.shop, r.user]
@@ -370,77 +422,29 @@ pub fn load_eleme_bytes(
         }
     }
 
-    // Box, projection, grid.
-    let (bbox, projection) = match explicit {
-        Some((south, west, north, east)) => {
-            let p = Equirectangular {
-                lat0: (south + north) / 2.0,
-                lng0: (west + east) / 2.0,
-            };
-            let (min_x, min_y) = p.project(south, west);
-            let (max_x, max_y) = p.project(north, east);
-            (
-                MetreBox {
-                    min_x,
-                    min_y,
-                    max_x,
-                    max_y,
-                },
-                p,
-            )
-        }
-        None => {
-            let margin = match opts.bbox {
-                BoxSpec::FromData { margin_m } => margin_m,
-                _ => DEFAULT_MARGIN_M,
-            };
-            match bounds(kept.iter().flat_map(|r| [r.shop, r.user])) {
-                Some((lo, hi)) => {
-                    let p = Equirectangular {
-                        lat0: (lo.0 + hi.0) / 2.0,
-                        lng0: (lo.1 + hi.1) / 2.0,
-                    };
-                    let (x0, y0) = p.project(lo.0, lo.1);
-                    let (x1, y1) = p.project(hi.0, hi.1);
-                    (
-                        MetreBox {
-                            min_x: x0 - margin,
-                            min_y: y0 - margin,
-                            max_x: x1 + margin,
-                            max_y: y1 + margin,
-                        },
-                        p,
-                    )
-                }
-                None => (
-                    MetreBox {
-                        min_x: 0.0,
-                        min_y: 0.0,
-                        max_x: opts.cell_m,
-                        max_y: opts.cell_m,
-                    },
-                    Equirectangular {
-                        lat0: 0.0,
-                        lng0: 0.0,
-                    },
-                ),
-            }
-        }
+    let medians = Medians {
+        fee: fee_median,
+        promised_s: pt_median,
     };
-    let csv_opts = CsvOrdersOptions {
-        cell_m: opts.cell_m,
-        bbox: opts.bbox.clone(),
-        allow_extra_columns: opts.allow_extra_columns,
-        max_cells: opts.max_cells,
-    };
-    let grid = make_grid(file, &bbox, csv_opts.cell_m, csv_opts.max_cells)?;
+    (kept, medians)
+}
+
+/// Accepts the kept rows: times against the reference day, cells, repairs and notes.
+fn accept(
+    kept: Vec<Raw>,
+    grid: Grid,
+    bbox: MetreBox,
+    projection: Equirectangular,
+    medians: &Medians,
+    opts: &ElemeOptions,
+    mut report: LoadReport,
+) -> LoadedOrders {
+    let (fee_median, pt_median) = (medians.fee, medians.promised_s);
     let place = Placer {
         grid: &grid,
         bbox,
         projection: Some(projection),
     };
-
-    // Pass 3: times, cells, repairs, notes.
     let ref_day = kept
         .iter()
         .filter_map(|r| match r.created {
@@ -513,7 +517,7 @@ pub fn load_eleme_bytes(
     }
     orders.sort_by_key(|o| (o.created, o.id));
     report.rows_accepted = orders.len() as u64;
-    Ok(LoadedOrders {
+    LoadedOrders {
         grid,
         bbox,
         coords: CoordSystem::Degrees,
@@ -524,7 +528,7 @@ pub fn load_eleme_bytes(
         has_ready_times: false,
         orders_report: report,
         couriers_report: None,
-    })
+    }
 }
 
 #[cfg(test)]

@@ -197,3 +197,47 @@ impl Placer<'_> {
         })
     }
 }
+
+/// The metre box of a box in degrees, projected about its centre, and that projection.
+pub(crate) fn degree_box(
+    south: f64,
+    west: f64,
+    north: f64,
+    east: f64,
+) -> (MetreBox, Equirectangular) {
+    let p = Equirectangular {
+        lat0: (south + north) / 2.0,
+        lng0: (west + east) / 2.0,
+    };
+    let (min_x, min_y) = p.project(south, west);
+    let (max_x, max_y) = p.project(north, east);
+    (
+        MetreBox {
+            min_x,
+            min_y,
+            max_x,
+            max_y,
+        },
+        p,
+    )
+}
+
+/// The box around points in degrees whose bounds are `lo`, `hi` (`(lat, lng)`), projected about
+/// the bounds' centre and enlarged by `margin_m` on every side. The projection is monotone in
+/// each coordinate, so the projected corners bound the projected points.
+pub(crate) fn degree_box_around(
+    lo: (f64, f64),
+    hi: (f64, f64),
+    margin_m: f64,
+) -> (MetreBox, Equirectangular) {
+    let (b, p) = degree_box(lo.0, lo.1, hi.0, hi.1);
+    (
+        MetreBox {
+            min_x: b.min_x - margin_m,
+            min_y: b.min_y - margin_m,
+            max_x: b.max_x + margin_m,
+            max_y: b.max_y + margin_m,
+        },
+        p,
+    )
+}

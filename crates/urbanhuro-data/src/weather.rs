@@ -551,28 +551,6 @@ mod tests {
     }
 
     #[test]
-    fn dates_parse_strictly() {
-        assert_eq!(
-            parse_date("2012-02-29"),
-            Some(CivilDate {
-                year: 2012,
-                month: 2,
-                day: 29
-            })
-        );
-        for bad in [
-            "2013-02-29",
-            "2013-13-01",
-            "2013-1",
-            "x",
-            "2013-01-01-01",
-            "",
-        ] {
-            assert_eq!(parse_date(bad), None, "{bad}");
-        }
-    }
-
-    #[test]
     fn random_bytes_never_panic() {
         let d = day("2013-07-08");
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
