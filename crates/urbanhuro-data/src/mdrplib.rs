@@ -71,7 +71,7 @@ use crate::place::{
     bounds, make_grid, BoxSpec, CoordSystem, MetreBox, Placer, DEFAULT_MARGIN_M, DEFAULT_MAX_CELLS,
 };
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
-use crate::table::read_table;
+use crate::table::{read_table, Table};
 use crate::time::MAX_MINUTE;
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
@@ -275,8 +275,30 @@ fn parse_characteristics(file: &Path) -> Option<HashMap<String, u64>> {
     Some(out)
 }
 
-/// Loads the instance in directory `dir` (see the module doc).
-pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadError> {
+/// A courier row that passed the per-row rules: (line, id, on, off, start, fractional time,
+/// name).
+type RawC = (u64, u64, u32, u32, (f64, f64), bool, String);
+
+/// An order row that passed the per-row rules.
+struct RawO {
+    line: u64,
+    id: u64,
+    created: u32,
+    ready: u32,
+    pickup: (f64, f64),
+    drop: (f64, f64),
+    fractional: bool,
+    name: String,
+    restaurant: String,
+}
+
+/// Whether a point lies outside an explicit box (never without one).
+fn outside(explicit: Option<MetreBox>, p: (f64, f64)) -> bool {
+    explicit.is_some_and(|b| !b.contains(p.0, p.1))
+}
+
+/// Checks the options and that `dir` is a directory.
+fn validate(dir: &Path, opts: &MdrpOptions) -> Result<(), LoadError> {
     let csv_opts = CsvOrdersOptions {
         cell_m: opts.cell_m,
         bbox: opts.bbox.clone(),
@@ -299,6 +321,14 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
              restaurants.txt, couriers.txt, instance_parameters.txt)",
         ));
     }
+    Ok(())
+}
+
+/// Loads the instance in directory `dir` (see the module doc). Stages: read the four tables,
+/// apply the per-row rules to restaurants, orders and couriers, place the box and grid, accept
+/// the orders (cells, fees, repairs) and couriers.
+pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadError> {
+    validate(dir, opts)?;
     let parameters = parse_parameters(&dir.join("instance_parameters.txt"))?;
     let rt = read_table(&dir.join("restaurants.txt"))?;
     let ot = read_table(&dir.join("orders.txt"))?;
@@ -317,9 +347,94 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         }),
         _ => None,
     };
-    let outside = |p: (f64, f64)| explicit.is_some_and(|b| !b.contains(p.0, p.1));
+    let (rrep, restaurants, restaurant_points) = restaurant_rows(&rt, explicit)?;
+    let (mut orep, raw_orders) = order_rows(&ot, &restaurants, explicit)?;
+    let (mut crep, raw_couriers) = courier_rows(&ct, explicit)?;
+    let bbox = match explicit {
+        Some(b) => b,
+        None => {
+            let margin = match opts.bbox {
+                BoxSpec::FromData { margin_m } => margin_m,
+                _ => DEFAULT_MARGIN_M,
+            };
+            let pts = restaurants
+                .values()
+                .copied()
+                .chain(raw_orders.iter().map(|o| o.drop))
+                .chain(raw_couriers.iter().map(|c| c.4));
+            match bounds(pts) {
+                Some((lo, hi)) => MetreBox {
+                    min_x: lo.0 - margin,
+                    min_y: lo.1 - margin,
+                    max_x: hi.0 + margin,
+                    max_y: hi.1 + margin,
+                },
+                None => MetreBox {
+                    min_x: 0.0,
+                    min_y: 0.0,
+                    max_x: opts.cell_m,
+                    max_y: opts.cell_m,
+                },
+            }
+        }
+    };
+    let grid = make_grid(dir, &bbox, opts.cell_m, opts.max_cells)?;
+    let place = Placer {
+        grid: &grid,
+        bbox,
+        projection: None,
+    };
+    let (orders, mdrp_orders) = accept_orders(
+        &raw_orders,
+        &place,
+        &restaurant_points,
+        &parameters,
+        opts,
+        &mut orep,
+    );
+    let (couriers, courier_points) = accept_couriers(raw_couriers, &place, &mut crep);
+    let mismatches = characteristics_mismatches(dir, &orep, &rrep, &crep);
+    let overrides = parameters.overrides();
+    let mdrp = MdrpRules {
+        meters_per_minute: parameters.meters_per_minute,
+        pickup_service_min: parameters.pickup_service_min.ceil() as u32,
+        dropoff_service_min: parameters.dropoff_service_min.ceil() as u32,
+        assignment_update: opts.assignment_update,
+        target_click_to_door_min: parameters.target_click_to_door_min,
+        pay_per_order: parameters.pay_per_order,
+        guaranteed_pay_per_hour: parameters.guaranteed_pay_per_hour,
+        restaurants: restaurant_points,
+        orders: mdrp_orders,
+        couriers: courier_points,
+    };
+    Ok(LoadedMdrp {
+        mdrp,
+        loaded: LoadedOrders {
+            grid,
+            bbox,
+            coords: CoordSystem::Metres,
+            projection: None,
+            reference_date: None,
+            orders,
+            couriers: Some(couriers),
+            has_ready_times: true,
+            orders_report: orep,
+            couriers_report: Some(crep),
+        },
+        restaurants_report: rrep,
+        parameters,
+        overrides,
+        characteristics_mismatches: mismatches,
+    })
+}
 
-    // Restaurants.
+/// The per-row rules on restaurants; returns the report, the accepted points by name and the
+/// accepted restaurants in file order (for the MDRP rules).
+#[allow(clippy::type_complexity)]
+fn restaurant_rows(
+    rt: &Table,
+    explicit: Option<MetreBox>,
+) -> Result<(LoadReport, HashMap<String, (f64, f64)>, Vec<MdrpPoint>), LoadError> {
     let mut rrep = LoadReport::new(&rt.file);
     rrep.ignored_columns = rt.unknown(&["restaurant", "x", "y"]);
     let (rn, rx, ry) = (rt.col("restaurant")?, rt.col("x")?, rt.col("y")?);
@@ -333,7 +448,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
             Some(rules::NAN_COORDINATE)
         } else if restaurants.contains_key(&f[rn]) {
             Some(rules::DUPLICATE_ID)
-        } else if outside(p) {
+        } else if outside(explicit, p) {
             Some(rules::OUT_OF_BOX)
         } else {
             None
@@ -352,18 +467,15 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         }
     }
 
-    // Orders: per-row checks.
-    struct RawO {
-        line: u64,
-        id: u64,
-        created: u32,
-        ready: u32,
-        pickup: (f64, f64),
-        drop: (f64, f64),
-        fractional: bool,
-        name: String,
-        restaurant: String,
-    }
+    Ok((rrep, restaurants, restaurant_points))
+}
+
+/// The per-row rules on orders.
+fn order_rows(
+    ot: &Table,
+    restaurants: &HashMap<String, (f64, f64)>,
+    explicit: Option<MetreBox>,
+) -> Result<(LoadReport, Vec<RawO>), LoadError> {
     let mut orep = LoadReport::new(&ot.file);
     orep.ignored_columns = ot.unknown(&[
         "order",
@@ -398,7 +510,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
                 return Err(rules::DUPLICATE_ID);
             }
             let pickup = *restaurants.get(&f[or]).ok_or(rules::UNKNOWN_RESTAURANT)?;
-            if outside(drop) {
+            if outside(explicit, drop) {
                 return Err(rules::OUT_OF_BOX);
             }
             Ok(RawO {
@@ -419,7 +531,14 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         }
     }
 
-    // Couriers: per-row checks.
+    Ok((orep, raw_orders))
+}
+
+/// The per-row rules on couriers.
+fn courier_rows(
+    ct: &Table,
+    explicit: Option<MetreBox>,
+) -> Result<(LoadReport, Vec<RawC>), LoadError> {
     let mut crep = LoadReport::new(&ct.file);
     crep.ignored_columns = ct.unknown(&["courier", "x", "y", "on_time", "off_time"]);
     let (cn, cx, cy, con, coff) = (
@@ -430,8 +549,6 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         ct.col("off_time")?,
     );
     let mut cseen = HashSet::new();
-    /// (line, id, on, off, start, fractional time, name)
-    type RawC = (u64, u64, u32, u32, (f64, f64), bool, String);
     let mut raw_couriers: Vec<RawC> = Vec::new();
     for (line, f) in &ct.rows {
         crep.rows_read += 1;
@@ -450,7 +567,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
             if !cseen.insert(f[cn].clone()) {
                 return Err(rules::DUPLICATE_ID);
             }
-            if outside(p) {
+            if outside(explicit, p) {
                 return Err(rules::OUT_OF_BOX);
             }
             Ok((*line, id, on, off, p, fa || fb, f[cn].clone()))
@@ -461,43 +578,18 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         }
     }
 
-    // Box and grid.
-    let bbox = match explicit {
-        Some(b) => b,
-        None => {
-            let margin = match opts.bbox {
-                BoxSpec::FromData { margin_m } => margin_m,
-                _ => DEFAULT_MARGIN_M,
-            };
-            let pts = restaurants
-                .values()
-                .copied()
-                .chain(raw_orders.iter().map(|o| o.drop))
-                .chain(raw_couriers.iter().map(|c| c.4));
-            match bounds(pts) {
-                Some((lo, hi)) => MetreBox {
-                    min_x: lo.0 - margin,
-                    min_y: lo.1 - margin,
-                    max_x: hi.0 + margin,
-                    max_y: hi.1 + margin,
-                },
-                None => MetreBox {
-                    min_x: 0.0,
-                    min_y: 0.0,
-                    max_x: opts.cell_m,
-                    max_y: opts.cell_m,
-                },
-            }
-        }
-    };
-    let grid = make_grid(dir, &bbox, csv_opts.cell_m, csv_opts.max_cells)?;
-    let place = Placer {
-        grid: &grid,
-        bbox,
-        projection: None,
-    };
+    Ok((crep, raw_couriers))
+}
 
-    // Orders: cells, fees, repairs.
+/// Accepts the orders: cells, fees, repairs and notes, sorted by `(created, id)`.
+fn accept_orders(
+    raw_orders: &[RawO],
+    place: &Placer,
+    restaurant_points: &[MdrpPoint],
+    parameters: &MdrpParameters,
+    opts: &MdrpOptions,
+    orep: &mut LoadReport,
+) -> (Vec<OrderSpec>, Vec<MdrpOrder>) {
     let dist = |o: &RawO| (o.pickup.0 - o.drop.0).hypot(o.pickup.1 - o.drop.1);
     let mean_d = if raw_orders.is_empty() {
         0.0
@@ -511,7 +603,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         .map(|(i, r)| (r.name.as_str(), i as u32))
         .collect();
     let mut max_key: Option<(u32, u64)> = None;
-    for o in &raw_orders {
+    for o in raw_orders {
         let (Some(pickup), Some(dropoff)) = (place.cell(o.pickup), place.cell(o.drop)) else {
             orep.reject_at(rules::OUT_OF_BOX, o.line);
             continue;
@@ -559,6 +651,15 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
     let (orders, mdrp_orders): (Vec<OrderSpec>, Vec<MdrpOrder>) = orders.into_iter().unzip();
     orep.rows_accepted = orders.len() as u64;
 
+    (orders, mdrp_orders)
+}
+
+/// Accepts the couriers: start cells and repairs.
+fn accept_couriers(
+    raw_couriers: Vec<RawC>,
+    place: &Placer,
+    crep: &mut LoadReport,
+) -> (Vec<CourierSpec>, Vec<MdrpPoint>) {
     let mut couriers = Vec::with_capacity(raw_couriers.len());
     let mut courier_points = Vec::with_capacity(raw_couriers.len());
     for (line, id, on, off, p, fractional, name) in raw_couriers {
@@ -578,6 +679,16 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
     }
     crep.rows_accepted = couriers.len() as u64;
 
+    (couriers, courier_points)
+}
+
+/// Where `instance_characteristics.txt` (when present) disagrees with the tables' row counts.
+fn characteristics_mismatches(
+    dir: &Path,
+    orep: &LoadReport,
+    rrep: &LoadReport,
+    crep: &LoadReport,
+) -> Vec<String> {
     let mut mismatches = Vec::new();
     if let Some(ch) = parse_characteristics(&dir.join("instance_characteristics.txt")) {
         for (what, rows) in [
@@ -595,38 +706,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         }
     }
 
-    let overrides = parameters.overrides();
-    let mdrp = MdrpRules {
-        meters_per_minute: parameters.meters_per_minute,
-        pickup_service_min: parameters.pickup_service_min.ceil() as u32,
-        dropoff_service_min: parameters.dropoff_service_min.ceil() as u32,
-        assignment_update: opts.assignment_update,
-        target_click_to_door_min: parameters.target_click_to_door_min,
-        pay_per_order: parameters.pay_per_order,
-        guaranteed_pay_per_hour: parameters.guaranteed_pay_per_hour,
-        restaurants: restaurant_points,
-        orders: mdrp_orders,
-        couriers: courier_points,
-    };
-    Ok(LoadedMdrp {
-        mdrp,
-        loaded: LoadedOrders {
-            grid,
-            bbox,
-            coords: CoordSystem::Metres,
-            projection: None,
-            reference_date: None,
-            orders,
-            couriers: Some(couriers),
-            has_ready_times: true,
-            orders_report: orep,
-            couriers_report: Some(crep),
-        },
-        restaurants_report: rrep,
-        parameters,
-        overrides,
-        characteristics_mismatches: mismatches,
-    })
+    mismatches
 }
 
 #[cfg(test)]
