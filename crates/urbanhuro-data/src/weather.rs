@@ -42,7 +42,7 @@
 //! [`WeatherSeries::missing_hours`] (they are not rows, so not in the report).
 
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
-use crate::table::Reader;
+use crate::table::{Columns, Reader};
 pub use crate::time::parse_date;
 use crate::time::CivilDate;
 use serde::{Deserialize, Serialize};
@@ -262,97 +262,11 @@ pub fn load_weather_bytes(
             format!("the weather window must be 1..=3660 days, got {days}"),
         ));
     }
-    let mut report = LoadReport::new(file);
-    let mut recs = Reader::new(file, data);
-    let header = recs.header(COLUMNS, true, &mut report)?;
-    let col = |name: &str| {
-        header.index.get(name).copied().ok_or_else(|| {
-            LoadError::new(
-                LoadErrorKind::MissingColumn,
-                file,
-                "the column is required".to_string(),
-            )
-            .at_line(header.line)
-            .in_column(name)
-        })
-    };
-    let (cy, cm, cd, ch, cp) = (
-        col("year")?,
-        col("month")?,
-        col("day")?,
-        col("hour")?,
-        col("precipitation")?,
-    );
+    let (rows, mut report) = read_rows(file, data)?;
     let start_hour = date.days_since_epoch() * 24;
     let end_hour = start_hour + i64::from(days) * 24;
 
-    // Every valid row: (absolute hour, precipitation if known, line, in window).
-    struct Row {
-        abs: i64,
-        value: Option<f64>,
-        invalid: bool,
-        line: u64,
-    }
-    let mut rows: Vec<Row> = Vec::new();
-    while let Some(line) = recs.next()? {
-        let f = recs.fields(line, Some(&header))?;
-        report.rows_read += 1;
-        let int = |c: usize| -> Result<i64, LoadError> {
-            let v = f.get(c).copied().unwrap_or("");
-            v.parse::<i64>().map_err(|_| {
-                let shown: String = v.chars().take(40).collect();
-                LoadError::new(
-                    LoadErrorKind::Unparsable,
-                    file,
-                    format!("cannot parse {shown:?} as an integer"),
-                )
-                .at_line(line)
-                .in_column(header.names.get(c).cloned().unwrap_or_default())
-            })
-        };
-        let (y, m, d, h) = (int(cy)?, int(cm)?, int(cd)?, int(ch)?);
-        let pv = f.get(cp).copied().unwrap_or("");
-        let (value, invalid) = if pv.is_empty() || pv.eq_ignore_ascii_case("na") {
-            (None, false)
-        } else {
-            match pv.parse::<f64>() {
-                Ok(v) if v.is_finite() && v >= 0.0 => (Some(v), false),
-                Ok(_) => (None, true),
-                Err(_) => {
-                    let shown: String = pv.chars().take(40).collect();
-                    return Err(LoadError::new(
-                        LoadErrorKind::Unparsable,
-                        file,
-                        format!("cannot parse {shown:?} as a precipitation (a number or NA)"),
-                    )
-                    .at_line(line)
-                    .in_column(header.names.get(cp).cloned().unwrap_or_default()));
-                }
-            }
-        };
-        let date_ok = u32::try_from(m)
-            .ok()
-            .zip(u32::try_from(d).ok())
-            .and_then(|(m, d)| {
-                if (1..=9999).contains(&y) {
-                    CivilDate::new(y, m, d)
-                } else {
-                    None
-                }
-            });
-        let Some(day) = date_ok.filter(|_| (0..24).contains(&h)) else {
-            report.reject_at(rules::INVALID_TIME, line);
-            continue;
-        };
-        rows.push(Row {
-            abs: day.days_since_epoch() * 24 + h,
-            value,
-            invalid,
-            line,
-        });
-    }
-
-    // Known values by absolute hour (first row of an hour wins), for filling.
+    // Accept: known values by absolute hour (first row of an hour wins), for filling.
     let mut known: BTreeMap<i64, f64> = BTreeMap::new();
     for r in &rows {
         if let Some(v) = r.value {
@@ -436,6 +350,84 @@ pub fn load_weather_bytes(
         },
         report,
     ))
+}
+
+/// A row that passed the per-row rules: its absolute hour (since 1970-01-01), precipitation if
+/// known, whether the value was invalid, line.
+struct Row {
+    abs: i64,
+    value: Option<f64>,
+    invalid: bool,
+    line: u64,
+}
+
+/// Reads the rows and applies the per-row rule (a real date and hour).
+fn read_rows(file: &Path, data: &[u8]) -> Result<(Vec<Row>, LoadReport), LoadError> {
+    let mut report = LoadReport::new(file);
+    let mut recs = Reader::new(file, data);
+    let header = recs.header(COLUMNS, true, &mut report)?;
+    let columns = Columns {
+        file,
+        header: &header,
+    };
+    let col = |name: &str| columns.require(name);
+    let (cy, cm, cd, ch, cp) = (
+        col("year")?,
+        col("month")?,
+        col("day")?,
+        col("hour")?,
+        col("precipitation")?,
+    );
+    let mut rows: Vec<Row> = Vec::new();
+    while let Some(line) = recs.next()? {
+        let f = recs.fields(line, Some(&header))?;
+        report.rows_read += 1;
+        let int = |c: usize| -> Result<i64, LoadError> {
+            let v = columns.get(&f, c);
+            v.parse::<i64>()
+                .map_err(|_| columns.unparsable(line, c, v, "an integer"))
+        };
+        let (y, m, d, h) = (int(cy)?, int(cm)?, int(cd)?, int(ch)?);
+        let pv = f.get(cp).copied().unwrap_or("");
+        let (value, invalid) = if pv.is_empty() || pv.eq_ignore_ascii_case("na") {
+            (None, false)
+        } else {
+            match pv.parse::<f64>() {
+                Ok(v) if v.is_finite() && v >= 0.0 => (Some(v), false),
+                Ok(_) => (None, true),
+                Err(_) => {
+                    return Err(columns.unparsable(
+                        line,
+                        cp,
+                        pv,
+                        "a precipitation (a number or NA)",
+                    ))
+                }
+            }
+        };
+        let date_ok = u32::try_from(m)
+            .ok()
+            .zip(u32::try_from(d).ok())
+            .and_then(|(m, d)| {
+                if (1..=9999).contains(&y) {
+                    CivilDate::new(y, m, d)
+                } else {
+                    None
+                }
+            });
+        let Some(day) = date_ok.filter(|_| (0..24).contains(&h)) else {
+            report.reject_at(rules::INVALID_TIME, line);
+            continue;
+        };
+        rows.push(Row {
+            abs: day.days_since_epoch() * 24 + h,
+            value,
+            invalid,
+            line,
+        });
+    }
+
+    Ok((rows, report))
 }
 
 #[cfg(test)]
