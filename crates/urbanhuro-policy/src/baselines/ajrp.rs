@@ -29,9 +29,11 @@
 //! Parameters: `[baselines.ajrp]` (`gamma_per_min` = 0.98, `value_radius` = 3 cells) and
 //! `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
-use crate::baselines::candidates::{best_by, dispatch_each, Candidate, DispatchConfig, SlotPlans};
+use crate::baselines::candidates::{
+    best_by, Candidate, DispatchConfig, SlotPlans, COURIERS_THEN_ROBOTS,
+};
 use serde::{Deserialize, Serialize};
-use urbanhuro_sim::{AgentKind, Assignment, CellId, City, DispatchPolicy, OrderIdx, SensingValue};
+use urbanhuro_sim::{Assignment, CellId, City, DispatchPolicy, OrderIdx, SensingValue};
 
 /// AJRP parameters (`[baselines.ajrp]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -120,36 +122,25 @@ pub fn cost_to_go(city: &City, o: OrderIdx, c: &Candidate, gamma: f64, v_drop: f
 
 impl DispatchPolicy for Ajrp {
     fn dispatch(&mut self, city: &City, _value: &mut dyn SensingValue) -> Vec<Assignment> {
-        self.plans.begin(city);
         let gamma = self.cfg.gamma_per_min.clamp(0.0, 1.0);
         let radius = self.cfg.value_radius;
-        let tiers = [Some(AgentKind::Courier), Some(AgentKind::Robot)];
-        dispatch_each(
-            &mut self.plans,
+        self.plans.dispatch_slot(
             city,
             &self.dispatch,
-            &tiers,
+            COURIERS_THEN_ROBOTS,
             |city, o, _, cands| {
                 let v_drop = area_value(city, city.order(o).spec.dropoff, radius);
                 best_by(cands, |_, c| cost_to_go(city, o, c, gamma, v_drop))
             },
-        );
-        self.plans.finish()
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baselines::testkit::{assignments, with_shortest, Toy};
-
-    fn west_east() -> Toy {
-        Toy::new(41, 21)
-            .weights(|x, _| if x >= 20 { 3.0 } else { 1.0 })
-            .courier(0, 10, 0)
-            .courier(24, 10, 0)
-            .order(0, (20, 10), (20, 12), 40)
-    }
+    use crate::baselines::testkit::{assignments, west_east, with_shortest, Toy};
+    use urbanhuro_sim::AgentKind;
 
     #[test]
     fn undiscounted_cost_to_go_is_route_value_plus_dropoff_value() {

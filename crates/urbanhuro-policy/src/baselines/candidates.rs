@@ -309,31 +309,43 @@ pub fn route_gains(
     gains
 }
 
-/// Runs the common per-order loop: for each pending order, oldest first, the candidate tiers
-/// are tried in turn (e.g. couriers, then robots; `None` = any kind) and `pick` chooses among the
-/// first non-empty tier's candidates; with no candidate in any tier the order goes to the fastest
-/// available agent of any kind ([`SlotPlans::fastest`]).
-pub fn dispatch_each(
-    plans: &mut SlotPlans,
-    city: &City,
-    cfg: &DispatchConfig,
-    tiers: &[Option<AgentKind>],
-    mut pick: impl FnMut(&City, OrderIdx, Option<AgentKind>, &[Candidate]) -> Option<Candidate>,
-) {
-    for &o in city.pending() {
-        let mut chosen = None;
-        for &tier in tiers {
-            let cands = plans.candidates(city, o, tier, cfg);
-            if !cands.is_empty() {
-                chosen = pick(city, o, tier, &cands);
-                break;
+/// One tier of candidates of any kind: couriers and robots compete together.
+pub const ANY_KIND: &[Option<AgentKind>] = &[None];
+
+/// Two tiers: couriers first, then (for an order no courier can take) robots.
+pub const COURIERS_THEN_ROBOTS: &[Option<AgentKind>] =
+    &[Some(AgentKind::Courier), Some(AgentKind::Robot)];
+
+impl SlotPlans {
+    /// One slot of a baseline: [`SlotPlans::begin`], then the common per-order loop, then the
+    /// slot's assignments ([`SlotPlans::finish`]). For each pending order, oldest first, the
+    /// candidate tiers are tried in turn (e.g. [`COURIERS_THEN_ROBOTS`]; `None` = any kind) and
+    /// `pick` chooses among the first non-empty tier's candidates; with no candidate in any tier
+    /// the order goes to the fastest available agent of any kind ([`SlotPlans::fastest`]).
+    pub fn dispatch_slot(
+        &mut self,
+        city: &City,
+        cfg: &DispatchConfig,
+        tiers: &[Option<AgentKind>],
+        mut pick: impl FnMut(&City, OrderIdx, Option<AgentKind>, &[Candidate]) -> Option<Candidate>,
+    ) -> Vec<Assignment> {
+        self.begin(city);
+        for &o in city.pending() {
+            let mut chosen = None;
+            for &tier in tiers {
+                let cands = self.candidates(city, o, tier, cfg);
+                if !cands.is_empty() {
+                    chosen = pick(city, o, tier, &cands);
+                    break;
+                }
+            }
+            if chosen.is_none() {
+                chosen = self.fastest(city, o, None, cfg);
+            }
+            if let Some(c) = chosen {
+                self.assign(city, o, &c);
             }
         }
-        if chosen.is_none() {
-            chosen = plans.fastest(city, o, None, cfg);
-        }
-        if let Some(c) = chosen {
-            plans.assign(city, o, &c);
-        }
+        self.finish()
     }
 }

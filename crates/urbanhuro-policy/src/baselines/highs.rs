@@ -18,9 +18,7 @@
 //!
 //! Parameters: `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
-use crate::baselines::candidates::{
-    best_by, dispatch_each, route_gains, DispatchConfig, SlotPlans,
-};
+use crate::baselines::candidates::{best_by, route_gains, DispatchConfig, SlotPlans, ANY_KIND};
 use urbanhuro_sim::{Assignment, City, DispatchPolicy, SensingValue};
 
 /// Most-unsensed-cells dispatch.
@@ -42,18 +40,11 @@ impl HighS {
 
 impl DispatchPolicy for HighS {
     fn dispatch(&mut self, city: &City, value: &mut dyn SensingValue) -> Vec<Assignment> {
-        self.plans.begin(city);
-        dispatch_each(
-            &mut self.plans,
-            city,
-            &self.cfg,
-            &[None],
-            |city, o, _, cands| {
+        self.plans
+            .dispatch_slot(city, &self.cfg, ANY_KIND, |city, o, _, cands| {
                 let gains = route_gains(city, value, o, cands);
                 best_by(cands, |i, _| gains[i])
-            },
-        );
-        self.plans.finish()
+            })
     }
 }
 
@@ -61,17 +52,8 @@ impl DispatchPolicy for HighS {
 mod tests {
     use super::*;
     use crate::baselines::fastd::FastD;
-    use crate::baselines::testkit::{assignments, with_shortest, Toy};
-
-    /// Courier 0 far west on a valuable side (weight 1 west of x = 20, 3 east of it), courier 1
-    /// near on the east; pickup (20, 10), drop-off (20, 12).
-    pub(crate) fn west_east() -> Toy {
-        Toy::new(41, 21)
-            .weights(|x, _| if x >= 20 { 3.0 } else { 1.0 })
-            .courier(0, 10, 0)
-            .courier(24, 10, 0)
-            .order(0, (20, 10), (20, 12), 40)
-    }
+    use crate::baselines::testkit::{assignments, west_east, with_shortest, Toy};
+    use urbanhuro_sim::{AgentIdx, OrderIdx};
 
     #[test]
     fn picks_the_agent_with_most_unsensed_weight_on_its_route() {
@@ -84,27 +66,28 @@ mod tests {
         assert_eq!(got, vec![(0, 1)]);
     }
 
+    /// HighS's first slot on [`west_east`] under a reach bound of `max_pickup_min` minutes.
+    fn bounded(max_pickup_min: f64) -> Vec<(OrderIdx, AgentIdx)> {
+        let cfg = DispatchConfig {
+            max_pickup_min,
+            ..Default::default()
+        };
+        assignments(
+            &mut west_east().sim(5),
+            &mut with_shortest(HighS::new(cfg)),
+            1,
+        )
+    }
+
     #[test]
     fn reach_bound_excludes_far_candidates() {
         // Courier 0 needs 20 cells / 6 cells per minute = 3.3 minutes: beyond a 2-minute bound.
-        let toy = west_east();
-        let cfg = DispatchConfig {
-            max_pickup_min: 2.0,
-            ..Default::default()
-        };
-        let got = assignments(&mut toy.sim(5), &mut with_shortest(HighS::new(cfg)), 1);
-        assert_eq!(got, vec![(0, 1)]);
+        assert_eq!(bounded(2.0), vec![(0, 1)]);
     }
 
     #[test]
     fn an_order_beyond_every_bound_still_goes_to_the_fastest_agent() {
-        let toy = west_east();
-        let cfg = DispatchConfig {
-            max_pickup_min: 0.1,
-            ..Default::default()
-        };
-        let got = assignments(&mut toy.sim(5), &mut with_shortest(HighS::new(cfg)), 1);
-        assert_eq!(got, vec![(0, 1)]);
+        assert_eq!(bounded(0.1), vec![(0, 1)]);
     }
 
     #[test]

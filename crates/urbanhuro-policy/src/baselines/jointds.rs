@@ -19,9 +19,7 @@
 //!
 //! Parameters: `[baselines.dispatch]` (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
-use crate::baselines::candidates::{
-    best_by, dispatch_each, route_gains, DispatchConfig, SlotPlans,
-};
+use crate::baselines::candidates::{best_by, route_gains, DispatchConfig, SlotPlans, ANY_KIND};
 use urbanhuro_sim::{Assignment, City, DispatchPolicy, SensingValue};
 
 /// Sensing-per-distance dispatch.
@@ -55,18 +53,11 @@ pub fn route_len(
 
 impl DispatchPolicy for JointDs {
     fn dispatch(&mut self, city: &City, value: &mut dyn SensingValue) -> Vec<Assignment> {
-        self.plans.begin(city);
-        dispatch_each(
-            &mut self.plans,
-            city,
-            &self.cfg,
-            &[None],
-            |city, o, _, cands| {
+        self.plans
+            .dispatch_slot(city, &self.cfg, ANY_KIND, |city, o, _, cands| {
                 let gains = route_gains(city, value, o, cands);
                 best_by(cands, |i, c| gains[i] / route_len(city, c, o))
-            },
-        );
-        self.plans.finish()
+            })
     }
 }
 
@@ -74,16 +65,12 @@ impl DispatchPolicy for JointDs {
 mod tests {
     use super::*;
     use crate::baselines::highs::HighS;
-    use crate::baselines::testkit::{assignments, with_shortest, Toy};
+    use crate::baselines::testkit::{assignments, west_east, with_shortest, Toy};
 
     #[test]
     fn picks_the_highest_sensing_per_distance_ratio() {
         // Courier 0: value 28 over 22 cells (1.27); courier 1: value 18 over 6 cells (3).
-        let toy = Toy::new(41, 21)
-            .weights(|x, _| if x >= 20 { 3.0 } else { 1.0 })
-            .courier(0, 10, 0)
-            .courier(24, 10, 0)
-            .order(0, (20, 10), (20, 12), 40);
+        let toy = west_east();
         let got = assignments(&mut toy.sim(5), &mut with_shortest(JointDs::default()), 1);
         assert_eq!(got, vec![(0, 1)]);
         // HighS, on the same city, takes the larger absolute value.

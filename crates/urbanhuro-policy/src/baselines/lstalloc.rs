@@ -29,7 +29,9 @@
 //! Parameters: `[baselines.lstalloc]` (`income_weight` = 0.5) and `[baselines.dispatch]`
 //! (`candidates` = 10; `max_pickup_min` = 20 under `rules = "guarded"` only).
 
-use crate::baselines::candidates::{best_by, dispatch_each, Candidate, DispatchConfig, SlotPlans};
+use crate::baselines::candidates::{
+    best_by, Candidate, DispatchConfig, SlotPlans, COURIERS_THEN_ROBOTS,
+};
 use serde::{Deserialize, Serialize};
 use urbanhuro_sim::{AgentKind, Assignment, City, DispatchPolicy, SensingValue};
 
@@ -100,20 +102,16 @@ pub fn pick_courier(
 
 impl DispatchPolicy for LstAlloc {
     fn dispatch(&mut self, city: &City, _value: &mut dyn SensingValue) -> Vec<Assignment> {
-        self.plans.begin(city);
         let w = self.cfg.income_weight.clamp(0.0, 1.0);
-        let tiers = [Some(AgentKind::Courier), Some(AgentKind::Robot)];
-        dispatch_each(
-            &mut self.plans,
+        self.plans.dispatch_slot(
             city,
             &self.dispatch,
-            &tiers,
+            COURIERS_THEN_ROBOTS,
             |city, o, tier, cands| match tier {
                 Some(AgentKind::Courier) => pick_courier(city, o, cands, w),
                 _ => best_by(cands, |_, _| 0.0),
             },
-        );
-        self.plans.finish()
+        )
     }
 }
 
@@ -167,21 +165,18 @@ mod tests {
 
     #[test]
     fn leftover_orders_go_to_robots_and_couriers_come_first() {
+        // A courier on duty from minute `on` and a nearer robot (agent 1), one order at minute 0.
+        let first_slot = |on| {
+            let toy =
+                Toy::new(41, 21)
+                    .courier(10, 10, on)
+                    .robot(19, 10)
+                    .order(0, (20, 10), (20, 12), 40);
+            assignments(&mut toy.sim(3), &mut with_shortest(LstAlloc::default()), 1)
+        };
         // The robot is nearer, but the courier is available: courier first.
-        let toy =
-            Toy::new(41, 21)
-                .courier(10, 10, 0)
-                .robot(19, 10)
-                .order(0, (20, 10), (20, 12), 40);
-        let got = assignments(&mut toy.sim(3), &mut with_shortest(LstAlloc::default()), 1);
-        assert_eq!(got, vec![(0, 0)]);
+        assert_eq!(first_slot(0), vec![(0, 0)]);
         // With the courier off duty the order is left over and goes to the robot.
-        let toy =
-            Toy::new(41, 21)
-                .courier(10, 10, 100)
-                .robot(19, 10)
-                .order(0, (20, 10), (20, 12), 40);
-        let got = assignments(&mut toy.sim(3), &mut with_shortest(LstAlloc::default()), 1);
-        assert_eq!(got, vec![(0, 1)]);
+        assert_eq!(first_slot(100), vec![(0, 1)]);
     }
 }

@@ -4,8 +4,8 @@
 
 use crate::routers::shortest::ShortestPath;
 use urbanhuro_sim::{
-    AgentIdx, CellId, CourierSpec, DispatchPolicy, Environment, Event, Grid, Model, OrderIdx,
-    OrderSpec, RewardConfig, RoutingPolicy, Scenario, SimConfig, Simulator,
+    AgentIdx, CellId, City, CourierSpec, DispatchPolicy, Environment, Event, Grid, Model, Mover,
+    OrderIdx, OrderSpec, RewardConfig, RoutingPolicy, Scenario, SimConfig, Simulator,
 };
 
 /// A toy city under construction.
@@ -98,6 +98,25 @@ impl Toy {
         };
         Simulator::new(&scenario, self.robots.len(), cfg, RewardConfig::default())
             .expect("valid toy")
+    }
+}
+
+/// The baselines' two-courier city: courier 0 far west on a valuable side (weight 1 west of
+/// x = 20, 3 east of it), courier 1 near on the east; pickup (20, 10), drop-off (20, 12).
+pub fn west_east() -> Toy {
+    Toy::new(41, 21)
+        .weights(|x, _| if x >= 20 { 3.0 } else { 1.0 })
+        .courier(0, 10, 0)
+        .courier(24, 10, 0)
+        .order(0, (20, 10), (20, 12), 40)
+}
+
+/// Robot `a` as the router sees it at the start of a slot (its move mask with no time used).
+pub fn mover(city: &City, a: AgentIdx) -> Mover {
+    Mover {
+        agent: a,
+        mask: city.rv_move_mask(a, 0.0),
+        substep: 0,
     }
 }
 

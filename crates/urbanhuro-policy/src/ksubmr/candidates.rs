@@ -327,11 +327,11 @@ pub fn bundle_fill(city: &City, cfg: &KsubmrConfig, out: &mut Vec<Assignment>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::baselines::testkit::with_shortest;
     use crate::ksubmr::config::PlanSlack;
-    use crate::routers::shortest::ShortestPath;
     use std::sync::{Arc, Mutex};
     use urbanhuro_sim::{
-        Assignment, CourierSpec, DispatchPolicy, Environment, Grid, Model, OrderSpec, RewardConfig,
+        Assignment, CourierSpec, DispatchPolicy, Environment, Grid, OrderSpec, RewardConfig,
         Scenario, SimConfig, Simulator,
     };
 
@@ -438,11 +438,7 @@ mod tests {
         };
         let mut sim = Simulator::new(&sc, 0, cfg, RewardConfig::default()).unwrap();
         let seen = Arc::new(Mutex::new(Seen::default()));
-        let mut model = Model {
-            name: "probe".into(),
-            dispatch: Box::new(Probe(seen.clone())),
-            routing: Box::new(ShortestPath),
-        };
+        let mut model = with_shortest(Probe(seen.clone()));
         sim.step(&mut model);
         assert_eq!(sim.city().agent(0).orders, vec![0]);
         sim.step(&mut model);
@@ -501,23 +497,15 @@ mod tests {
         };
         let seen = Arc::new(Mutex::new(None));
         let mut sim = Simulator::new(&sc, 0, cfg.clone(), RewardConfig::default()).unwrap();
-        let mut model = Model {
-            name: "probe".into(),
-            dispatch: Box::new(JointProbe(seen.clone())),
-            routing: Box::new(ShortestPath),
-        };
+        let mut model = with_shortest(JointProbe(seen.clone()));
         sim.step(&mut model);
         assert_eq!(*seen.lock().unwrap(), Some((vec![0], 1)));
         for joint_guard in [true, false] {
             let mut sim = Simulator::new(&sc, 0, cfg.clone(), RewardConfig::default()).unwrap();
-            let mut model = Model {
-                name: "ksubmr".into(),
-                dispatch: Box::new(crate::ksubmr::Ksubmr::new(KsubmrConfig {
-                    joint_guard,
-                    ..Default::default()
-                })),
-                routing: Box::new(ShortestPath),
-            };
+            let mut model = with_shortest(crate::ksubmr::Ksubmr::new(KsubmrConfig {
+                joint_guard,
+                ..Default::default()
+            }));
             let out = urbanhuro_sim::run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
             assert_eq!(out.counts.total, 2);
             // Without the guard, KSubMR gives both to one courier and one is late.

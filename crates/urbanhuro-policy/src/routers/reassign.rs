@@ -261,15 +261,7 @@ impl RoutingPolicy for Reassign {
 mod tests {
     use super::*;
     use crate::baselines::fastd::FastD;
-    use crate::baselines::testkit::{with_router, Toy};
-
-    fn mover(city: &City, a: AgentIdx) -> Mover {
-        Mover {
-            agent: a,
-            mask: city.rv_move_mask(a, 0.0),
-            substep: 0,
-        }
-    }
+    use crate::baselines::testkit::{mover, with_router, Toy};
 
     #[test]
     fn two_idle_robots_get_distinct_targets() {

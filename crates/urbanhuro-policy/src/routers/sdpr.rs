@@ -332,7 +332,7 @@ mod tests {
     use crate::baselines::fastd::FastD;
     use crate::baselines::testkit::{with_router, Toy};
     use crate::routers::shortest::ShortestPath;
-    use urbanhuro_sim::run_to_end;
+    use urbanhuro_sim::{run_to_end, Simulator};
 
     fn sdpr(k: usize) -> Sdpr {
         Sdpr::new(SdprConfig {
@@ -412,36 +412,43 @@ mod tests {
         }
     }
 
-    #[test]
-    fn k3_takes_the_path_with_most_unsensed_weight() {
-        // Only the cells north of the straight line are worth sensing.
-        let toy = Toy::new(30, 21)
+    /// A robot at (2, 10) and an order from (22, 10) to `dropoff`, due `promise` minutes after
+    /// minute 0, in a city where only the cells north of row 10 are worth sensing.
+    fn north_worth(dropoff: (i32, i32), promise: u32) -> Toy {
+        Toy::new(30, 21)
             .weights(|_, y| if y >= 11 { 1.0 } else { 0.0 })
             .robot(2, 10)
-            .order(0, (22, 10), (22, 12), 90);
+            .order(0, (22, 10), dropoff, promise)
+    }
+
+    /// The simulator of `toy` after one slot of FastD with SDPR at `k`.
+    fn one_slot(toy: &Toy, k: usize) -> Simulator {
         let mut sim = toy.sim(5);
-        let mut model = with_router(FastD::default(), sdpr(3));
-        sim.step(&mut model);
+        sim.step(&mut with_router(FastD::default(), sdpr(k)));
+        sim
+    }
+
+    /// The row robot 0 stands on.
+    fn row(sim: &Simulator) -> i32 {
+        sim.city().grid.xy(sim.city().agent(0).cell).1
+    }
+
+    #[test]
+    fn k3_takes_the_path_with_most_unsensed_weight() {
+        let toy = north_worth((22, 12), 90);
+        let sim = one_slot(&toy, 3);
         // First move NE onto the northern path, then east along it.
         assert_eq!(sim.city().agent(0).orders.len(), 1);
-        let (_, y) = sim.city().grid.xy(sim.city().agent(0).cell);
-        assert_eq!(y, 11);
+        assert_eq!(row(&sim), 11);
         // The same city with k = 1 stays on the straight line.
-        let mut sim = toy.sim(5);
-        sim.step(&mut with_router(FastD::default(), sdpr(1)));
-        assert_eq!(sim.city().grid.xy(sim.city().agent(0).cell).1, 10);
+        assert_eq!(row(&one_slot(&toy, 1)), 10);
     }
 
     #[test]
     fn no_slack_means_no_detour() {
         // Deadline just reachable on the shortest path: the plan is the shortest path.
-        let toy = Toy::new(30, 21)
-            .weights(|_, y| if y >= 11 { 1.0 } else { 0.0 })
-            .robot(2, 10)
-            .order(0, (22, 10), (22, 10), 9);
-        let mut sim = toy.sim(5);
-        sim.step(&mut with_router(FastD::default(), sdpr(3)));
-        assert_eq!(sim.city().grid.xy(sim.city().agent(0).cell).1, 10);
+        let sim = one_slot(&north_worth((22, 10), 9), 3);
+        assert_eq!(row(&sim), 10);
         assert_eq!(slack_cells(sim.city(), 0), 0.0);
     }
 }

@@ -275,34 +275,28 @@ impl RoutingPolicy for Tsmtc {
 mod tests {
     use super::*;
     use crate::baselines::fastd::FastD;
-    use crate::baselines::testkit::{with_router, Toy};
-    use urbanhuro_sim::{AgentIdx, Event};
+    use crate::baselines::testkit::{mover, with_router, Toy};
+    use urbanhuro_sim::Event;
 
-    fn mover(city: &City, a: AgentIdx) -> Mover {
-        Mover {
-            agent: a,
-            mask: city.rv_move_mask(a, 0.0),
-            substep: 0,
-        }
+    /// Where `r` sends robot 0 of `toy` in the first slot.
+    fn first_move(mut r: Tsmtc, toy: &Toy) -> Option<Dir> {
+        let sim = toy.sim(5);
+        r.route(sim.city(), &[mover(sim.city(), 0)])[0]
     }
 
     #[test]
     fn moves_toward_the_unsensed_side() {
-        let toy = Toy::new(41, 21)
-            .weights(|x, _| if x > 20 { 1.0 } else { 0.0 })
-            .robot(20, 10);
-        let sim = toy.sim(5);
-        let mut r = Tsmtc::default();
-        let d = r.route(sim.city(), &[mover(sim.city(), 0)])[0].expect("a move");
+        // A robot at (20, 10) of a city whose cell weights are `w`.
+        let first = |w: fn(i32, i32) -> f32| {
+            let toy = Toy::new(41, 21).weights(w).robot(20, 10);
+            first_move(Tsmtc::default(), &toy).expect("a move")
+        };
+        let d = first(|x, _| if x > 20 { 1.0 } else { 0.0 });
         // E, NE and SE see the same unsensed mass (ties to the lowest direction index).
         assert!(d.delta().0 > 0, "into the unsensed half, not {d:?}");
         assert_eq!(d, Dir::NE);
         // Mirror image: the robot goes west.
-        let toy = Toy::new(41, 21)
-            .weights(|x, _| if x < 20 { 1.0 } else { 0.0 })
-            .robot(20, 10);
-        let sim = toy.sim(5);
-        let d = Tsmtc::default().route(sim.city(), &[mover(sim.city(), 0)])[0].expect("a move");
+        let d = first(|x, _| if x < 20 { 1.0 } else { 0.0 });
         assert!(d.delta().0 < 0, "into the unsensed half, not {d:?}");
     }
 
@@ -329,16 +323,13 @@ mod tests {
         let toy = Toy::new(41, 21)
             .weights(|x, y| if (x, y) == (35, 10) { 1.0 } else { 0.0 })
             .robot(20, 10);
-        let sim = toy.sim(5);
-        let d = Tsmtc::default().route(sim.city(), &[mover(sim.city(), 0)])[0];
-        assert_eq!(d, Some(Dir::E));
+        assert_eq!(first_move(Tsmtc::default(), &toy), Some(Dir::E));
         // Beyond the escape radius the robot stays.
         let cfg = TsmtcConfig {
             escape_radius: 10,
             ..Default::default()
         };
-        let d = Tsmtc::new(cfg).route(sim.city(), &[mover(sim.city(), 0)])[0];
-        assert_eq!(d, None);
+        assert_eq!(first_move(Tsmtc::new(cfg), &toy), None);
     }
 
     #[test]
