@@ -352,11 +352,17 @@ impl Simulator {
             any = true;
         }
         if any {
-            let orders = &self.city.orders;
-            self.city
-                .pending
-                .retain(|&o| orders[o as usize].state == OrderState::Pending);
+            self.prune_pending();
         }
+    }
+
+    /// Drops from the pending list the orders that are no longer pending (assigned or cancelled
+    /// this slot); the list stays ascending.
+    fn prune_pending(&mut self) {
+        let orders = &self.city.orders;
+        self.city
+            .pending
+            .retain(|&o| orders[o as usize].state == OrderState::Pending);
     }
 
     /// MDRP rules: courier `a`'s bundle becomes `plan` (begun now, or grown before its pickup).
@@ -788,10 +794,7 @@ impl Simulator {
             }
         }
         if any {
-            let orders = &self.city.orders;
-            self.city
-                .pending
-                .retain(|&o| orders[o as usize].state == OrderState::Pending);
+            self.prune_pending();
         }
     }
 }
