@@ -134,3 +134,81 @@ fn weather_file_covers_every_hour() {
     assert_eq!(w.missing_hours, 0);
     assert_eq!(r.rejected(weather::rules::NOT_IN_WINDOW), 52_584 - 48);
 }
+
+/// The shared XML extract converted to PBF by `osmium` (Debian's osmium-tool, which `.ci/run`
+/// installs) loads to the same graph, streamed from disk or from bytes, and damaged copies of
+/// the PBF give errors or graphs, never a panic.
+#[test]
+fn osm_pbf_of_the_extract_loads_to_the_same_graph() {
+    let Some(d) = data_dir() else { return };
+    let xml = d.join("roads/shanghai_central.osm");
+    let tmp = tempfile::tempdir().unwrap();
+    let pbf = tmp.path().join("shanghai_central.osm.pbf");
+    let made = std::process::Command::new("osmium")
+        .arg("cat")
+        .arg(&xml)
+        .arg("-o")
+        .arg(&pbf)
+        .arg("--overwrite")
+        .status();
+    if !made.is_ok_and(|s| s.success()) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "osmium (osmium-tool) is missing in CI"
+        );
+        eprintln!("SKIPPED: osmium (Debian's osmium-tool) is not installed");
+        return;
+    }
+    let t = std::time::Instant::now();
+    let a = osm::load_osm(&xml).unwrap();
+    let xml_s = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let b = osm::load_osm(&pbf).unwrap();
+    let pbf_s = t.elapsed().as_secs_f64();
+    println!(
+        "load: XML {:.1} ms ({} bytes), PBF {:.1} ms ({} bytes)",
+        xml_s * 1e3,
+        std::fs::metadata(&xml).unwrap().len(),
+        pbf_s * 1e3,
+        std::fs::metadata(&pbf).unwrap().len()
+    );
+    assert_eq!(a.nodes, b.nodes);
+    assert_eq!(a.edges, b.edges);
+    assert_eq!(a.in_largest, b.in_largest);
+    assert_eq!(a.bounds, b.bounds);
+    assert_eq!(a.stats, b.stats);
+    assert_eq!(a.report.rules, b.report.rules);
+    assert_eq!(
+        (a.report.rows_read, a.report.rows_accepted),
+        (b.report.rows_read, b.report.rows_accepted)
+    );
+    b.report.check().unwrap();
+    assert_eq!(
+        a.calibrated_courier_speed().map(f64::to_bits),
+        b.calibrated_courier_speed().map(f64::to_bits)
+    );
+    let bytes = std::fs::read(&pbf).unwrap();
+    assert_eq!(osm::load_osm_bytes(&pbf, &bytes).unwrap(), b);
+    for cut in (0..bytes.len()).step_by(331) {
+        if let Ok(n) = osm::load_osm_bytes(&pbf, &bytes[..cut]) {
+            n.report.check().unwrap();
+        }
+    }
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for _ in 0..300 {
+        let mut m = bytes.clone();
+        for _ in 0..1 + next() % 8 {
+            let i = (next() % m.len() as u64) as usize;
+            m[i] = next() as u8;
+        }
+        if let Ok(n) = osm::load_osm_bytes(&pbf, &m) {
+            n.report.check().unwrap();
+        }
+    }
+}

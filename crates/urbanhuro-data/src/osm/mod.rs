@@ -4,6 +4,10 @@
 //!
 //! # Parsing
 //!
+//! An extract is OSM XML or OSM PBF (`.osm.pbf`, read by the `osmpbf` crate, streamed; see
+//! [`load_osm`]), told apart by its first bytes, not its name; both give the same nodes, ways and
+//! tags, so the same graph. PBF errors name the element's id instead of a line, and a way's line
+//! in the report is its position among the file's ways. For XML:
 //! `<node id lat lon>` elements, `<way>` elements with `<nd ref>` children and `<tag k v>` tags
 //! (`highway`, `oneway`, `junction`, `maxspeed`), and the optional `<bounds>`; everything else is
 //! skipped. Parsed with `quick-xml`; a leading byte-order mark is skipped. Structural faults stop
@@ -76,6 +80,7 @@
 
 mod graph;
 mod grid;
+mod pbf;
 mod xml;
 
 pub use grid::{nearest_open, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
@@ -83,6 +88,7 @@ pub use grid::{nearest_open, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
 use crate::place::Equirectangular;
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
 use serde::{Deserialize, Serialize};
+use std::io::Read;
 use std::path::Path;
 use xml::Extract;
 
@@ -228,20 +234,39 @@ pub struct RoadNetwork {
     pub report: LoadReport,
 }
 
-/// Loads an OSM XML file (see the module doc).
+/// Loads an OSM extract, XML or PBF as its first bytes say (see the module doc). A PBF file is
+/// streamed from disk, never read whole.
 pub fn load_osm(path: &Path) -> Result<RoadNetwork, LoadError> {
-    let bytes =
-        std::fs::read(path).map_err(|e| LoadError::new(LoadErrorKind::Io, path, e.to_string()))?;
+    let io = |e: std::io::Error| LoadError::new(LoadErrorKind::Io, path, e.to_string());
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut head = Vec::with_capacity(16);
+    (&mut f).take(16).read_to_end(&mut head).map_err(io)?;
+    if pbf::looks_like_pbf(&head) {
+        let rest = std::io::BufReader::new(f);
+        let extract = pbf::read_extract(path, head.as_slice().chain(rest))?;
+        return Ok(from_extract(path, extract));
+    }
+    let mut bytes = head;
+    f.read_to_end(&mut bytes).map_err(io)?;
     load_osm_bytes(path, &bytes)
 }
 
 /// Like [`load_osm`], from bytes in memory (`file` names the input in errors and reports).
-/// Three stages: read the XML, turn each way into directed edges by the per-way rules, keep the
-/// largest strongly connected component.
+/// Three stages: read the file (XML or PBF), turn each way into directed edges by the per-way
+/// rules, keep the largest strongly connected component.
 pub fn load_osm_bytes(file: &Path, data: &[u8]) -> Result<RoadNetwork, LoadError> {
-    let mut extract = xml::read_extract(file, data)?;
+    let extract = if pbf::looks_like_pbf(data) {
+        pbf::read_extract(file, data)?
+    } else {
+        xml::read_extract(file, data)?
+    };
+    Ok(from_extract(file, extract))
+}
+
+/// The per-way rules and the component filter on an extract.
+fn from_extract(file: &Path, mut extract: Extract) -> RoadNetwork {
     let ways = way_edges(file, &mut extract);
-    Ok(keep_largest_component(extract, ways))
+    keep_largest_component(extract, ways)
 }
 
 /// The directed edges of every way, with each way's verdict so far.

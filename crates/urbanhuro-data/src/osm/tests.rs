@@ -294,3 +294,15 @@ fn one_way_edge_gives_one_way_moves() {
     }
     assert_eq!(roads.road_moves(), 9);
 }
+
+#[test]
+fn pbf_is_told_from_xml_by_content() {
+    assert!(!pbf::looks_like_pbf(xml().as_bytes()));
+    assert!(!pbf::looks_like_pbf(b""));
+    let mut head = vec![0, 0, 0, 13, 0x0a, 9];
+    head.extend_from_slice(b"OSMHeader");
+    assert!(pbf::looks_like_pbf(&head));
+    // A PBF-looking header with nothing after it is a typed error, not a panic.
+    let e = load_osm_bytes(Path::new("x.osm.pbf"), &head).unwrap_err();
+    assert_eq!(e.kind, LoadErrorKind::Unparsable);
+}

@@ -1,5 +1,5 @@
-//! The reading stage of the OSM loader: OSM XML 0.6 elements to nodes and ways, with errors that
-//! name the file, line and attribute (see the parent module's doc for the format).
+//! The reading stage of the OSM loader for OSM XML 0.6: elements to nodes and ways, with errors
+//! that name the file, line and attribute (see the parent module's doc for the format).
 
 use super::{NetworkStats, RoadNode};
 use crate::report::{LoadError, LoadErrorKind};
@@ -68,6 +68,22 @@ fn line_of(text: &str, pos: u64) -> u64 {
         .filter(|&&b| b == b'\n')
         .count() as u64
         + 1
+}
+
+/// Adds a node unless its id was read before (the first is kept; counted as a duplicate).
+pub(super) fn add_node(
+    nodes: &mut Vec<RoadNode>,
+    index: &mut HashMap<i64, u32>,
+    stats: &mut NetworkStats,
+    node: RoadNode,
+) {
+    match index.entry(node.id) {
+        std::collections::hash_map::Entry::Vacant(v) => {
+            v.insert(nodes.len() as u32);
+            nodes.push(node);
+        }
+        std::collections::hash_map::Entry::Occupied(_) => stats.duplicate_nodes += 1,
+    }
 }
 
 /// A `<way>` as read: its refs and the tags the loader uses.
@@ -228,13 +244,12 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
                         "lat"
                     }));
                 }
-                match index.entry(id) {
-                    std::collections::hash_map::Entry::Vacant(v) => {
-                        v.insert(nodes.len() as u32);
-                        nodes.push(RoadNode { id, lat, lon });
-                    }
-                    std::collections::hash_map::Entry::Occupied(_) => stats.duplicate_nodes += 1,
-                }
+                add_node(
+                    &mut nodes,
+                    &mut index,
+                    &mut stats,
+                    RoadNode { id, lat, lon },
+                );
             }
             "way" => {
                 stats.ways += 1;
