@@ -1,14 +1,12 @@
 //! End-to-end tests of the `urbanhuro` binary on the tiny experiment.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_urbanhuro"))
-}
+use common::{assert_ok, bin, repo};
+use std::path::PathBuf;
 
 fn tiny() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/tiny.toml")
+    repo("experiments/tiny.toml")
 }
 
 fn column(header: &str, name: &str) -> usize {
@@ -103,11 +101,7 @@ fn bench_sim_prints_json() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for k in [
         "slots",

@@ -3,17 +3,15 @@
 //! and 20 times in a row under a competing CPU load; two training processes with one seed write
 //! identical weights.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use common::{assert_ok, bin, repo};
+use std::process::Output;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
-}
-
 fn golden(jobs: usize) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_urbanhuro"))
+    bin()
         .arg("golden")
         .arg("--experiment")
         .arg(repo("experiments/golden.toml"))
@@ -79,7 +77,7 @@ fn golden_check_fails_on_a_changed_summary_and_bless_rewrites_it() {
     lines[1] = f.join(",");
     std::fs::write(&expected, lines.join("\n") + "\n").unwrap();
     let run = |bless: bool| {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_urbanhuro"));
+        let mut c = bin();
         c.arg("golden")
             .arg("--experiment")
             .arg(repo("experiments/golden.toml"))
@@ -106,7 +104,7 @@ fn golden_check_fails_on_a_changed_summary_and_bless_rewrites_it() {
 fn two_training_processes_write_identical_weights() {
     let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
     for d in &dirs {
-        let out = Command::new(env!("CARGO_BIN_EXE_urbanhuro"))
+        let out = bin()
             .arg("train")
             .arg(repo("experiments/tiny-train.toml"))
             .arg("--out")
@@ -114,11 +112,7 @@ fn two_training_processes_write_identical_weights() {
             .args(["--set", "dsrqn.episodes=4", "-q"])
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
     }
     let w: Vec<Vec<u8>> = dirs
         .iter()

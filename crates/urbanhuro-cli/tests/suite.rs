@@ -2,19 +2,13 @@
 //! tested in `urbanhuro-experiment/tests/mdrp_evaluator.rs`), and its errors. Skips without
 //! `../shared/data` outside CI.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_urbanhuro"))
-}
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::{assert_ok, bin, repo};
+use std::path::PathBuf;
 
 fn instances() -> Option<PathBuf> {
-    let d = root().join("../shared/data/mdrplib/instances");
+    let d = repo("../shared/data/mdrplib/instances");
     if d.is_dir() {
         return Some(d);
     }
@@ -38,7 +32,7 @@ fn suite_runs_every_instance_and_writes_its_tables() {
     );
     let o = bin()
         .arg("suite")
-        .arg(root().join("experiments/mdrplib-suite.toml"))
+        .arg(repo("experiments/mdrplib-suite.toml"))
         .arg("--out")
         .arg(out.path())
         .args([
@@ -50,7 +44,7 @@ fn suite_runs_every_instance_and_writes_its_tables() {
         .args(["--jobs", "2", "-q"])
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let csv = std::fs::read_to_string(out.path().join("suite.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 1 + 2 * 2, "{csv}");
@@ -77,36 +71,35 @@ fn suite_runs_every_instance_and_writes_its_tables() {
     assert!(md.contains("Mean over the instances"), "{md}");
 }
 
-#[test]
-fn suite_errors_name_what_is_missing() {
+/// Runs `urbanhuro suite` on `experiment` with `extra` arguments; asserts that it fails with an
+/// error that contains `needle`.
+fn fails_naming(experiment: &str, extra: &[&str], needle: &str) {
     let out = tempfile::tempdir().unwrap();
     let o = bin()
         .arg("suite")
-        .arg(root().join("experiments/tiny.toml"))
+        .arg(repo(experiment))
         .arg("--out")
         .arg(out.path())
-        .arg("-q")
+        .args(extra)
         .output()
         .unwrap();
     assert!(!o.status.success());
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("suite.instances"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let o = bin()
-        .arg("suite")
-        .arg(root().join("experiments/mdrplib-suite.toml"))
-        .arg("--out")
-        .arg(out.path())
-        .args(["--set", "scenario.mdrplib.rules=urbanhuro"])
-        .args(["--judge", "x.py", "-q"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("rules = \"mdrp\""),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(needle), "{err}");
+}
+
+#[test]
+fn suite_errors_name_what_is_missing() {
+    fails_naming("experiments/tiny.toml", &["-q"], "suite.instances");
+    fails_naming(
+        "experiments/mdrplib-suite.toml",
+        &[
+            "--set",
+            "scenario.mdrplib.rules=urbanhuro",
+            "--judge",
+            "x.py",
+            "-q",
+        ],
+        "rules = \"mdrp\"",
     );
 }
