@@ -33,7 +33,10 @@
 //!   own starts unless roads are loaded, which re-draws them on road cells.)
 //! * Roads: robot-open cells = cells crossed by the extract's largest strongly connected
 //!   component; pickups, drop-offs and courier starts snapped to the nearest road cell; orders
-//!   farther than `max_snap_m` from every road cell rejected; couriers routed on the road graph
+//!   farther than `max_snap_m` from every road cell rejected; outside the extract's box
+//!   (`[scenario.road_options] outside = "open_grid"`, the default) the open grid instead: points
+//!   stay, orders are kept, robots may go there and couriers move at the road-calibrated speed
+//!   (`outside = "reject"` snaps and rejects there too); couriers routed on the road graph
 //!   with class speeds (`courier_routing = "roads"`, the default), or on the open grid at the
 //!   speed calibrated on the road graph (`"calibrated"`) or at `sim.courier_speed_m_per_min`
 //!   (`"grid"`) (see `urbanhuro_data::osm`). Data in degrees (CSV in lat/lng, Ele.me) is placed by its own
@@ -49,7 +52,7 @@
 //! `load_report.md` / `load_report.json` (and the weather series as `weather.csv`). The reports do
 //! not depend on the seed (only synthesized couriers and robot starts do).
 
-use crate::config::scenario::{CourierRouting, MdrpRuleSet, ScenarioKind};
+use crate::config::scenario::{CourierRouting, MdrpRuleSet, OutsideExtract, ScenarioKind};
 use crate::config::ExperimentConfig;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -334,7 +337,9 @@ pub fn build_scenario_with_report(
     if let Some(path) = &sc.roads {
         if scenario.mdrp.is_some() {
             return Err(fail(
-                "scenario.roads: couriers under scenario.mdrplib.rules = \"mdrp\" travel the                  benchmark's straight legs and use no roads; set rules = \"urbanhuro\" to route                  them on the road network"
+                "scenario.roads: couriers under scenario.mdrplib.rules = \"mdrp\" travel the \
+                 benchmark's straight legs and use no roads; set rules = \"urbanhuro\" to route \
+                 them on the road network"
                     .into(),
             ));
         }
@@ -380,8 +385,31 @@ pub fn build_scenario_with_report(
             cells.dropped_island_cells,
             cells.edges_outside_grid
         ));
-        let snap = osm::snap_scenario(&mut scenario, &cells.open, sc.road_options.max_snap_m, path)
-            .map_err(|e| fail(e.to_string()))?;
+        let outside = (sc.road_options.outside == OutsideExtract::OpenGrid)
+            .then(|| net.cells_outside(g, &*to_metres));
+        if let Some(out) = &outside {
+            inputs.notes.push(format!(
+                "cells outside the extract's box (open grid): {} of {}",
+                out.iter().filter(|&&o| o).count(),
+                g.len()
+            ));
+        }
+        let snap = osm::snap_scenario(
+            &mut scenario,
+            &cells.open,
+            outside.as_deref(),
+            sc.road_options.max_snap_m,
+            path,
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        inputs.notes.push(format!(
+            "orders with a point outside the extract (kept on the open grid): {} of {}",
+            snap.rules
+                .get(&format!("note.{}", osm::rules::OUTSIDE_EXTRACT))
+                .copied()
+                .unwrap_or(0),
+            scenario.orders.len()
+        ));
         inputs.reports.push(snap);
         own_starts = false;
         let calibrated = net.calibrated_courier_speed();
@@ -392,7 +420,11 @@ pub fn build_scenario_with_report(
         }
         match sc.road_options.courier_routing {
             CourierRouting::Roads => {
-                let roads = net.courier_roads(&scenario.grid, &*to_metres);
+                let mut roads = net.courier_roads(&scenario.grid, &*to_metres);
+                if let Some(out) = &outside {
+                    let open_speed = calibrated.unwrap_or(cfg.sim.courier_speed_m_per_min);
+                    roads = osm::open_outside(roads, &scenario.grid, out, open_speed as f32);
+                }
                 inputs.notes.push(format!(
                     "couriers routed on the road graph: {} cell moves on roads, fastest {:.0} \
                      m/min, off-road moves {:.1} m/min",
@@ -515,6 +547,72 @@ mod tests {
             s += &format!("{h},2013,7,8,{h},1,NA,1,50,1000,20,NE,3,{p},0\n");
         }
         s
+    }
+
+    /// A partial extract: orders beyond the extract's box are kept on the open grid by default
+    /// (robots may go there, couriers move at the calibrated speed), rejected with
+    /// `outside = "reject"`; a run on the kept day accounts for every order.
+    #[test]
+    fn partial_extract_keeps_the_day_on_the_open_grid() {
+        let d = tempfile::tempdir().unwrap();
+        let r = write(d.path(), "roads.osm", OSM);
+        let mut text =
+            "id,created,pickup_x,pickup_y,dropoff_x,dropoff_y,deadline,fee\n".to_string();
+        // Ten orders inside the extract (the box centre is 2,500 m, 2,500 m), ten far outside.
+        for i in 0..10 {
+            text += &format!("{i},{},2030,2500,2500,1950,{},5\n", 600 + i, 660 + i);
+            text += &format!(
+                "{},{},300,300,4700,{},{},5\n",
+                100 + i,
+                600 + i,
+                4000 + 50 * i,
+                700 + i
+            );
+        }
+        let csv = write(d.path(), "o.csv", &text);
+        let config = |outside: &str| {
+            cfg(&format!(
+                "[scenario]\nkind = \"csv\"\nroads = {:?}\n[scenario.csv]\norders = {:?}\n\
+                 bbox_m = [0.0, 0.0, 5000.0, 5000.0]\n[scenario.couriers]\ncouriers_at_noon = 10\n\
+                 [scenario.road_options]\nmax_snap_m = 300.0\noutside = \"{outside}\"\n",
+                r.display().to_string(),
+                csv.display().to_string()
+            ))
+        };
+        let open = config("open_grid");
+        let b = build_scenario_with_report(&open, 1, 4).unwrap();
+        b.scenario.validate(4).unwrap();
+        assert_eq!(b.scenario.orders.len(), 20);
+        let snap = b.inputs.reports.last().unwrap();
+        assert_eq!(
+            snap.rules.get("note.outside_extract"),
+            Some(&10),
+            "{snap:?}"
+        );
+        let g = &b.scenario.grid;
+        let corner = g.cell_of_point(300.0, 300.0).unwrap();
+        assert!(
+            g.rv_accessible(corner),
+            "robots may use the open grid outside"
+        );
+        let far = b.scenario.orders.iter().find(|o| o.id == 100).unwrap();
+        assert_eq!(far.pickup, corner, "a point outside is not snapped");
+        let roads = g.courier_roads.as_ref().unwrap();
+        assert!(
+            roads.move_speed(corner, urbanhuro_sim::Dir::ALL[0]) > roads.offroad_m_per_min as f64
+        );
+        let recs = crate::runner::run_sweep(&open, 1, &crate::runner::Quiet).unwrap();
+        assert_eq!(recs[0].outcome.metrics.orders_created, 20);
+        let reject = config("reject");
+        let b = build_scenario_with_report(&reject, 1, 4).unwrap();
+        assert_eq!(b.scenario.orders.len(), 10);
+        let snap = b.inputs.reports.last().unwrap();
+        assert_eq!(
+            snap.rules.get("rejected.off_road_network"),
+            Some(&10),
+            "{snap:?}"
+        );
+        assert!(!b.scenario.grid.rv_accessible(corner));
     }
 
     #[test]

@@ -139,6 +139,42 @@ impl RoadNetwork {
         CourierRoads::new(speed, (OFFROAD_COURIER_KMH * 1000.0 / 60.0) as f32)
     }
 
+    /// Per cell of `grid`: its centre lies outside the extract's box (the file's `<bounds>` or
+    /// header box, else the extent of its nodes; `to_metres(lat, lon)` gives grid metres). With
+    /// no node at all every cell is outside.
+    pub fn cells_outside(
+        &self,
+        grid: &Grid,
+        to_metres: &dyn Fn(f64, f64) -> (f64, f64),
+    ) -> Vec<bool> {
+        let extent = self.bounds.or_else(|| {
+            let lat = self.nodes.iter().map(|n| n.lat);
+            let lon = self.nodes.iter().map(|n| n.lon);
+            let (s, n) = lat.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+            let (w, e) = lon.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+            (s <= n && w <= e).then_some((s, w, n, e))
+        });
+        let Some((s, w, n, e)) = extent else {
+            return vec![true; grid.len()];
+        };
+        let (x0, y0) = to_metres(s, w);
+        let (x1, y1) = to_metres(n, e);
+        let (lo_x, hi_x) = (x0.min(x1), x0.max(x1));
+        let (lo_y, hi_y) = (y0.min(y1), y0.max(y1));
+        (0..grid.len() as CellId)
+            .map(|c| {
+                let (x, y) = grid.xy(c);
+                let cx = grid.origin_x + (f64::from(x) + 0.5) * grid.cell_m;
+                let cy = grid.origin_y + (f64::from(y) + 0.5) * grid.cell_m;
+                !(cx >= lo_x && cx <= hi_x && cy >= lo_y && cy <= hi_y)
+            })
+            .collect()
+    }
+
     /// The courier speed (m/min) at which octile travel times match road-graph travel times on
     /// average (see the module doc); `None` when the kept network has too few node pairs.
     pub fn calibrated_courier_speed(&self) -> Option<f64> {
@@ -194,6 +230,30 @@ impl Ord for OrdF {
     }
 }
 
+/// `roads` with every move into or out of a cell `outside` the extract at `m_per_min` (the
+/// open grid's speed there), unless a road makes it faster.
+pub fn open_outside(
+    roads: CourierRoads,
+    grid: &Grid,
+    outside: &[bool],
+    m_per_min: f32,
+) -> CourierRoads {
+    let offroad = roads.offroad_m_per_min;
+    let mut speed = roads.speed;
+    for c in 0..grid.len() as CellId {
+        for d in Dir::ALL {
+            let Some(nb) = grid.neighbour(c, d) else {
+                continue;
+            };
+            if outside[c as usize] || outside[nb as usize] {
+                let v = &mut speed[c as usize][d.index()];
+                *v = v.max(m_per_min);
+            }
+        }
+    }
+    CourierRoads::new(speed, offroad)
+}
+
 /// For every cell, the nearest open cell and its octile distance in cells (multi-source
 /// Dijkstra over the whole grid); `None` where no open cell exists.
 pub fn nearest_open(grid: &Grid, open: &[bool]) -> Vec<Option<(CellId, f64)>> {
@@ -223,25 +283,30 @@ pub fn nearest_open(grid: &Grid, open: &[bool]) -> Vec<Option<(CellId, f64)>> {
     best
 }
 
-/// Sets the scenario's robot mask to `open` (intersected with any mask it has) and snaps pickups,
-/// drop-offs and courier starts to the nearest open cell (see the module doc). Returns the snap
-/// report (rows = orders then couriers; file = `roads_file (snapping)`).
+/// Sets the scenario's robot mask to `open`, plus the cells `outside` the extract when given
+/// (intersected with any mask it has), and snaps pickups, drop-offs and courier starts to the
+/// nearest open road cell (see the module doc); a point on a cell outside the extract stays where
+/// it is and its order is kept (`note.outside_extract`). Returns the snap report (rows = orders
+/// then couriers; file = `roads_file (snapping)`).
 pub fn snap_scenario(
     s: &mut Scenario,
     open: &[bool],
+    outside: Option<&[bool]>,
     max_snap_m: f64,
     roads_file: &Path,
 ) -> Result<LoadReport, LoadError> {
     let n = s.grid.len();
-    let mut mask: Vec<bool> = (0..n)
-        .map(|c| open.get(c).copied().unwrap_or(false))
-        .collect();
+    let at = |v: &[bool], c: usize| v.get(c).copied().unwrap_or(false);
+    let out = |c: CellId| outside.is_some_and(|o| at(o, c as usize));
+    let mut road: Vec<bool> = (0..n).map(|c| at(open, c)).collect();
+    let mut mask: Vec<bool> = (0..n).map(|c| at(open, c) || out(c as CellId)).collect();
     if let Some(old) = &s.grid.rv_open {
-        for (m, o) in mask.iter_mut().zip(old) {
+        for ((r, m), o) in road.iter_mut().zip(mask.iter_mut()).zip(old) {
+            *r &= *o;
             *m &= *o;
         }
     }
-    if !mask.iter().any(|&o| o) {
+    if !road.iter().any(|&o| o) {
         return Err(LoadError::new(
             LoadErrorKind::Config,
             roads_file,
@@ -249,7 +314,7 @@ pub fn snap_scenario(
              extract that covers the scenario",
         ));
     }
-    let near = nearest_open(&s.grid, &mask);
+    let near = nearest_open(&s.grid, &road);
     let mut report = LoadReport {
         file: format!("{} (snapping)", roads_file.display()),
         ..LoadReport::default()
@@ -259,7 +324,14 @@ pub fn snap_scenario(
     } else {
         f64::INFINITY
     };
-    let snap = |c: CellId| near.get(c as usize).copied().flatten();
+    // Outside the extract a point stays where it is, at distance 0.
+    let snap = |c: CellId| {
+        if out(c) {
+            Some((c, 0.0))
+        } else {
+            near.get(c as usize).copied().flatten()
+        }
+    };
     let mut orders = Vec::with_capacity(s.orders.len());
     for mut o in std::mem::take(&mut s.orders) {
         report.rows_read += 1;
@@ -270,6 +342,9 @@ pub fn snap_scenario(
         if dp > max_cells + 1e-9 || dd > max_cells + 1e-9 {
             report.reject(rules::OFF_ROAD_NETWORK);
             continue;
+        }
+        if out(o.pickup) || out(o.dropoff) {
+            report.note(rules::OUTSIDE_EXTRACT);
         }
         if p != o.pickup {
             report.repair(rules::SNAPPED_PICKUP);

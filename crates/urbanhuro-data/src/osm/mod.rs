@@ -61,7 +61,11 @@
 //!   islands robots could not leave); these cells are the robots' accessible cells (`rv_open`).
 //! * [`snap_scenario`] moves each pickup, drop-off and courier start to the nearest road cell
 //!   (octile distance over the grid); an order whose pickup or drop-off is farther than
-//!   `max_snap_m` from every road cell is rejected (the extract does not cover it).
+//!   `max_snap_m` from every road cell is rejected (the extract does not cover it). With the cells
+//!   outside the extract's box given ([`RoadNetwork::cells_outside`], the experiment's
+//!   `outside = "open_grid"`), a point there is not snapped and its order is kept
+//!   (`note.outside_extract`), robots may use those cells, and [`open_outside`] gives courier
+//!   moves into or out of them the open grid's speed: a partial extract keeps the day.
 //! * Courier routing ([`RoadNetwork::courier_roads`]): couriers follow the road graph on the
 //!   grid. Each kept edge, rasterized as above, gives its class speed to the moves between its
 //!   consecutive cells in its own direction (so one-way streets are one-way moves; where several
@@ -83,7 +87,7 @@ mod grid;
 mod pbf;
 mod xml;
 
-pub use grid::{nearest_open, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
+pub use grid::{nearest_open, open_outside, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
 
 use crate::place::Equirectangular;
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
@@ -136,6 +140,8 @@ pub mod rules {
     pub const SNAPPED_DROPOFF: &str = "snapped_dropoff";
     /// Snap report: courier start moved to a road cell.
     pub const SNAPPED_COURIER_START: &str = "snapped_courier_start";
+    /// Snap report: an order with a point outside the extract, kept on the open grid (note).
+    pub const OUTSIDE_EXTRACT: &str = "outside_extract";
     /// Snap report: too far from every road cell.
     pub const OFF_ROAD_NETWORK: &str = "off_road_network";
 }

@@ -161,6 +161,22 @@ pub struct RoadOptions {
     pub max_snap_m: f64,
     /// How couriers move when roads are loaded.
     pub courier_routing: CourierRouting,
+    /// What happens outside the extract's box (a partial extract).
+    pub outside: OutsideExtract,
+}
+
+/// `outside` in `[scenario.road_options]`: the cells outside the road extract's box.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutsideExtract {
+    /// The open grid (the default): orders there are kept where they are, robots may use those
+    /// cells, couriers move into, out of and between them at the road-calibrated speed (else
+    /// `sim.courier_speed_m_per_min`).
+    #[default]
+    OpenGrid,
+    /// As inside: every point snapped to the nearest road cell, and orders farther than
+    /// `max_snap_m` from every road cell rejected.
+    Reject,
 }
 
 /// `courier_routing` in `[scenario.road_options]`.
@@ -181,6 +197,7 @@ impl Default for RoadOptions {
         RoadOptions {
             max_snap_m: 500.0,
             courier_routing: CourierRouting::Roads,
+            outside: OutsideExtract::OpenGrid,
         }
     }
 }
