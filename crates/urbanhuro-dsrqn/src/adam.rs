@@ -17,9 +17,9 @@
 //! Every element is updated by its own fixed sequence of correctly rounded operations (Rust never
 //! fuses a multiply and an add on its own, and nothing is reassociated), so results are
 //! bit-identical on every machine, whether the loop runs as compiled for AVX-512, for AVX2 or for
-//! the baseline target (the widths [`Kernel::detect`] picks; only the vector width differs).
+//! the baseline target (the widths [`SimdKernel::detect`] picks; only the vector width differs).
 
-use crate::network::{Kernel, Mlp};
+use crate::network::{Mlp, SimdKernel};
 
 /// Adam's hyper-parameters (burn's and PyTorch's defaults except epsilon, which is burn's).
 pub const BETA1: f32 = 0.9;
@@ -53,14 +53,14 @@ impl AdamState {
 
     /// One Adam step of `params` with gradients `grads` (same layout) at learning rate `lr`.
     pub fn step(&mut self, params: &mut [Vec<f32>; 6], grads: &[Vec<f32>; 6], lr: f32) {
-        self.step_with(Kernel::detect(), params, grads, lr)
+        self.step_with(SimdKernel::detect(), params, grads, lr)
     }
 
     /// As [`AdamState::step`], compiled for `kernel`'s vector width (which must be
-    /// [`Kernel::available`]).
+    /// [`SimdKernel::available`]).
     pub fn step_with(
         &mut self,
-        kernel: Kernel,
+        kernel: SimdKernel,
         params: &mut [Vec<f32>; 6],
         grads: &[Vec<f32>; 6],
         lr: f32,
@@ -86,9 +86,9 @@ impl AdamState {
             match kernel {
                 // SAFETY: `detect` found the CPU features these functions are compiled for.
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx512 => unsafe { update_avx512(p, g, m, v, c) },
+                SimdKernel::Avx512 => unsafe { update_avx512(p, g, m, v, c) },
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx2 => unsafe { update_avx2(p, g, m, v, c) },
+                SimdKernel::Avx2 => unsafe { update_avx2(p, g, m, v, c) },
                 _ => update(p, g, m, v, c),
             }
         }
@@ -173,12 +173,12 @@ fn update_avx2(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: Coef) 
 /// Sum of squares in `f64` over eight interleaved partial sums combined in a fixed order (the
 /// same on every machine and vector width; a single running sum would wait on each add).
 fn sum_sq(x: &[f32]) -> f64 {
-    match Kernel::detect() {
+    match SimdKernel::detect() {
         // SAFETY: `detect` found the CPU features these functions are compiled for.
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx512 => unsafe { sum_sq_avx512(x) },
+        SimdKernel::Avx512 => unsafe { sum_sq_avx512(x) },
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2 => unsafe { sum_sq_avx2(x) },
+        SimdKernel::Avx2 => unsafe { sum_sq_avx2(x) },
         _ => sum_sq_portable(x),
     }
 }
@@ -297,7 +297,7 @@ mod tests {
                 })
             })
             .collect();
-        let run = |k: Kernel| {
+        let run = |k: SimdKernel| {
             let mut n = net.clone();
             let mut s = AdamState::new(&n);
             for g in &grads {
@@ -305,8 +305,8 @@ mod tests {
             }
             (n, s)
         };
-        let want = run(Kernel::Generic);
-        for k in [Kernel::Avx2, Kernel::Avx512] {
+        let want = run(SimdKernel::Generic);
+        for k in [SimdKernel::Avx2, SimdKernel::Avx512] {
             if k.available() {
                 let got = run(k);
                 let bits = |m: &Mlp| -> Vec<u32> {

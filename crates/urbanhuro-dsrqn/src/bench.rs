@@ -8,7 +8,7 @@ use crate::adam::AdamState;
 use crate::checkpoint::TrainState;
 use crate::config::DsrqnConfig;
 use crate::features::N_FEATURES;
-use crate::network::{Arch, Kernel, Mlp, QNet, Scratch};
+use crate::network::{Arch, Mlp, QNet, Scratch, SimdKernel};
 use crate::replay::ReplayBuffer;
 use crate::train::{stream, training_device, Learner};
 use burn::optim::GradientsParams;
@@ -36,7 +36,7 @@ pub struct TrainBench {
     /// over them; a gradient step computes the target values on a second one).
     pub threads: usize,
     /// The hand-written forward's kernel on this CPU.
-    pub kernel: Kernel,
+    pub kernel: SimdKernel,
 }
 
 /// Measures [`TrainBench`] for about `seconds` per part.
@@ -51,7 +51,7 @@ pub fn bench_train(seconds: f64) -> TrainBench {
         infer_states_per_s: bench_infer(seconds),
         burn_infer_states_per_s: bench_burn_infer(seconds),
         threads: rayon::current_num_threads(),
-        kernel: Kernel::detect(),
+        kernel: SimdKernel::detect(),
     }
 }
 

@@ -13,7 +13,7 @@
 //!   every machine and with any number of threads: each output is a fixed-order sum of
 //!   `f32::mul_add` (exactly rounded FMA) over its own input row, computed with AVX-512
 //!   intrinsics, or the portable code compiled for AVX2+FMA, or the portable code, whichever the
-//!   CPU runs ([`Kernel`]); batches of [`PAR_MIN_ROWS`] rows or more are split by rows over
+//!   CPU runs ([`SimdKernel`]); batches of [`PAR_MIN_ROWS`] rows or more are split by rows over
 //!   rayon's pool.
 //!
 //! Weights are created by [`Mlp::init`] from a ChaCha8 stream (uniform in `+-1/sqrt(fan_in)`,
@@ -111,7 +111,7 @@ impl Mlp {
         scratch.h1.resize(n * h1, 0.0);
         scratch.h2.resize(n * h2, 0.0);
         out.resize(n * a, 0.0);
-        let kernel = Kernel::detect();
+        let kernel = SimdKernel::detect();
         let parallel = parallel && n >= PAR_MIN_ROWS && rayon::current_num_threads() > 1;
         self.forward_rows(
             kernel,
@@ -129,7 +129,7 @@ impl Mlp {
     #[allow(clippy::too_many_arguments)]
     fn forward_rows(
         &self,
-        kernel: Kernel,
+        kernel: SimdKernel,
         parallel: bool,
         x: &[f32],
         n: usize,
@@ -174,7 +174,7 @@ pub struct Scratch {
 /// `b[j]` followed by `f32::mul_add` (one exactly rounded FMA) over `k = 0..K` in order, and the
 /// ReLU is `max(v, 0)`; they differ only in vector width and register blocking.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kernel {
+pub enum SimdKernel {
     /// Portable code (the same arithmetic, whatever the compiler makes of it).
     Generic,
     /// The portable code compiled for AVX2+FMA (4 rows x 16 outputs).
@@ -183,43 +183,43 @@ pub enum Kernel {
     Avx512,
 }
 
-impl Kernel {
+impl SimdKernel {
     /// The fastest kernel this CPU runs.
-    pub fn detect() -> Kernel {
+    pub fn detect() -> SimdKernel {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
-                return Kernel::Avx512;
+                return SimdKernel::Avx512;
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
-                return Kernel::Avx2;
+                return SimdKernel::Avx2;
             }
         }
-        Kernel::Generic
+        SimdKernel::Generic
     }
 
     /// True when this CPU can run `self`.
     pub fn available(self) -> bool {
         match self {
-            Kernel::Generic => true,
-            Kernel::Avx2 | Kernel::Avx512 => {
-                let best = Kernel::detect();
-                best == Kernel::Avx512 || best == self
+            SimdKernel::Generic => true,
+            SimdKernel::Avx2 | SimdKernel::Avx512 => {
+                let best = SimdKernel::detect();
+                best == SimdKernel::Avx512 || best == self
             }
         }
     }
 }
 
 /// `out[r][j] = act(b[j] + sum_k x[r][k] * w[k][j])` with `kernel` (which must be
-/// [`Kernel::available`]).
+/// [`SimdKernel::available`]).
 #[allow(clippy::too_many_arguments)]
 pub fn dense(
-    kernel: Kernel,
+    kernel: SimdKernel,
     x: &[f32],
     n: usize,
     k: usize,
@@ -238,10 +238,10 @@ pub fn dense(
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU supports the features the functions are compiled for (checked above),
         // and the slice lengths were checked.
-        Kernel::Avx512 => unsafe { avx512::dense(x, n, k, w, b, m, relu, out) },
+        SimdKernel::Avx512 => unsafe { avx512::dense(x, n, k, w, b, m, relu, out) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        Kernel::Avx2 => unsafe { dense_avx2(x, n, k, w, b, m, relu, out) },
+        SimdKernel::Avx2 => unsafe { dense_avx2(x, n, k, w, b, m, relu, out) },
         _ => dense_generic(x, n, k, w, b, m, relu, out),
     }
 }
@@ -674,7 +674,7 @@ mod tests {
     #[test]
     fn every_kernel_gives_the_same_bits() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let kernels = [Kernel::Generic, Kernel::Avx2, Kernel::Avx512];
+        let kernels = [SimdKernel::Generic, SimdKernel::Avx2, SimdKernel::Avx512];
         for &(k, m) in &[
             (49, 128),
             (128, 128),
@@ -691,7 +691,7 @@ mod tests {
                 let x = values(&mut rng, n * k, 1.0);
                 for relu in [false, true] {
                     let mut want = vec![f32::NAN; n * m];
-                    dense(Kernel::Generic, &x, n, k, &w, &b, m, relu, &mut want);
+                    dense(SimdKernel::Generic, &x, n, k, &w, &b, m, relu, &mut want);
                     for kernel in kernels.into_iter().filter(|k| k.available()) {
                         let mut got = vec![f32::NAN; n * m];
                         dense(kernel, &x, n, k, &w, &b, m, relu, &mut got);
@@ -710,8 +710,8 @@ mod tests {
         let b: Vec<f32> = (0..m).map(|j| [f32::NAN, -0.0, 0.0, -1.0][j % 4]).collect();
         let x = vec![0.0f32; 9 * k];
         let mut want = vec![1.0f32; 9 * m];
-        dense(Kernel::Generic, &x, 9, k, &w, &b, m, true, &mut want);
-        for kernel in [Kernel::Avx2, Kernel::Avx512] {
+        dense(SimdKernel::Generic, &x, 9, k, &w, &b, m, true, &mut want);
+        for kernel in [SimdKernel::Avx2, SimdKernel::Avx512] {
             if kernel.available() {
                 let mut got = vec![1.0f32; 9 * m];
                 dense(kernel, &x, 9, k, &w, &b, m, true, &mut got);
@@ -742,7 +742,7 @@ mod tests {
                 let p = &mlp.params;
                 let xr = &x[r * arch.input..(r + 1) * arch.input];
                 dense(
-                    Kernel::Generic,
+                    SimdKernel::Generic,
                     xr,
                     1,
                     arch.input,
@@ -753,7 +753,7 @@ mod tests {
                     &mut h1,
                 );
                 dense(
-                    Kernel::Generic,
+                    SimdKernel::Generic,
                     &h1,
                     1,
                     128,
@@ -763,7 +763,17 @@ mod tests {
                     true,
                     &mut h2,
                 );
-                dense(Kernel::Generic, &h2, 1, 128, &p[4], &p[5], 8, false, &mut q);
+                dense(
+                    SimdKernel::Generic,
+                    &h2,
+                    1,
+                    128,
+                    &p[4],
+                    &p[5],
+                    8,
+                    false,
+                    &mut q,
+                );
                 assert_eq!(bits(&q), bits(&a[r * 8..(r + 1) * 8]), "row {r}");
             }
         }
@@ -780,7 +790,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(8);
         let n = 1000;
         let x = values(&mut rng, n * i0, 1.0);
-        let run = |kernel: Kernel| {
+        let run = |kernel: SimdKernel| {
             let p = &mlp.params;
             let (mut h1, mut h2, mut q) = (vec![0.0; n * d1], vec![0.0; n * d2], vec![0.0; n * a]);
             dense(kernel, &x, n, i0, &p[0], &p[1], d1, true, &mut h1);
@@ -788,8 +798,8 @@ mod tests {
             dense(kernel, &h2, n, d2, &p[4], &p[5], a, false, &mut q);
             bits(&q)
         };
-        let want = run(Kernel::Generic);
-        for kernel in [Kernel::Avx2, Kernel::Avx512] {
+        let want = run(SimdKernel::Generic);
+        for kernel in [SimdKernel::Avx2, SimdKernel::Avx512] {
             if kernel.available() {
                 assert_eq!(run(kernel), want, "{kernel:?}");
             }

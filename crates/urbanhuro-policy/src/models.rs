@@ -94,7 +94,7 @@ pub enum ModelKind {
     Ajrp,
     /// UrbanHuRo: KSubMR dispatch, DSRQN robots (loaded from `[dsrqn] checkpoint`) whose values
     /// feed `v_s` back to dispatch.
-    UrbanhuroKsubmr,
+    Urbanhuro,
     /// Ablation: KSubMR dispatch, random-walk robots (direct-route `v_s`).
     KsubmrRandomWalk,
     /// Ablation: KSubMR dispatch, TSMTC robots (direct-route `v_s`).
@@ -118,7 +118,7 @@ impl ModelKind {
         ModelKind::JointDs,
         ModelKind::LstAlloc,
         ModelKind::Ajrp,
-        ModelKind::UrbanhuroKsubmr,
+        ModelKind::Urbanhuro,
     ];
 
     /// Ablations: the paper's Eq. 2 reward ablations (Fig. 5), then routing ablations under
@@ -140,7 +140,7 @@ impl ModelKind {
             ModelKind::JointDs => "jointds",
             ModelKind::LstAlloc => "lstalloc",
             ModelKind::Ajrp => "ajrp",
-            ModelKind::UrbanhuroKsubmr => "urbanhuro",
+            ModelKind::Urbanhuro => "urbanhuro",
             ModelKind::KsubmrRandomWalk => "ksubmr-randomwalk",
             ModelKind::KsubmrTsmtc => "ksubmr-tsmtc",
             ModelKind::KsubmrShortest => "ksubmr-shortest",
@@ -216,7 +216,7 @@ pub fn build_with_solver(
             dispatch: Box::new(Ajrp::new(b.ajrp.clone(), b.effective_dispatch())),
             routing: Box::new(Sdpr::new(b.sdpr.clone())),
         },
-        ModelKind::UrbanhuroKsubmr
+        ModelKind::Urbanhuro
         | ModelKind::UrbanhuroNoRegional
         | ModelKind::UrbanhuroNoNeighbor
         | ModelKind::UrbanhuroNoPenalty => {

@@ -3,8 +3,8 @@
 
 use proptest::prelude::*;
 use urbanhuro_policy::ksubmr::{
-    bench_dispatch, exact_modular, solve, InstOrder, Instance, Kernel, KsubmrConfig, Objective,
-    Pair, Solution,
+    bench_dispatch, exact_modular, solve, InstOrder, Instance, KernelShape, KsubmrConfig,
+    Objective, Pair, Solution,
 };
 
 /// A random instance: `n` orders within 3 km, `m` agents with capacity 0-3, random candidate
@@ -76,9 +76,9 @@ fn configs() -> impl Strategy<Value = KsubmrConfig> {
             redundancy,
             epsilon: eps,
             kernel: if gauss {
-                Kernel::Gaussian
+                KernelShape::Gaussian
             } else {
-                Kernel::Exponential
+                KernelShape::Exponential
             },
             cutoff_sigmas: 2.0,
             ..Default::default()

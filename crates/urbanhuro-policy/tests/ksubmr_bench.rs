@@ -60,8 +60,7 @@ fn peak_slot_latency_in_the_simulator() {
         ..Default::default()
     };
     let mut sim = Simulator::new(&scenario, rvs, cfg, RewardConfig::default()).unwrap();
-    let mut model =
-        build(ModelKind::UrbanhuroKsubmr, &PolicyConfig::default(), 1).expect("model builds");
+    let mut model = build(ModelKind::Urbanhuro, &PolicyConfig::default(), 1).expect("model builds");
     let mut ms = Vec::new();
     let mut pending = Vec::new();
     while !sim.is_done() {

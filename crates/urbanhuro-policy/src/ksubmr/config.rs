@@ -7,7 +7,7 @@ use urbanhuro_sim::ConfigError;
 /// Shape of the pairwise redundancy kernel `k(dis)` inside `rho(S)` (Eq. 14).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Kernel {
+pub enum KernelShape {
     /// `exp(-dis^2 / (2 sigma^2))`, the Gaussian (RBF) reading: with `sigma` = 250 m its influence
     /// radius is a few hundred metres, as the paper says of `sigma` ("controls the effective
     /// influence radius"). The default; see [`crate::ksubmr::objective`] for why.
@@ -97,8 +97,8 @@ pub struct KsubmrConfig {
     pub safeguard: bool,
     /// `sigma` of Eq. (14), metres (spec: 250).
     pub sigma_m: f64,
-    /// Kernel of Eq. (14): `gaussian` (default) or `exponential` (as printed).
-    pub kernel: Kernel,
+    /// KernelShape of Eq. (14): `gaussian` (default) or `exponential` (as printed).
+    pub kernel: KernelShape,
     /// The kernel is truncated to 0 beyond `cutoff_sigmas * sigma_m` metres (Gaussian at 4 sigma:
     /// `exp(-8)` = 3.4e-4). Both the incremental gains and the from-scratch objective use the same
     /// truncated kernel, so they agree exactly.
@@ -154,7 +154,7 @@ impl Default for KsubmrConfig {
             fill_pass: true,
             safeguard: true,
             sigma_m: 250.0,
-            kernel: Kernel::Gaussian,
+            kernel: KernelShape::Gaussian,
             cutoff_sigmas: 4.0,
             lambda: 1.0,
             redundancy: true,
@@ -240,7 +240,7 @@ mod tests {
         KsubmrConfig::default().validate().unwrap();
         let c: KsubmrConfig = toml::from_str("top_n = 7\nkernel = \"exponential\"").unwrap();
         assert_eq!(c.top_n, 7);
-        assert_eq!(c.kernel, Kernel::Exponential);
+        assert_eq!(c.kernel, KernelShape::Exponential);
         let c: KsubmrConfig = toml::from_str("plan_slack = \"robots\"").unwrap();
         assert!(c.plan_slack.covers(true) && !c.plan_slack.covers(false));
         assert!(toml::from_str::<KsubmrConfig>("plan_slack = \"some\"").is_err());

@@ -32,7 +32,7 @@ pub mod threshold;
 pub mod top_n;
 
 pub use bench::{bench_dispatch, sweep_top_n, BenchReport, TopNPoint};
-pub use config::{Kernel, KsubmrConfig, PlanSlack, Rescue};
+pub use config::{KernelShape, KsubmrConfig, PlanSlack, Rescue};
 pub use exact::{exact_modular, ExactSolution};
 pub use instance::{InstOrder, Instance, Pair};
 pub use objective::Objective;

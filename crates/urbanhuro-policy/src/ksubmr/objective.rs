@@ -12,8 +12,8 @@
 //! **Kernel.** Eq. (14) prints `exp(-dis / (2 sigma^2))`. With `dis` in metres and `sigma` = 250 m
 //! that is `exp(-dis / 125 km)`: nearly 1 for any two points of a city, so `rho` is about 1 and the
 //! sensing term nearly vanishes — not what "sigma controls the effective influence radius" means.
-//! The default [`Kernel::Gaussian`] reads it as the usual RBF `exp(-dis^2 / (2 sigma^2))`
-//! (0.61 at 250 m, 0.14 at 500 m, 3.4e-4 at 1 km); [`Kernel::Exponential`] keeps the printed form.
+//! The default [`KernelShape::Gaussian`] reads it as the usual RBF `exp(-dis^2 / (2 sigma^2))`
+//! (0.61 at 250 m, 0.14 at 500 m, 3.4e-4 at 1 km); [`KernelShape::Exponential`] keeps the printed form.
 //!
 //! **Truncation (exact statement).** The kernel used everywhere, in the incremental gains and in
 //! [`Objective::evaluate`] alike, is `k(d) = kernel(d)` for `d <= cutoff` and `0` beyond, with
@@ -30,7 +30,7 @@
 //! O(|S|). (Pushing to orders rather than pulling from the chosen set gives the same numbers and is
 //! cheaper here, because the threshold greedy asks for many more gains than it makes insertions.)
 
-use super::config::{Kernel, KsubmrConfig};
+use super::config::{KernelShape, KsubmrConfig};
 use super::instance::{InstOrder, Instance};
 
 /// How the objective is evaluated.
@@ -46,7 +46,7 @@ pub struct Objective {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RedundancyKernel {
     /// Shape.
-    pub kernel: Kernel,
+    pub kernel: KernelShape,
     /// `sigma`, metres.
     pub sigma_m: f64,
     /// Beyond this distance (metres) the kernel is 0.
@@ -70,8 +70,8 @@ impl RedundancyKernel {
         }
         let s2 = 2.0 * self.sigma_m * self.sigma_m;
         match self.kernel {
-            Kernel::Gaussian => (-(d * d) / s2).exp(),
-            Kernel::Exponential => (-d / s2).exp(),
+            KernelShape::Gaussian => (-(d * d) / s2).exp(),
+            KernelShape::Exponential => (-d / s2).exp(),
         }
     }
 }
@@ -409,7 +409,7 @@ mod tests {
     #[test]
     fn kernel_truncates_exactly_at_the_cutoff() {
         let k = RedundancyKernel {
-            kernel: Kernel::Gaussian,
+            kernel: KernelShape::Gaussian,
             sigma_m: 250.0,
             cutoff_m: 1000.0,
         };
@@ -418,7 +418,7 @@ mod tests {
         assert!(k.k(1000.0) > 0.0);
         assert_eq!(k.k(1000.0 + 1e-9), 0.0);
         let e = RedundancyKernel {
-            kernel: Kernel::Exponential,
+            kernel: KernelShape::Exponential,
             ..k
         };
         // The printed form is nearly flat: 0.992 at 1 km.
@@ -450,7 +450,7 @@ mod tests {
             let obj = Objective {
                 lambda,
                 redundancy: Some(RedundancyKernel {
-                    kernel: if gauss { Kernel::Gaussian } else { Kernel::Exponential },
+                    kernel: if gauss { KernelShape::Gaussian } else { KernelShape::Exponential },
                     sigma_m: 250.0,
                     cutoff_m: cutoff,
                 }),
