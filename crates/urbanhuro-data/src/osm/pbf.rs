@@ -85,24 +85,13 @@ pub(super) fn read_extract(file: &Path, reader: impl Read + Send) -> Result<Extr
                     if let Some((id, lat, lon)) = node {
                         stats.nodes += 1;
                         let (lat, lon) = (degrees(lat), degrees(lon));
-                        if !((-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon)) {
-                            return Err(bad(format!(
-                                "node {id}: degrees out of range ({lat}, {lon})"
-                            ))
-                            .in_column(
-                                if (-90.0..=90.0).contains(&lat) {
-                                    "lon"
-                                } else {
-                                    "lat"
-                                },
-                            ));
-                        }
                         add_node(
                             &mut nodes,
                             &mut index,
                             &mut stats,
                             RoadNode { id, lat, lon },
-                        );
+                            &bad,
+                        )?;
                     }
                 }
             }

@@ -70,20 +70,32 @@ fn line_of(text: &str, pos: u64) -> u64 {
         + 1
 }
 
-/// Adds a node unless its id was read before (the first is kept; counted as a duplicate).
+/// Adds a node unless its id was read before (the first is kept; counted as a duplicate). A node
+/// with degrees out of range is an error, made by `error` from the message and given the
+/// attribute at fault as its column.
 pub(super) fn add_node(
     nodes: &mut Vec<RoadNode>,
     index: &mut HashMap<i64, u32>,
     stats: &mut NetworkStats,
     node: RoadNode,
-) {
-    match index.entry(node.id) {
+    error: impl FnOnce(String) -> LoadError,
+) -> Result<(), LoadError> {
+    let RoadNode { id, lat, lon } = node;
+    let lat_ok = (-90.0..=90.0).contains(&lat);
+    if !(lat_ok && (-180.0..=180.0).contains(&lon)) {
+        let column = if lat_ok { "lon" } else { "lat" };
+        return Err(
+            error(format!("node {id}: degrees out of range ({lat}, {lon})")).in_column(column),
+        );
+    }
+    match index.entry(id) {
         std::collections::hash_map::Entry::Vacant(v) => {
             v.insert(nodes.len() as u32);
             nodes.push(node);
         }
         std::collections::hash_map::Entry::Occupied(_) => stats.duplicate_nodes += 1,
     }
+    Ok(())
 }
 
 /// A `<way>` as read: its refs and the tags the loader uses.
@@ -232,24 +244,13 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
                 let id = int("id", "node")?;
                 let lat = num("lat", "node")?;
                 let lon = num("lon", "node")?;
-                if !((-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon)) {
-                    return Err(err_at(
-                        pos,
-                        LoadErrorKind::Unparsable,
-                        format!("node {id}: degrees out of range ({lat}, {lon})"),
-                    )
-                    .in_column(if (-90.0..=90.0).contains(&lat) {
-                        "lon"
-                    } else {
-                        "lat"
-                    }));
-                }
                 add_node(
                     &mut nodes,
                     &mut index,
                     &mut stats,
                     RoadNode { id, lat, lon },
-                );
+                    |m| err_at(pos, LoadErrorKind::Unparsable, m),
+                )?;
             }
             "way" => {
                 stats.ways += 1;
