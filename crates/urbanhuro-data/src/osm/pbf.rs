@@ -90,7 +90,7 @@ pub(super) fn read_extract(file: &Path, reader: impl Read + Send) -> Result<Extr
                             &mut index,
                             &mut stats,
                             RoadNode { id, lat, lon },
-                            &bad,
+                            bad,
                         )?;
                     }
                 }
