@@ -66,6 +66,23 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 41)]
         reps: usize,
     },
+    /// Courier road routing: the grid A* (`Grid::courier_path`) against plain Dijkstra on the
+    /// same cell-move graph for random cell pairs (times per query, and that they agree), and a
+    /// FastD day of the file with road routing and with `courier_routing = "grid"`, side by side.
+    Roads {
+        /// An experiment file with `roads` (default: the Ele.me sample with the shared extract).
+        #[arg(default_value = "experiments/eleme.toml")]
+        file: std::path::PathBuf,
+        /// Random cell pairs to route.
+        #[arg(long, default_value_t = 2000)]
+        pairs: usize,
+        /// Override a value of the file.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Print JSON (the only output format).
+        #[arg(long)]
+        json: bool,
+    },
     /// A serving process of `bench dispatch --processes` (spawned by it).
     #[command(hide = true)]
     DispatchServe {
@@ -153,6 +170,12 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             println!("{}", serde_json::to_string(&out)?);
             Ok(())
         }
+        BenchCommand::Roads {
+            file,
+            pairs,
+            set,
+            json: _,
+        } => bench_roads(&file, pairs, &set),
         BenchCommand::DispatchServe { cluster } => crate::cluster::serve(&cluster),
     }
 }
@@ -192,6 +215,83 @@ fn bench_sim(set: &[String]) -> Result<()> {
         "step_ms_p50": p50,
         "step_ms_p99": p99,
         "peak_rss_mb": peak_rss_mb(),
+        "threads": rayon::current_num_threads(),
+    });
+    println!("{out}");
+    Ok(())
+}
+
+fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    let text = std::fs::read_to_string(file)?;
+    let mut set = set.to_vec();
+    set.push("sweep.models=[\"fastd\"]".into());
+    let cfg = ExperimentConfig::from_toml_str(&text, file, &set)?;
+    let spec = runner::plan(&cfg)
+        .into_iter()
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("the file's sweep is empty"))?;
+    let scenario = runner::build_scenario(&cfg, spec.seed, spec.rvs)?;
+    let grid = &scenario.grid;
+    let Some(roads) = grid.courier_roads.as_ref() else {
+        bail!("bench roads needs a scenario with `roads` and courier_routing = \"roads\"");
+    };
+    let reference = cfg.sim.courier_speed_m_per_min;
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let cells = grid.len() as urbanhuro_sim::CellId;
+    let queries: Vec<_> = (0..pairs)
+        .map(|_| (r.random_range(0..cells), r.random_range(0..cells)))
+        .collect();
+    let t = Instant::now();
+    let astar: Vec<Option<f64>> = queries
+        .iter()
+        .map(|&(a, b)| grid.courier_path(a, b, reference).map(|p| p.cost))
+        .collect();
+    let astar_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let graph = urbanhuro_data::osm::CourierMoveGraph::new(grid, roads, reference);
+    let graph_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let dijkstra: Vec<Option<f64>> = queries.iter().map(|&(a, b)| graph.cost(a, b)).collect();
+    let dijkstra_s = t.elapsed().as_secs_f64();
+    let disagree = astar
+        .iter()
+        .zip(&dijkstra)
+        .filter(|(a, d)| match (a, d) {
+            (Some(a), Some(d)) => (a - d).abs() > 1e-9 * d.max(1.0),
+            (a, d) => a.is_some() != d.is_some(),
+        })
+        .count();
+    let day = |routing: &str| -> Result<(f64, u64)> {
+        let mut s = set.clone();
+        s.push(format!(
+            "scenario.road_options.courier_routing=\"{routing}\""
+        ));
+        let c = ExperimentConfig::from_toml_str(&text, file, &s)?;
+        let sc = runner::build_scenario(&c, spec.seed, spec.rvs)?;
+        let rec = runner::run_one(&c, &sc, &spec, &Quiet)?;
+        Ok((rec.wall_s, rec.outcome.metrics.overdue))
+    };
+    let (roads_s, roads_overdue) = day("roads")?;
+    let (grid_s, grid_overdue) = day("grid")?;
+    let per_us = |s: f64| s / pairs.max(1) as f64 * 1e6;
+    let out = serde_json::json!({
+        "bench": "roads",
+        "file": file.display().to_string(),
+        "cells": grid.len(),
+        "road_moves": roads.road_moves(),
+        "pairs": pairs,
+        "astar_us_per_query": per_us(astar_s),
+        "dijkstra_us_per_query": per_us(dijkstra_s),
+        "dijkstra_graph_build_s": graph_s,
+        "disagreements": disagree,
+        "day_model": spec.model.name(),
+        "day_rvs": spec.rvs,
+        "day_orders": scenario.orders.len(),
+        "day_roads_wall_s": roads_s,
+        "day_grid_wall_s": grid_s,
+        "day_roads_overdue": roads_overdue,
+        "day_grid_overdue": grid_overdue,
         "threads": rayon::current_num_threads(),
     });
     println!("{out}");

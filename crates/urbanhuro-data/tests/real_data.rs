@@ -212,3 +212,42 @@ fn osm_pbf_of_the_extract_loads_to_the_same_graph() {
         }
     }
 }
+
+/// The courier A* (`Grid::courier_path`) over the shared extract's road move speeds finds the
+/// fastest travel time, checked against petgraph's Dijkstra on the same cell-move graph for
+/// random cell pairs (the reference any faster router must match).
+#[test]
+fn courier_astar_matches_dijkstra_on_the_extract() {
+    use rand::{Rng, SeedableRng};
+    use urbanhuro_sim::{CellId, Grid};
+    let Some(d) = data_dir() else { return };
+    let net = osm::load_osm(&d.join("roads/shanghai_central.osm")).unwrap();
+    let proj = net.centre_projection();
+    let (s, w, n, e) = net.bounds.unwrap();
+    let ((x0, y0), (x1, y1)) = (proj.project(s, w), proj.project(n, e));
+    let mut grid = Grid::covering(x1 - x0, y1 - y0, 50.0);
+    grid.origin_x = x0;
+    grid.origin_y = y0;
+    let roads = net.courier_roads(&grid, &|lat, lon| proj.project(lat, lon));
+    let reference = 250.0;
+    let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
+    grid.courier_roads = Some(roads);
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..300 {
+        let a = r.random_range(0..grid.len() as CellId);
+        let b = r.random_range(0..grid.len() as CellId);
+        let path = grid.courier_path(a, b, reference).unwrap();
+        let dist = reference_graph.cost(a, b).unwrap();
+        assert!(
+            (path.cost - dist).abs() <= 1e-9 * dist.max(1.0),
+            "{a} -> {b}: A* {} vs Dijkstra {dist}",
+            path.cost
+        );
+        // The moves lead from a to b.
+        let end = path
+            .moves
+            .iter()
+            .fold(a, |c, &m| grid.neighbour(c, m).unwrap());
+        assert_eq!(end, b);
+    }
+}

@@ -425,6 +425,7 @@ pub fn build_scenario_with_report(
                     let open_speed = calibrated.unwrap_or(cfg.sim.courier_speed_m_per_min);
                     roads = osm::open_outside(roads, &scenario.grid, out, open_speed as f32);
                 }
+                let roads = osm::with_landmarks(roads, &scenario.grid);
                 inputs.notes.push(format!(
                     "couriers routed on the road graph: {} cell moves on roads, fastest {:.0} \
                      m/min, off-road moves {:.1} m/min",

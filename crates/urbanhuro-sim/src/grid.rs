@@ -135,6 +135,37 @@ pub struct CourierRoads {
     pub offroad_m_per_min: f32,
     /// The largest speed of any move (road or off-road), metres per minute.
     pub max_m_per_min: f32,
+    /// Landmark travel costs for a tighter A* bound ([`Landmarks`]); `None` searches with the
+    /// octile bound at the fastest speed alone. Not serialized (a loaded grid recomputes nothing
+    /// and searches with the octile bound).
+    #[serde(skip)]
+    pub landmarks: Option<Landmarks>,
+}
+
+/// Travel costs (cells at a reference speed of 1 m/min: a move costs `len / speed`) from and to a
+/// few landmark cells, for the ALT lower bound of A* (Goldberg and Harrelson 2005): by the
+/// triangle inequality `d(n, b) >= d(L, b) - d(L, n)` and `d(n, b) >= d(n, L) - d(b, L)`. The
+/// bound is exact-admissible, so courier paths stay fastest paths; only which of several equally
+/// fast paths is found can differ from the octile bound's.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Landmarks {
+    /// `from[l][c]`: cost from landmark `l` to cell `c`.
+    pub from: Vec<Vec<f64>>,
+    /// `to[l][c]`: cost from cell `c` to landmark `l`.
+    pub to: Vec<Vec<f64>>,
+}
+
+impl Landmarks {
+    /// The landmark lower bound of the cost from `n` to `b` at reference speed 1 m/min.
+    #[inline]
+    pub fn lower_bound(&self, n: CellId, b: CellId) -> f64 {
+        let (n, b) = (n as usize, b as usize);
+        let mut h: f64 = 0.0;
+        for (f, t) in self.from.iter().zip(&self.to) {
+            h = h.max(f[b] - f[n]).max(t[n] - t[b]);
+        }
+        h
+    }
 }
 
 impl CourierRoads {
@@ -148,6 +179,7 @@ impl CourierRoads {
             speed,
             offroad_m_per_min,
             max_m_per_min: max,
+            landmarks: None,
         }
     }
 
@@ -499,9 +531,17 @@ impl Grid {
     pub fn courier_path(&self, a: CellId, b: CellId, ref_m_per_min: f64) -> Option<GridPath> {
         let roads = self.courier_roads.as_ref()?;
         let h = ref_m_per_min / f64::from(roads.max_m_per_min);
-        self.astar(a, b, h, |c, d, _| {
-            Some(roads.move_cost(c, d, ref_m_per_min))
-        })
+        let cost = |c, d, _| Some(roads.move_cost(c, d, ref_m_per_min));
+        match &roads.landmarks {
+            None => self.astar(a, b, h, cost),
+            Some(l) => {
+                // The landmark bound at `ref`, shaved by 1e-9 against rounding (it scales costs
+                // computed at 1 m/min), and never below the octile bound.
+                let scale = ref_m_per_min * (1.0 - 1e-9);
+                let bound = |n| (l.lower_bound(n, b) * scale).max(self.octile(n, b) * h);
+                self.astar_with(a, b, bound, cost)
+            }
+        }
     }
 
     /// A* with the octile heuristic scaled by `h_scale` (which must make it a lower bound of the
@@ -517,6 +557,18 @@ impl Grid {
         h_scale: f64,
         cost: impl Fn(CellId, Dir, CellId) -> Option<f64>,
     ) -> Option<GridPath> {
+        self.astar_with(a, b, |n| self.octile(n, b) * h_scale, cost)
+    }
+
+    /// [`Grid::astar`] with any consistent lower bound `bound(cell)` of the cost from a cell to
+    /// `b` (the landmark bound of [`Landmarks`] for couriers).
+    pub fn astar_with(
+        &self,
+        a: CellId,
+        b: CellId,
+        bound: impl Fn(CellId) -> f64,
+        cost: impl Fn(CellId, Dir, CellId) -> Option<f64>,
+    ) -> Option<GridPath> {
         if a == b {
             return Some(GridPath {
                 cost: 0.0,
@@ -527,7 +579,7 @@ impl Grid {
             sc.reset(self.len());
             sc.set(a, 0.0, NO_MOVE);
             sc.heap.push(Node {
-                f: self.octile(a, b) * h_scale,
+                f: bound(a),
                 g: 0.0,
                 cell: a,
             });
@@ -564,7 +616,7 @@ impl Grid {
                     if better {
                         sc.set(n, ng, d.index() as u8);
                         sc.heap.push(Node {
-                            f: ng + self.octile(n, b) * h_scale,
+                            f: ng + bound(n),
                             g: ng,
                             cell: n,
                         });

@@ -26,7 +26,7 @@ pub mod streets;
 pub use city::{Agent, AgentKind, City, Nearby, Order, OrderState};
 pub use config::{ConfigError, RewardConfig, SimConfig};
 pub use events::{AgentIdx, Event, EventHasher, OrderIdx, RejectReason};
-pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath, StreetLattice};
+pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath, Landmarks, StreetLattice};
 pub use mdrp::{BundlePlan, MdrpOrder, MdrpPoint, MdrpRules, MdrpState, Place};
 pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{

@@ -1,9 +1,11 @@
 //! Graph algorithms on the road graph, by `petgraph`: the largest strongly connected component
-//! (the loader's accept stage) and fastest paths (the calibrated courier speed).
+//! (the loader's accept stage), fastest paths (the calibrated courier speed), and the couriers'
+//! cell-move graph as the Dijkstra reference for the grid's courier routing.
 
 use super::RoadEdge;
 use petgraph::algo::{dijkstra, tarjan_scc};
 use petgraph::graph::{DiGraph, NodeIndex};
+use petgraph::visit::EdgeRef;
 
 /// The largest strongly connected component of the directed road graph.
 pub(super) struct Largest {
@@ -90,4 +92,95 @@ pub(super) fn fastest_minutes_from(g: &DiGraph<(), f64, u32>, source: usize) -> 
         dist[v.index()] = d;
     }
     dist
+}
+
+/// The grid's courier moves as a petgraph graph weighted by their costs at `ref_m_per_min`
+/// (`CourierRoads::move_cost`): the plain-Dijkstra reference that `Grid::courier_path` (and
+/// any faster router) must match.
+pub struct CourierMoveGraph {
+    graph: DiGraph<(), f64, u32>,
+}
+
+impl CourierMoveGraph {
+    /// The move graph of `grid` under `roads` (8 moves per cell, inside the grid).
+    pub fn new(
+        grid: &urbanhuro_sim::Grid,
+        roads: &urbanhuro_sim::CourierRoads,
+        ref_m_per_min: f64,
+    ) -> CourierMoveGraph {
+        let mut graph = DiGraph::with_capacity(grid.len(), grid.len() * 8);
+        for _ in 0..grid.len() {
+            graph.add_node(());
+        }
+        for c in 0..grid.len() as urbanhuro_sim::CellId {
+            for d in urbanhuro_sim::Dir::ALL {
+                if let Some(n) = grid.neighbour(c, d) {
+                    let cost = roads.move_cost(c, d, ref_m_per_min);
+                    graph.add_edge(NodeIndex::new(c as usize), NodeIndex::new(n as usize), cost);
+                }
+            }
+        }
+        CourierMoveGraph { graph }
+    }
+
+    /// The least cost from `a` to `b` by Dijkstra, `None` when unreachable.
+    pub fn cost(&self, a: urbanhuro_sim::CellId, b: urbanhuro_sim::CellId) -> Option<f64> {
+        let (a, b) = (NodeIndex::new(a as usize), NodeIndex::new(b as usize));
+        dijkstra(&self.graph, a, Some(b), |e| *e.weight())
+            .get(&b)
+            .copied()
+    }
+}
+
+/// `roads` with landmark costs for the couriers' A* (`urbanhuro_sim::Landmarks`): 8 landmarks
+/// (4 above 250,000 cells), chosen farthest-first (the cell farthest from cell 0, then each time
+/// the cell whose nearest chosen landmark is farthest; ties to the lowest cell), with Dijkstra
+/// costs from and to each at 1 m/min.
+pub fn with_landmarks(
+    mut roads: urbanhuro_sim::CourierRoads,
+    grid: &urbanhuro_sim::Grid,
+) -> urbanhuro_sim::CourierRoads {
+    let n = grid.len();
+    if n < 2 {
+        return roads;
+    }
+    let graph = CourierMoveGraph::new(grid, &roads, 1.0).graph;
+    let full = |g: &DiGraph<(), f64, u32>, s: usize, reversed: bool| -> Vec<f64> {
+        let mut d = vec![f64::INFINITY; n];
+        let found = if reversed {
+            dijkstra(petgraph::visit::Reversed(g), NodeIndex::new(s), None, |e| {
+                *e.weight()
+            })
+        } else {
+            dijkstra(g, NodeIndex::new(s), None, |e| *e.weight())
+        };
+        for (v, c) in found {
+            d[v.index()] = c;
+        }
+        d
+    };
+    // The first cell with the largest value (finite values only).
+    let farthest = |v: &[f64]| -> usize {
+        let mut best = 0;
+        for (i, &x) in v.iter().enumerate() {
+            if x.is_finite() && (!v[best].is_finite() || x > v[best]) {
+                best = i;
+            }
+        }
+        best
+    };
+    let k = if n <= 250_000 { 8 } else { 4 };
+    let mut nearest = full(&graph, 0, false);
+    let mut l = urbanhuro_sim::Landmarks::default();
+    for _ in 0..k.min(n) {
+        let c = farthest(&nearest);
+        let from = full(&graph, c, false);
+        for (m, f) in nearest.iter_mut().zip(&from) {
+            *m = m.min(*f);
+        }
+        l.to.push(full(&graph, c, true));
+        l.from.push(from);
+    }
+    roads.landmarks = Some(l);
+    roads
 }

@@ -87,6 +87,7 @@ mod grid;
 mod pbf;
 mod xml;
 
+pub use graph::{with_landmarks, CourierMoveGraph};
 pub use grid::{nearest_open, open_outside, snap_scenario, RoadCells, OFFROAD_COURIER_KMH};
 
 use crate::place::Equirectangular;
