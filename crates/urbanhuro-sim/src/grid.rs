@@ -149,20 +149,36 @@ pub struct CourierRoads {
 /// fast paths is found can differ from the octile bound's.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Landmarks {
-    /// `from[l][c]`: cost from landmark `l` to cell `c`.
-    pub from: Vec<Vec<f64>>,
-    /// `to[l][c]`: cost from cell `c` to landmark `l`.
-    pub to: Vec<Vec<f64>>,
+    /// Number of landmarks `k`.
+    k: usize,
+    /// Per cell `c`, at `c * 2k ..`: the cost from each landmark to `c`, then from `c` to each
+    /// landmark (one cell's bounds in one or two cache lines).
+    costs: Vec<f64>,
 }
 
 impl Landmarks {
+    /// Landmarks from `from[l][c]` (cost from landmark `l` to cell `c`) and `to[l][c]` (cost from
+    /// `c` to `l`), each `k` rows of one cost per cell.
+    pub fn new(from: &[Vec<f64>], to: &[Vec<f64>]) -> Landmarks {
+        let k = from.len().min(to.len());
+        let cells = from.first().map_or(0, Vec::len);
+        let mut costs = Vec::with_capacity(cells * 2 * k);
+        for c in 0..cells {
+            costs.extend(from[..k].iter().map(|f| f[c]));
+            costs.extend(to[..k].iter().map(|t| t[c]));
+        }
+        Landmarks { k, costs }
+    }
+
     /// The landmark lower bound of the cost from `n` to `b` at reference speed 1 m/min.
     #[inline]
     pub fn lower_bound(&self, n: CellId, b: CellId) -> f64 {
-        let (n, b) = (n as usize, b as usize);
+        let w = 2 * self.k;
+        let (n, b) = (n as usize * w, b as usize * w);
+        let (cn, cb) = (&self.costs[n..n + w], &self.costs[b..b + w]);
         let mut h: f64 = 0.0;
-        for (f, t) in self.from.iter().zip(&self.to) {
-            h = h.max(f[b] - f[n]).max(t[n] - t[b]);
+        for l in 0..self.k {
+            h = h.max(cb[l] - cn[l]).max(cn[self.k + l] - cb[self.k + l]);
         }
         h
     }

@@ -171,16 +171,16 @@ pub fn with_landmarks(
     };
     let k = if n <= 250_000 { 8 } else { 4 };
     let mut nearest = full(&graph, 0, false);
-    let mut l = urbanhuro_sim::Landmarks::default();
+    let (mut from, mut to) = (Vec::new(), Vec::new());
     for _ in 0..k.min(n) {
         let c = farthest(&nearest);
-        let from = full(&graph, c, false);
-        for (m, f) in nearest.iter_mut().zip(&from) {
-            *m = m.min(*f);
+        let f = full(&graph, c, false);
+        for (m, x) in nearest.iter_mut().zip(&f) {
+            *m = m.min(*x);
         }
-        l.to.push(full(&graph, c, true));
-        l.from.push(from);
+        to.push(full(&graph, c, true));
+        from.push(f);
     }
-    roads.landmarks = Some(l);
+    roads.landmarks = Some(urbanhuro_sim::Landmarks::new(&from, &to));
     roads
 }
