@@ -262,18 +262,17 @@ fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
             (a, d) => a.is_some() != d.is_some(),
         })
         .count();
-    let day = |routing: &str| -> Result<(f64, u64)> {
-        let mut s = set.clone();
-        s.push(format!(
-            "scenario.road_options.courier_routing=\"{routing}\""
-        ));
-        let c = ExperimentConfig::from_toml_str(&text, file, &s)?;
-        let sc = runner::build_scenario(&c, spec.seed, spec.rvs)?;
-        let rec = runner::run_one(&c, &sc, &spec, &Quiet)?;
+    // The day with road routing runs on the scenario built above (its couriers have roads, so
+    // the file routes them on the roads); the day on the open grid needs its own scenario.
+    let day = |c: &ExperimentConfig, sc: &urbanhuro_sim::Scenario| -> Result<(f64, u64)> {
+        let rec = runner::run_one(c, sc, &spec, &Quiet)?;
         Ok((rec.wall_s, rec.outcome.metrics.overdue))
     };
-    let (roads_s, roads_overdue) = day("roads")?;
-    let (grid_s, grid_overdue) = day("grid")?;
+    let (roads_s, roads_overdue) = day(&cfg, &scenario)?;
+    set.push("scenario.road_options.courier_routing=\"grid\"".into());
+    let grid_cfg = ExperimentConfig::from_toml_str(&text, file, &set)?;
+    let grid_scenario = runner::build_scenario(&grid_cfg, spec.seed, spec.rvs)?;
+    let (grid_s, grid_overdue) = day(&grid_cfg, &grid_scenario)?;
     let per_us = |s: f64| s / pairs.max(1) as f64 * 1e6;
     let out = serde_json::json!({
         "bench": "roads",
