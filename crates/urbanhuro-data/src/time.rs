@@ -31,8 +31,7 @@ const EPOCH_DAYS_FROM_CE: i64 = 719_163;
 impl CivilDate {
     /// The date, when it exists in the calendar (years chrono represents, about +-262,000).
     pub fn new(year: i64, month: u32, day: u32) -> Option<CivilDate> {
-        let y = i32::try_from(year).ok()?;
-        NaiveDate::from_ymd_opt(y, month, day).map(CivilDate::from)
+        CivilDate { year, month, day }.naive().map(CivilDate::from)
     }
 
     /// Days since 1970-01-01 (negative before it).
@@ -40,8 +39,8 @@ impl CivilDate {
     /// # Panics
     /// When the date does not exist (a `CivilDate` built field by field with an impossible day).
     pub fn days_since_epoch(&self) -> i64 {
-        let d = CivilDate::new(self.year, self.month, self.day)
-            .and_then(|d| d.naive())
+        let d = self
+            .naive()
             .unwrap_or_else(|| panic!("{self} is not a calendar date"));
         i64::from(d.num_days_from_ce()) - EPOCH_DAYS_FROM_CE
     }
@@ -58,6 +57,7 @@ impl CivilDate {
             .unwrap_or_else(|| panic!("day {days} since 1970-01-01 is out of the calendar's range"))
     }
 
+    /// The chrono date, when it exists.
     fn naive(&self) -> Option<NaiveDate> {
         NaiveDate::from_ymd_opt(i32::try_from(self.year).ok()?, self.month, self.day)
     }

@@ -404,10 +404,7 @@ pub fn build_scenario_with_report(
         .map_err(|e| fail(e.to_string()))?;
         inputs.notes.push(format!(
             "orders with a point outside the extract (kept on the open grid): {} of {}",
-            snap.rules
-                .get(&format!("note.{}", osm::rules::OUTSIDE_EXTRACT))
-                .copied()
-                .unwrap_or(0),
+            snap.noted(osm::rules::OUTSIDE_EXTRACT),
             scenario.orders.len()
         ));
         inputs.reports.push(snap);
