@@ -3,7 +3,7 @@
 //! the parent module's doc, "On the grid").
 
 use super::{centre_of, graph, rules, RoadNetwork};
-use crate::place::Equirectangular;
+use crate::place::{bounds, Equirectangular, MetreBox};
 use crate::report::{LoadError, LoadErrorKind, LoadReport};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -148,29 +148,26 @@ impl RoadNetwork {
         to_metres: &dyn Fn(f64, f64) -> (f64, f64),
     ) -> Vec<bool> {
         let extent = self.bounds.or_else(|| {
-            let lat = self.nodes.iter().map(|n| n.lat);
-            let lon = self.nodes.iter().map(|n| n.lon);
-            let (s, n) = lat.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
-            let (w, e) = lon.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
-            (s <= n && w <= e).then_some((s, w, n, e))
+            bounds(self.nodes.iter().map(|n| (n.lat, n.lon)))
+                .map(|(lo, hi)| (lo.0, lo.1, hi.0, hi.1))
         });
         let Some((s, w, n, e)) = extent else {
             return vec![true; grid.len()];
         };
         let (x0, y0) = to_metres(s, w);
         let (x1, y1) = to_metres(n, e);
-        let (lo_x, hi_x) = (x0.min(x1), x0.max(x1));
-        let (lo_y, hi_y) = (y0.min(y1), y0.max(y1));
+        let extract = MetreBox {
+            min_x: x0.min(x1),
+            min_y: y0.min(y1),
+            max_x: x0.max(x1),
+            max_y: y0.max(y1),
+        };
         (0..grid.len() as CellId)
             .map(|c| {
                 let (x, y) = grid.xy(c);
                 let cx = grid.origin_x + (f64::from(x) + 0.5) * grid.cell_m;
                 let cy = grid.origin_y + (f64::from(y) + 0.5) * grid.cell_m;
-                !(cx >= lo_x && cx <= hi_x && cy >= lo_y && cy <= hi_y)
+                !extract.contains(cx, cy)
             })
             .collect()
     }
