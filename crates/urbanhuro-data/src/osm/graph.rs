@@ -85,10 +85,17 @@ pub(super) fn travel_minutes(n: usize, edges: &[RoadEdge]) -> DiGraph<(), f64, u
     road_graph(n, edges, |e| e.len_m / e.speed_m_per_min)
 }
 
-/// Fastest travel minutes from `source` to every node (infinite where unreachable).
-pub(super) fn fastest_minutes_from(g: &DiGraph<(), f64, u32>, source: usize) -> Vec<f64> {
+/// The least total weight from `source` to every node (infinite where unreachable), or from
+/// every node to `source` when `reversed`: on [`travel_minutes`], the fastest travel minutes.
+pub(super) fn least_costs(g: &DiGraph<(), f64, u32>, source: usize, reversed: bool) -> Vec<f64> {
     let mut dist = vec![f64::INFINITY; g.node_count()];
-    for (v, d) in dijkstra(g, NodeIndex::new(source), None, |e| *e.weight()) {
+    let s = NodeIndex::new(source);
+    let found = if reversed {
+        dijkstra(petgraph::visit::Reversed(g), s, None, |e| *e.weight())
+    } else {
+        dijkstra(g, s, None, |e| *e.weight())
+    };
+    for (v, d) in found {
         dist[v.index()] = d;
     }
     dist
@@ -145,20 +152,6 @@ pub fn with_landmarks(
         return roads;
     }
     let graph = CourierMoveGraph::new(grid, &roads, 1.0).graph;
-    let full = |g: &DiGraph<(), f64, u32>, s: usize, reversed: bool| -> Vec<f64> {
-        let mut d = vec![f64::INFINITY; n];
-        let found = if reversed {
-            dijkstra(petgraph::visit::Reversed(g), NodeIndex::new(s), None, |e| {
-                *e.weight()
-            })
-        } else {
-            dijkstra(g, NodeIndex::new(s), None, |e| *e.weight())
-        };
-        for (v, c) in found {
-            d[v.index()] = c;
-        }
-        d
-    };
     // The first cell with the largest value (finite values only).
     let farthest = |v: &[f64]| -> usize {
         let mut best = 0;
@@ -170,15 +163,15 @@ pub fn with_landmarks(
         best
     };
     let k = if n <= 250_000 { 8 } else { 4 };
-    let mut nearest = full(&graph, 0, false);
+    let mut nearest = least_costs(&graph, 0, false);
     let (mut from, mut to) = (Vec::new(), Vec::new());
     for _ in 0..k.min(n) {
         let c = farthest(&nearest);
-        let f = full(&graph, c, false);
+        let f = least_costs(&graph, c, false);
         for (m, x) in nearest.iter_mut().zip(&f) {
             *m = m.min(*x);
         }
-        to.push(full(&graph, c, true));
+        to.push(least_costs(&graph, c, true));
         from.push(f);
     }
     roads.landmarks = Some(urbanhuro_sim::Landmarks::new(&from, &to));

@@ -192,7 +192,7 @@ impl RoadNetwork {
         let (mut sum_m, mut sum_min) = (0.0, 0.0);
         for _ in 0..64 {
             let s = kept[r.random_range(0..kept.len())] as usize;
-            let dist = graph::fastest_minutes_from(&graph, s);
+            let dist = graph::least_costs(&graph, s, false);
             let mut found = 0;
             for _ in 0..32 {
                 if found == 4 {
