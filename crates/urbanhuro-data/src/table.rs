@@ -197,6 +197,26 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// A value that does not parse as `what`: an error at `line` in `column`, showing the value's
+/// first `shown` characters.
+fn unparsable(
+    file: &Path,
+    line: u64,
+    column: Option<&String>,
+    value: &str,
+    shown: usize,
+    what: &str,
+) -> LoadError {
+    let shown: String = value.chars().take(shown).collect();
+    LoadError::new(
+        LoadErrorKind::Unparsable,
+        file,
+        format!("cannot parse {shown:?} as {what}"),
+    )
+    .at_line(line)
+    .in_column(column.cloned().unwrap_or_default())
+}
+
 /// Column lookups and value parsers for one file.
 pub(crate) struct Columns<'a> {
     pub(crate) file: &'a Path,
@@ -251,14 +271,7 @@ impl Columns<'_> {
     }
 
     pub(crate) fn unparsable(&self, line: u64, col: usize, value: &str, what: &str) -> LoadError {
-        let shown: String = value.chars().take(60).collect();
-        LoadError::new(
-            LoadErrorKind::Unparsable,
-            self.file,
-            format!("cannot parse {shown:?} as {what}"),
-        )
-        .at_line(line)
-        .in_column(self.header.names.get(col).cloned().unwrap_or_default())
+        unparsable(self.file, line, self.header.names.get(col), value, 60, what)
     }
 
     pub(crate) fn get<'v>(&self, fields: &[&'v str], col: usize) -> &'v str {
@@ -459,15 +472,7 @@ impl Table {
         col: usize,
     ) -> Result<f64, LoadError> {
         let v = fields.get(col).map_or("", String::as_str);
-        v.parse::<f64>().map_err(|_| {
-            let shown: String = v.chars().take(40).collect();
-            LoadError::new(
-                LoadErrorKind::Unparsable,
-                &self.file,
-                format!("cannot parse {shown:?} as a number"),
-            )
-            .at_line(line)
-            .in_column(self.names.get(col).cloned().unwrap_or_default())
-        })
+        v.parse::<f64>()
+            .map_err(|_| unparsable(&self.file, line, self.names.get(col), v, 40, "a number"))
     }
 }
