@@ -1,6 +1,7 @@
-//! `[scenario]`: where a run's city and demand come from, and how it is built for one seed.
-//! Each source lives in `urbanhuro-data`; this file only maps configuration to loaders, so adding
-//! a source means one variant, one config section and one match arm here.
+//! `[scenario]` (paper Sec. IV-A.3; model-spec sections 1-3): where a run's city and demand come
+//! from, and how it is built for one seed. Each source lives in `urbanhuro-data`; this file only
+//! maps configuration to loaders, so adding a source means one variant, one config section and one
+//! match arm here.
 //!
 //! # Kinds
 //!

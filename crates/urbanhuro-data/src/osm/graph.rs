@@ -1,6 +1,7 @@
-//! Graph algorithms on the road graph, by `petgraph`: the largest strongly connected component
-//! (the loader's accept stage), fastest paths (the calibrated courier speed), and the couriers'
-//! cell-move graph as the Dijkstra reference for the grid's courier routing.
+//! Graph algorithms on the road graph (paper Sec. III-A; model-spec section 2), by `petgraph`: the
+//! largest strongly connected component (the loader's accept stage), fastest paths (the calibrated
+//! courier speed), and the couriers' cell-move graph as the Dijkstra reference for the grid's
+//! courier routing.
 
 use super::RoadEdge;
 use petgraph::algo::{dijkstra, tarjan_scc};

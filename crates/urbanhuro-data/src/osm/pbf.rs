@@ -1,6 +1,7 @@
-//! The reading stage of the OSM loader for OSM PBF (`.osm.pbf`), by the `osmpbf` crate: the same
-//! nodes, ways and tags as the XML reader, streamed blob by blob from any reader (a city extract
-//! is never held whole in memory; `osmpbf` bounds each blob at 32 MiB).
+//! The reading stage of the OSM loader (paper Sec. III-A; model-spec section 2) for OSM PBF
+//! (`.osm.pbf`), by the `osmpbf` crate: the same nodes, ways and tags as the XML reader, streamed
+//! blob by blob from any reader (a city extract is never held whole in memory; `osmpbf` bounds each
+//! blob at 32 MiB).
 //!
 //! Coordinates are taken as integer nanodegrees divided by 10^9, which gives the double nearest
 //! the decimal an XML file of the same data writes (up to 9 decimals), so an extract loads to the

@@ -1,5 +1,6 @@
-//! The reading stage of the OSM loader for OSM XML 0.6: elements to nodes and ways, with errors
-//! that name the file, line and attribute (see the parent module's doc for the format).
+//! The reading stage of the OSM loader (paper Sec. III-A; model-spec section 2) for OSM XML 0.6:
+//! elements to nodes and ways, with errors that name the file, line and attribute (see the parent
+//! module's doc for the format).
 
 use super::{NetworkStats, RoadNode};
 use crate::report::{LoadError, LoadErrorKind};

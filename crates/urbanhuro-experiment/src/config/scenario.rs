@@ -1,5 +1,6 @@
-//! `[scenario]` of an experiment file: where a run's city and demand come from (the kinds and
-//! their sections are listed in [`crate::scenario`], which builds the scenario from them).
+//! `[scenario]` of an experiment file (paper Sec. IV-A.3; model-spec sections 1-3): where a run's
+//! city and demand come from (the kinds and their sections are listed in [`crate::scenario`], which
+//! builds the scenario from them).
 //!
 //! The source sections repeat the fields of the data crate's option structs instead of
 //! embedding them with `#[serde(flatten)]`: serde cannot combine `flatten` with
