@@ -68,6 +68,10 @@ enum Command {
         sweep: SweepArgs,
         #[command(flatten)]
         cluster: cluster::ClusterArgs,
+        /// Also write every run's trajectories (DIR/trajectories/, for `urbanhuro replay`), as
+        /// `[record] trajectories = true` does.
+        #[arg(long)]
+        trajectories: bool,
     },
     /// Run the sweep once per courier count of the file's `[load] couriers_at_noon` and write
     /// each point's records (DIR/couriers-N/), load.csv and load_overdue_income.{svg,png}.
@@ -93,6 +97,24 @@ enum Command {
     Report {
         /// A directory written by `urbanhuro run`.
         run_dir: PathBuf,
+    },
+    /// Write a self-contained HTML replay (map, agents, orders, sensing age, hourly curves) of a
+    /// run directory's trajectories (a sweep run with `--trajectories`).
+    Replay {
+        /// A directory written by `urbanhuro run --trajectories`.
+        run_dir: PathBuf,
+        /// Models side by side, comma-separated (default: UrbanHuRo and one other).
+        #[arg(long, value_delimiter = ',')]
+        models: Option<Vec<String>>,
+        /// Fleet size (default: the smallest recorded).
+        #[arg(long)]
+        rvs: Option<u64>,
+        /// Seed (default: the smallest recorded).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The HTML file to write.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Train DSRQN (KSubMR dispatch active) and write its checkpoints and training curve.
     Train {
@@ -279,8 +301,10 @@ fn dispatch(cmd: Command) -> Result<()> {
         Command::Run {
             sweep: SweepArgs { config, out, jobs },
             cluster,
+            trajectories,
         } => {
-            let cfg = load(&config)?;
+            let mut cfg = load(&config)?;
+            cfg.record.trajectories |= trajectories;
             if cluster.serves() {
                 return cluster::serve(&cluster);
             }
@@ -359,6 +383,25 @@ fn dispatch(cmd: Command) -> Result<()> {
                     out.display()
                 );
             }
+            Ok(())
+        }
+        Command::Replay {
+            run_dir,
+            models,
+            rvs,
+            seed,
+            out,
+        } => {
+            let sel = urbanhuro_experiment::replay::ReplaySelection { models, rvs, seed };
+            let page = urbanhuro_experiment::replay::write_replay(&run_dir, &sel, &out)?;
+            tracing::info!(
+                out = %out.display(),
+                models = %page.models.join(","),
+                rvs = page.rvs,
+                seed = page.seed,
+                mib = format!("{:.1}", page.bytes as f64 / (1 << 20) as f64),
+                "wrote replay"
+            );
             Ok(())
         }
         Command::Report { run_dir } => {

@@ -14,10 +14,12 @@ pub mod load;
 pub mod mdrp_suite;
 pub mod plots;
 pub mod records;
+pub mod replay;
 pub mod report;
 pub mod runner;
 pub mod scenario;
 pub mod training_curve;
+pub mod trajectory;
 
 pub use config::{ExperimentConfig, LoadConfig, ScenarioConfig, ScenarioKind, SweepConfig};
 pub use runner::{plan, run_sweep, RunObserver, RunRecord, RunSpec};

@@ -149,7 +149,24 @@ pub fn write_all(dir: &Path, cfg: &ExperimentConfig, records: &[RunRecord]) -> s
     write_hourly(&dir.join(HOURLY_CSV), records)?;
     write_timing(&dir.join(TIMING_CSV), records)?;
     write_mdrp(dir, records)?;
+    write_trajectories(dir, records)?;
     write_heatmap(&dir.join(HEATMAP_CSV), records)
+}
+
+/// Directory of a sweep's trajectory files (`[record] trajectories`).
+pub const TRAJECTORIES_DIR: &str = "trajectories";
+
+fn write_trajectories(dir: &Path, records: &[RunRecord]) -> std::io::Result<()> {
+    for r in records {
+        if let Some(bytes) = &r.trajectory {
+            let d = dir.join(TRAJECTORIES_DIR);
+            std::fs::create_dir_all(&d)?;
+            let name =
+                crate::trajectory::file_name(r.spec.model.name(), r.spec.rvs as u64, r.spec.seed);
+            std::fs::write(d.join(name), bytes)?;
+        }
+    }
+    Ok(())
 }
 
 /// The solution directory of one run under MDRP rules, relative to the sweep's directory.

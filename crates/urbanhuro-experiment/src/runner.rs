@@ -7,6 +7,7 @@
 use crate::config::ExperimentConfig;
 pub use crate::scenario::{build_scenario, build_scenario_with_report};
 use crate::scenario::{ScenarioError, ScenarioInputs};
+use crate::trajectory::{RunLabel, TrajectoryRecorder};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -45,6 +46,8 @@ pub struct RunRecord {
     pub inputs: Option<Arc<ScenarioInputs>>,
     /// Under MDRP rules, the run as an MDRPLIB solution (written to `mdrp/`).
     pub mdrp: Option<MdrpSolution>,
+    /// With `[record] trajectories`, the run's trajectory file (written to `trajectories/`).
+    pub trajectory: Option<Vec<u8>>,
 }
 
 /// Progress hooks with no-op defaults, so the library never touches the terminal.
@@ -148,9 +151,20 @@ pub fn run_one_with(
         .city()
         .mdrp()
         .map(|st| SolutionRecorder::new(&st.rules, &sim.city().orders, &scenario.couriers));
+    let mut trajectory = cfg.record.trajectories.then(|| {
+        let label = RunLabel {
+            model: spec.model.name().to_string(),
+            rvs: spec.rvs as u64,
+            seed: spec.seed,
+        };
+        TrajectoryRecorder::new(&sim, &label)
+    });
     let outcome = run_to_end(&mut sim, &mut model, |sim, _| {
         if let Some(s) = &mut solution {
             s.observe(sim.events());
+        }
+        if let Some(t) = &mut trajectory {
+            t.observe(sim);
         }
         observer.slot(spec)
     })
@@ -163,6 +177,7 @@ pub fn run_one_with(
         wall_s: t0.elapsed().as_secs_f64(),
         inputs: None,
         mdrp: solution.map(SolutionRecorder::finish),
+        trajectory: trajectory.map(TrajectoryRecorder::finish),
     };
     observer.finished(&record);
     Ok(record)

@@ -67,6 +67,16 @@ pub struct LoadConfig {
     pub couriers_at_noon: Vec<u32>,
 }
 
+/// `[record]`: optional records of a sweep.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordConfig {
+    /// Write every run's trajectories (agents' cells per minute, order events, sensed cells) to
+    /// `trajectories/` ([`crate::trajectory`]), for `urbanhuro replay`. Off by default.
+    #[serde(default)]
+    pub trajectories: bool,
+}
+
 /// `[suite]`: the MDRPLIB instances of a suite (`urbanhuro suite`, [`crate::mdrp_suite`]): the
 /// sweep is run once per instance with `scenario.mdrplib.instance` set to it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,6 +103,8 @@ pub struct ExperimentConfig {
     pub load: Option<LoadConfig>,
     /// The optional `[suite]`.
     pub suite: Option<SuiteConfig>,
+    /// `[record]`: what a sweep writes beside its summary.
+    pub record: RecordConfig,
     /// Policy sections.
     pub policy: PolicyConfig,
 }
@@ -114,10 +126,12 @@ struct Head {
     load: Option<LoadConfig>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     suite: Option<SuiteConfig>,
+    #[serde(default)]
+    record: RecordConfig,
 }
 
 const HEAD_KEYS: &[&str] = &[
-    "name", "scenario", "sim", "reward", "sweep", "load", "suite",
+    "name", "scenario", "sim", "reward", "sweep", "load", "suite", "record",
 ];
 
 /// A configuration problem, with the file and the key when known.
@@ -244,6 +258,7 @@ impl ExperimentConfig {
             sweep: head.sweep,
             load: head.load,
             suite: head.suite,
+            record: head.record,
             policy,
         };
         cfg.validate(path)?;
@@ -437,6 +452,7 @@ impl ExperimentConfig {
             sweep: self.sweep.clone(),
             load: self.load.clone(),
             suite: self.suite.clone(),
+            record: self.record.clone(),
         };
         let mut t = toml::Table::try_from(&head).expect("config serializes");
         let p = toml::Table::try_from(&self.policy).expect("policy config serializes");
