@@ -182,7 +182,10 @@ impl TrajectoryRecorder {
             prev = o.spec.created as i64;
             put_v(&mut b, o.spec.pickup as u64);
             put_v(&mut b, o.spec.dropoff as u64);
-            put_v(&mut b, o.spec.deadline.saturating_sub(o.spec.created) as u64);
+            put_v(
+                &mut b,
+                o.spec.deadline.saturating_sub(o.spec.created) as u64,
+            );
         }
         let cells: Vec<u32> = city.agents.iter().map(|a| a.cell).collect();
         for &c in &cells {
@@ -412,14 +415,17 @@ impl Trajectory {
                 "version {version}, this build reads {VERSION}"
             )));
         }
-        let (width, height, cell_mm, start, minutes) = (c.v32()?, c.v32()?, c.v()?, c.v32()?, c.v32()?);
+        let (width, height, cell_mm, start, minutes) =
+            (c.v32()?, c.v32()?, c.v()?, c.v32()?, c.v32()?);
         let (couriers, robots, n_orders) = (c.v32()?, c.v32()?, c.v32()?);
         let (rvs, seed, memory_min) = (c.v()?, c.v()?, c.v32()?);
         let len = c.v()? as usize;
         let model = String::from_utf8(c.bytes(len)?.to_vec()).map_err(|_| c.err("model name"))?;
         let n = width as usize * height as usize;
         let open_bits = c.bytes(n.div_ceil(8))?;
-        let open = (0..n).map(|i| open_bits[i / 8] >> (i % 8) & 1 == 1).collect();
+        let open = (0..n)
+            .map(|i| open_bits[i / 8] >> (i % 8) & 1 == 1)
+            .collect();
         let mut orders = Vec::with_capacity(n_orders as usize);
         let mut created = start as i64;
         for _ in 0..n_orders {
