@@ -66,8 +66,8 @@ fn body_attr(dom: &str, name: &str) -> Option<String> {
 fn replay_page_draws_the_map_and_robots_in_headless_chromium() {
     let Some(exe) = chromium() else {
         assert!(
-            std::env::var_os("CI").is_none(),
-            "chromium (Debian's chromium package) is missing in CI"
+            std::env::var_os("CI").is_none() && std::env::var_os("URBANHURO_REQUIRE_TOOLS").is_none(),
+            "chromium (Debian's chromium package) is missing in CI (URBANHURO_REQUIRE_TOOLS is set)"
         );
         eprintln!("SKIPPED: chromium is not installed");
         return;

@@ -153,8 +153,9 @@ fn osm_pbf_of_the_extract_loads_to_the_same_graph() {
         .status();
     if !made.is_ok_and(|s| s.success()) {
         assert!(
-            std::env::var_os("CI").is_none(),
-            "osmium (osmium-tool) is missing in CI"
+            std::env::var_os("CI").is_none()
+                && std::env::var_os("URBANHURO_REQUIRE_TOOLS").is_none(),
+            "osmium (osmium-tool) is missing in CI (URBANHURO_REQUIRE_TOOLS is set)"
         );
         eprintln!("SKIPPED: osmium (Debian's osmium-tool) is not installed");
         return;
