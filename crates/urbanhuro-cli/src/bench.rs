@@ -83,6 +83,20 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Trajectory recording (`--trajectories`): every run of the file once without and once with
+    /// it, side by side (wall seconds, the overhead, the file's bytes), and the replay page of
+    /// the first two models (its bytes).
+    Trajectories {
+        /// An experiment file (default: the main job's day, with `--set` to narrow it).
+        #[arg(default_value = "experiments/quick.toml")]
+        file: std::path::PathBuf,
+        /// Override a value of the file, e.g. `--set 'sweep.models=["fastd","urbanhuro"]'`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Print JSON (the only output format).
+        #[arg(long)]
+        json: bool,
+    },
     /// A serving process of `bench dispatch --processes` (spawned by it).
     #[command(hide = true)]
     DispatchServe {
@@ -176,6 +190,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             set,
             json: _,
         } => bench_roads(&file, pairs, &set),
+        BenchCommand::Trajectories { file, set, json: _ } => bench_trajectories(&file, &set),
         BenchCommand::DispatchServe { cluster } => crate::cluster::serve(&cluster),
     }
 }
@@ -291,6 +306,56 @@ fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
         "day_grid_wall_s": grid_s,
         "day_roads_overdue": roads_overdue,
         "day_grid_overdue": grid_overdue,
+        "threads": rayon::current_num_threads(),
+    });
+    println!("{out}");
+    Ok(())
+}
+
+fn bench_trajectories(file: &Path, set: &[String]) -> Result<()> {
+    let mut cfg = ExperimentConfig::load(file, set)?;
+    cfg.record.trajectories = false;
+    let mut with = cfg.clone();
+    with.record.trajectories = true;
+    let mut runs = Vec::new();
+    let mut records = Vec::new();
+    for spec in runner::plan(&cfg) {
+        let scenario = runner::build_scenario(&cfg, spec.seed, spec.rvs)?;
+        let plain = runner::run_one(&cfg, &scenario, &spec, &Quiet)?;
+        let recorded = runner::run_one(&with, &scenario, &spec, &Quiet)?;
+        if plain.outcome.event_hash != recorded.outcome.event_hash {
+            bail!("recording changed the run of {}", spec.model.name());
+        }
+        let bytes = recorded.trajectory.as_ref().map_or(0, Vec::len);
+        runs.push(serde_json::json!({
+            "model": spec.model.name(),
+            "rvs": spec.rvs,
+            "seed": spec.seed,
+            "slots": plain.outcome.timings.len(),
+            "plain_wall_s": plain.wall_s,
+            "trajectories_wall_s": recorded.wall_s,
+            "overhead_pct": (recorded.wall_s / plain.wall_s - 1.0) * 100.0,
+            "trajectory_bytes": bytes,
+        }));
+        records.push(recorded);
+    }
+    let dir = tempfile::tempdir()?;
+    urbanhuro_experiment::records::write_all(dir.path(), &with, &records)?;
+    let page = dir.path().join("replay.html");
+    let models: Vec<String> = cfg.sweep.models.iter().take(2).cloned().collect();
+    let first = &records[0].spec;
+    let sel = urbanhuro_experiment::replay::ReplaySelection {
+        models: Some(models),
+        rvs: Some(first.rvs as u64),
+        seed: Some(first.seed),
+    };
+    let replay = urbanhuro_experiment::replay::write_replay(dir.path(), &sel, &page)?;
+    let out = serde_json::json!({
+        "bench": "trajectories",
+        "file": file.display().to_string(),
+        "runs": runs,
+        "replay_models": replay.models,
+        "replay_bytes": replay.bytes,
         "threads": rayon::current_num_threads(),
     });
     println!("{out}");

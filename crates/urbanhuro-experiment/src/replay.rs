@@ -11,7 +11,8 @@
 //! is `assets/replay.html` with the runs and the hourly rows filled in. It writes its state to
 //! `<body>` data attributes (`data-status` "ready" or "failed", `data-errors`, `data-minute`, and
 //! `data-mapI` = "left,top,scale,width,height" of panel I's map canvas), which the headless
-//! Chromium test reads; a URL fragment `#minute=M` opens it at minute M of the day.
+//! Chromium test reads; a URL fragment `#minute=M` opens it at minute M of the day, `&speed=S`
+//! (1, 5, 15 or 60 minutes per second) sets the speed and `&play` starts playing.
 
 use crate::records::{display_name, model_rank, Records, TRAJECTORIES_DIR};
 use crate::trajectory::{file_name, Trajectory};

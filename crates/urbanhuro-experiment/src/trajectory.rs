@@ -196,7 +196,7 @@ impl TrajectoryRecorder {
             .iter()
             .skip(city.n_couriers)
             .all(|a| a.kind == AgentKind::Robot));
-        let mut gz = GzEncoder::new(Vec::new(), flate2::Compression::default());
+        let mut gz = GzEncoder::new(Vec::new(), flate2::Compression::fast());
         gz.write_all(&b).expect("writing to memory");
         TrajectoryRecorder {
             gz,
