@@ -88,7 +88,7 @@ fn available(dir: &Path) -> Result<Vec<(String, u64, u64)>, ReplayError> {
     if out.is_empty() {
         return Err(err("no trajectory files".into()));
     }
-    out.sort_by(|a, b| (model_rank(&a.0), a.1, a.2).cmp(&(model_rank(&b.0), b.1, b.2)));
+    out.sort_by_key(|a| (model_rank(&a.0), a.1, a.2));
     Ok(out)
 }
 

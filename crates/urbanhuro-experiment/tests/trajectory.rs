@@ -162,10 +162,7 @@ fn a_decoded_file_is_what_the_simulator_did() {
     for k in [OrderEventKind::Assigned, OrderEventKind::PickedUp] {
         assert!(kinds.contains(&(k as u8)), "{k:?} never seen");
     }
-    assert!(t
-        .frames
-        .iter()
-        .any(|f| f.states.iter().any(|&s| s == CARRYING)));
+    assert!(t.frames.iter().any(|f| f.states.contains(&CARRYING)));
 
     // Damage: truncated, foreign, and a flipped byte inside the gzip member.
     assert!(Trajectory::decode(&bytes[..bytes.len() / 2]).is_err());
