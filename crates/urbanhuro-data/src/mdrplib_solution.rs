@@ -21,6 +21,7 @@
 //! the target click-to-door; total courier payment: per courier of the scenario,
 //! `max(orders delivered x pay per order, shift minutes x guaranteed pay per hour / 60)`, summed.
 
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 use urbanhuro_sim::{AgentIdx, CourierSpec, Event, MdrpRules, Order, OrderIdx};
@@ -33,7 +34,7 @@ pub const ORDERS_TXT: &str = "solution_info_orders.txt";
 pub const COURIERS_TXT: &str = "solution_info_couriers.txt";
 
 /// One bundle line.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AssignmentRow {
     /// Slot of the bundle's latest order.
     pub assignment_time: u32,
@@ -46,7 +47,7 @@ pub struct AssignmentRow {
 }
 
 /// One delivered order line.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OrderRow {
     /// Order name.
     pub order: String,
@@ -63,7 +64,7 @@ pub struct OrderRow {
 }
 
 /// One courier move line.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MoveRow {
     /// Courier name.
     pub courier: String,
@@ -76,7 +77,7 @@ pub struct MoveRow {
 }
 
 /// The evaluator's headline metrics of a solution, as this crate computes them.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MdrpMetrics {
     /// Orders of the run (created inside its window).
     pub orders_total: u64,
@@ -99,7 +100,7 @@ pub struct MdrpMetrics {
 }
 
 /// The three files' rows and the metrics.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MdrpSolution {
     /// Bundles, in the order they were completed.
     pub assignments: Vec<AssignmentRow>,

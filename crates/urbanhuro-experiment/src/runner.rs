@@ -200,8 +200,18 @@ pub fn run_sweep_with(
     observer: &dyn RunObserver,
     solver: Option<Arc<dyn RoundSolver>>,
 ) -> Result<Vec<RunRecord>, RunError> {
-    let specs = plan(cfg);
-    let max_rvs = cfg.sweep.rvs.iter().copied().max().unwrap_or(0);
+    run_specs(cfg, &plan(cfg), jobs, observer, solver)
+}
+
+/// Runs `specs` (a part of `plan(cfg)`, e.g. the runs a resumed sweep still lacks) on `jobs`
+/// threads; records come back in the order of `specs`, each the same as in the whole sweep.
+pub fn run_specs(
+    cfg: &ExperimentConfig,
+    specs: &[RunSpec],
+    jobs: usize,
+    observer: &dyn RunObserver,
+    solver: Option<Arc<dyn RoundSolver>>,
+) -> Result<Vec<RunRecord>, RunError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()
@@ -210,37 +220,79 @@ pub fn run_sweep_with(
             message: format!("thread pool: {e}"),
         })?;
     pool.install(|| {
-        let mut seeds: Vec<u64> = cfg.sweep.seeds.clone();
+        let runner = SweepRunner::new(cfg)?;
+        let mut seeds: Vec<u64> = specs.iter().map(|s| s.seed).collect();
         seeds.sort_unstable();
         seeds.dedup();
-        let built: Vec<(u64, Arc<Scenario>, Arc<ScenarioInputs>)> = seeds
+        seeds
             .par_iter()
-            .map(|&s| {
-                build_scenario_with_report(cfg, s, max_rvs)
-                    .map(|b| (s, Arc::new(b.scenario), Arc::new(b.inputs)))
-            })
-            .collect::<Result<_, _>>()?;
-        let eff = effective_config(cfg, built.first().map(|(_, _, i)| i.as_ref()));
-        let cfg = &eff;
-        let scenarios: Vec<(u64, Arc<Scenario>)> =
-            built.iter().map(|(s, sc, _)| (*s, sc.clone())).collect();
+            .try_for_each(|&s| runner.scenario(s).map(|_| ()))?;
         specs
             .par_iter()
-            .map(|spec| {
-                let sc = &scenarios
-                    .iter()
-                    .find(|(s, _)| *s == spec.seed)
-                    .expect("scenario built for every seed")
-                    .1;
-                let inputs = built
-                    .iter()
-                    .find(|(s, _, _)| *s == spec.seed)
-                    .map(|(_, _, i)| i.clone());
-                run_one_with(cfg, sc, spec, observer, solver.clone()).map(|mut r| {
-                    r.inputs = inputs;
-                    r
-                })
-            })
+            .map(|spec| runner.run(spec, observer, solver.clone()))
             .collect()
     })
+}
+
+type Built = Result<(Arc<Scenario>, Arc<ScenarioInputs>), ScenarioError>;
+
+/// The runs of one sweep, one at a time or from many threads: builds each seed's scenario once,
+/// when a run first needs it, and runs every spec with the sweep's [`effective_config`] (taken
+/// from the first seed of the sweep, which it builds at once). A cluster's processes each hold
+/// one and get the same records as one process.
+pub struct SweepRunner {
+    /// The sweep's configuration, which builds the scenarios.
+    base: ExperimentConfig,
+    /// The configuration the runs use.
+    cfg: ExperimentConfig,
+    max_rvs: usize,
+    seeds: std::sync::Mutex<std::collections::BTreeMap<u64, Arc<std::sync::OnceLock<Built>>>>,
+}
+
+impl SweepRunner {
+    /// The runner of `cfg`'s sweep.
+    pub fn new(cfg: &ExperimentConfig) -> Result<SweepRunner, RunError> {
+        let mut r = SweepRunner {
+            base: cfg.clone(),
+            cfg: cfg.clone(),
+            max_rvs: cfg.sweep.rvs.iter().copied().max().unwrap_or(0),
+            seeds: Default::default(),
+        };
+        if let Some(&first) = cfg.sweep.seeds.iter().min() {
+            let (_, inputs) = r.scenario(first)?;
+            r.cfg = effective_config(cfg, Some(&inputs));
+        }
+        Ok(r)
+    }
+
+    /// The configuration the runs use (the sweep's, with the inputs' `[sim]` values).
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.cfg
+    }
+
+    /// The scenario of `seed` and what its inputs did, built on first use.
+    pub fn scenario(&self, seed: u64) -> Result<(Arc<Scenario>, Arc<ScenarioInputs>), RunError> {
+        let cell = {
+            let mut seeds = self.seeds.lock().unwrap_or_else(|e| e.into_inner());
+            seeds.entry(seed).or_default().clone()
+        };
+        let built = cell.get_or_init(|| {
+            build_scenario_with_report(&self.base, seed, self.max_rvs)
+                .map(|b| (Arc::new(b.scenario), Arc::new(b.inputs)))
+        });
+        built.clone().map_err(RunError::from)
+    }
+
+    /// Runs one spec of the sweep.
+    pub fn run(
+        &self,
+        spec: &RunSpec,
+        observer: &dyn RunObserver,
+        solver: Option<Arc<dyn RoundSolver>>,
+    ) -> Result<RunRecord, RunError> {
+        let (sc, inputs) = self.scenario(spec.seed)?;
+        let mut r = run_one_with(&self.cfg, &sc, spec, observer, solver)?;
+        r.inputs = Some(inputs);
+        Ok(r)
+    }
 }

@@ -18,10 +18,10 @@
 //! * delivered by couriers vs robots, mean delay, robot idle share.
 
 use crate::events::{AgentIdx, Event};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Per-hour metrics.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct HourMetrics {
     /// Hour index since minute 0 of the scenario.
     pub hour: u32,
@@ -71,7 +71,7 @@ impl HourMetrics {
 }
 
 /// Whole-run metrics.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunMetrics {
     /// Orders created.
     pub orders_created: u64,
@@ -209,7 +209,7 @@ pub struct MetricsCollector {
 pub const HEAT_BLOCK: u32 = 10;
 
 /// Cell-hours sensed per block of `HEAT_BLOCK x HEAT_BLOCK` cells (for the coverage heat map).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct HeatMap {
     /// Blocks per row.
     pub width: u32,

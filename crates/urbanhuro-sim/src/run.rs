@@ -8,7 +8,7 @@ use crate::policy::Model;
 use crate::sim::{OrderCounts, Simulator, SlotTiming};
 
 /// What a finished run produced.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunOutcome {
     /// Whole-run metrics (from events).
     pub metrics: RunMetrics,

@@ -39,7 +39,7 @@ pub enum SimError {
 }
 
 /// Final order accounting from the simulator's state.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct OrderCounts {
     /// Orders created inside the run.
     pub total: u64,
@@ -54,7 +54,7 @@ pub struct OrderCounts {
 }
 
 /// Wall-clock timing of one slot (not part of the event stream: timing is not deterministic).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct SlotTiming {
     /// Seconds spent in the dispatch policy.
     pub dispatch_s: f64,
