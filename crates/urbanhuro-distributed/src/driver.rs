@@ -59,14 +59,10 @@ type Done = (usize, Result<(), String>);
 struct Shared {
     /// Requests for worker 0 (taken by it; `None` in serving processes).
     requests: Mutex<Option<Receiver<Request>>>,
-    /// Sent once by each worker when its dataflow is built.
-    ready: Sender<usize>,
-    /// Sent once by each worker when it ends.
-    done: Sender<Done>,
     timeout: Duration,
 }
 
-fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
+pub(crate) fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
     let msg = p
         .downcast_ref::<String>()
         .cloned()
@@ -120,30 +116,32 @@ pub fn quiet_timely_panics() {
 }
 
 /// The running timely computation of this process.
-struct Running {
+pub(crate) struct Running {
     guards: timely::communication::WorkerGuards<()>,
-    done: Receiver<Done>,
+    pub(crate) done: Receiver<Done>,
     workers: usize,
 }
 
-/// Starts timely with `cfg` and waits (at most `cfg.timeout`) until every local worker has built
-/// the dataflow. `requests` goes to worker 0 (process 0 only).
-fn start(cfg: &ClusterConfig, requests: Option<Receiver<Request>>) -> Result<Running, Error> {
+/// Starts timely with `cfg`, runs `body` on every worker thread, and waits (at most
+/// `cfg.timeout`) until every local worker has built its dataflow: `body` calls the `ready`
+/// function it is given once it has. Each worker's outcome (a panic becomes an error naming the
+/// network's cause when there is one) arrives on [`Running::done`].
+pub(crate) fn start<F>(cfg: &ClusterConfig, body: F) -> Result<Running, Error>
+where
+    F: Fn(&mut Worker, &dyn Fn()) -> Result<(), String> + Send + Sync + 'static,
+{
     cfg.validate()?;
     quiet_timely_panics();
-    let (ready_tx, ready_rx) = channel();
-    let (done_tx, done_rx) = channel();
-    let shared = Arc::new(Shared {
-        requests: Mutex::new(requests),
-        ready: ready_tx,
-        done: done_tx,
-        timeout: cfg.timeout,
-    });
+    let (ready_tx, ready_rx) = channel::<usize>();
+    let (done_tx, done_rx) = channel::<Done>();
     let work = move |worker: &mut Worker| {
         let index = worker.index();
-        let outcome = catch_unwind(AssertUnwindSafe(|| worker_main(worker, &shared)))
+        let ready = || {
+            let _ = ready_tx.send(index);
+        };
+        let outcome = catch_unwind(AssertUnwindSafe(|| body(worker, &ready)))
             .unwrap_or_else(|p| Err(panic_message(p)));
-        let _ = shared.done.send((index, outcome));
+        let _ = done_tx.send((index, outcome));
     };
     let guards = if cfg.processes > 1 {
         // Our own sockets (deadline, handshake, nothing on stdout), then timely's network threads.
@@ -188,8 +186,22 @@ fn start(cfg: &ClusterConfig, requests: Option<Receiver<Request>>) -> Result<Run
     })
 }
 
+/// Starts the dispatch dataflow of this process; `requests` goes to worker 0 (process 0 only).
+fn start_dispatch(
+    cfg: &ClusterConfig,
+    requests: Option<Receiver<Request>>,
+) -> Result<Running, Error> {
+    let shared = Arc::new(Shared {
+        requests: Mutex::new(requests),
+        timeout: cfg.timeout,
+    });
+    start(cfg, move |worker, ready| {
+        worker_main(worker, &shared, ready)
+    })
+}
+
 /// Every worker: builds the dataflow, then drives it (global worker 0) or serves it (all others).
-fn worker_main(worker: &mut Worker, shared: &Shared) -> Result<(), String> {
+fn worker_main(worker: &mut Worker, shared: &Shared, ready: &dyn Fn()) -> Result<(), String> {
     let index = worker.index();
     let mut input = InputHandleVec::<u64, TaskMsg>::new();
     let probe = ProbeHandle::new();
@@ -210,7 +222,7 @@ fn worker_main(worker: &mut Worker, shared: &Shared) -> Result<(), String> {
             .map(move |r: ResultMsg| sink.borrow_mut().push(r))
             .probe_with(&probe);
     });
-    let _ = shared.ready.send(index);
+    ready();
     if index == 0 {
         let requests = shared
             .requests
@@ -341,7 +353,7 @@ impl Cluster {
             )));
         }
         let (tx, rx) = channel();
-        let running = start(cfg, Some(rx))?;
+        let running = start_dispatch(cfg, Some(rx))?;
         Ok(Cluster {
             requests: Some(tx),
             rounds: AtomicU64::new(0),
@@ -432,7 +444,7 @@ impl Drop for Cluster {
 }
 
 /// Waits for every local worker's report; joins them only when all ended well.
-fn finish(r: Running, timeout: Option<Duration>) -> Result<(), Error> {
+pub(crate) fn finish(r: Running, timeout: Option<Duration>) -> Result<(), Error> {
     let deadline = timeout.map(|t| Instant::now() + t);
     for _ in 0..r.workers {
         let got = match deadline {
@@ -472,6 +484,6 @@ pub fn serve(cfg: &ClusterConfig) -> Result<(), Error> {
             "process 0 owns the simulation; it does not serve".into(),
         ));
     }
-    let running = start(cfg, None)?;
+    let running = start_dispatch(cfg, None)?;
     finish(running, None)
 }

@@ -35,9 +35,11 @@
 
 mod connect;
 mod driver;
+mod farm;
 mod policy;
 
 pub use driver::{quiet_timely_panics, serve, Cluster, HEARTBEAT, PARK};
+pub use farm::{farm_collect, farm_lead, farm_serve, FarmResult, Task};
 pub use policy::timely_ksubmr;
 
 use std::path::Path;

@@ -12,6 +12,7 @@ pub mod config;
 pub mod golden;
 pub mod load;
 pub mod mdrp_suite;
+pub mod partial;
 pub mod plots;
 pub mod records;
 pub mod replay;
