@@ -1,16 +1,33 @@
 //! Cluster mode of `urbanhuro run` (`--workers W --processes N --process I --hostfile FILE`,
-//! timely's `-w -n -p -h`): process 0 runs the sweep with every KSubMR dispatch round on the
-//! timely dataflow of `urbanhuro-distributed` (given to every KSubMR policy at construction,
-//! `runner::run_sweep_with`, so the sweep itself is the ordinary one); every other process serves the map
-//! rounds until process 0 is done. Dispatch rules other than KSubMR, the routers and the world
-//! run in process 0 as usual. The records are those of the in-process sweep (the distributed
-//! rounds are bit-identical), except `wall_s`.
+//! timely's `-w -n -p -h`), in one of two ways (`--distribute`):
+//!
+//! - `runs` (the default): the sweep's (model, fleet, seed) runs are spread over every worker
+//!   of every process by the task farm of `urbanhuro-distributed` (run `p` of the runs to do on
+//!   worker `p % peers`), each process running its share on `--jobs` threads; process 0 sends
+//!   each run its configuration, gathers every record, keeps each in `DIR/partial/` as it
+//!   arrives (so `--resume DIR` loses no finished run) and writes the output as an in-process
+//!   sweep does. The records are those of `--jobs 1` on one machine, except `wall_s`.
+//! - `slots`: process 0 runs the sweep with every KSubMR dispatch round on the timely dataflow
+//!   (given to every KSubMR policy at construction, `runner::run_specs`); every other process
+//!   serves the map rounds until process 0 is done. Dispatch rules other than KSubMR, the
+//!   routers and the world run in process 0. The records are again the in-process ones (the
+//!   distributed rounds are bit-identical), except `wall_s`.
 
 use anyhow::Result;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use urbanhuro_experiment::runner::{RunObserver, RunRecord};
+use urbanhuro_experiment::runner::{RunObserver, RunRecord, RunSpec};
 use urbanhuro_experiment::ExperimentConfig;
+
+/// What cluster mode spreads over the processes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Distribute {
+    /// Whole runs of the sweep.
+    #[default]
+    Runs,
+    /// The KSubMR map round of every dispatch slot of every run.
+    Slots,
+}
 
 /// Cluster flags of `urbanhuro run`.
 #[derive(Args, Clone, Debug, Default)]
@@ -32,6 +49,10 @@ pub struct ClusterArgs {
     /// (serving processes) for a heartbeat of process 0 before giving up with an error.
     #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
     pub cluster_timeout_s: f64,
+    /// What the processes share: whole runs of the sweep (`runs`), or the KSubMR map round of
+    /// every dispatch slot (`slots`). Every process needs the same value.
+    #[arg(long, value_enum, default_value_t = Distribute::Runs)]
+    pub distribute: Distribute,
 }
 
 impl ClusterArgs {
@@ -56,8 +77,11 @@ mod imp {
     use std::panic::{catch_unwind, AssertUnwindSafe};
     use std::sync::Arc;
     use std::time::{Duration, Instant};
-    use urbanhuro_distributed::{read_hostfile, Cluster, ClusterConfig};
-    use urbanhuro_experiment::runner::{self, RunObserver, RunRecord};
+    use urbanhuro_distributed::{
+        farm_lead, farm_serve, read_hostfile, Cluster, ClusterConfig, Task,
+    };
+    use urbanhuro_experiment::partial;
+    use urbanhuro_experiment::runner::{self, RunObserver, RunRecord, RunSpec};
     use urbanhuro_experiment::ExperimentConfig;
 
     /// The cluster configuration the flags describe.
@@ -102,10 +126,63 @@ mod imp {
             .unwrap_or_else(|| "a run panicked".into())
     }
 
-    /// The ordinary sweep (`runner::run_sweep_with`) with the cluster as the solver of every
-    /// KSubMR round.
+    /// Process 0 of `--distribute runs`: `specs` over the cluster's workers; `on_record` sees
+    /// each record as it arrives (any order); the records come back in the order of `specs`.
+    pub fn sweep_runs(
+        cfg: &ExperimentConfig,
+        specs: &[RunSpec],
+        jobs: usize,
+        args: &ClusterArgs,
+        on_record: &mut dyn FnMut(&RunRecord) -> Result<()>,
+    ) -> Result<Vec<RunRecord>> {
+        let cc = config(args)?;
+        let tasks: Vec<Vec<u8>> = specs
+            .iter()
+            .map(|s| partial::task_payload(cfg, s))
+            .collect();
+        let plan = runner::plan(cfg);
+        let mut out: Vec<Option<RunRecord>> = vec![None; specs.len()];
+        tracing::info!(
+            processes = cc.processes,
+            workers = cc.workers,
+            runs = specs.len(),
+            "spreading the sweep's runs over the cluster"
+        );
+        farm_lead(&cc, jobs, tasks, run_tasks(), |i, bytes| {
+            let r = partial::decode(&bytes, &plan)?;
+            on_record(&r).map_err(|e| format!("{e:#}"))?;
+            out[i] = Some(r);
+            Ok(())
+        })?;
+        Ok(out.into_iter().map(|r| r.expect("every run")).collect())
+    }
+
+    /// The task of `--distribute runs`: one run from its configuration and index.
+    fn run_tasks() -> Task {
+        let tasks = Arc::new(partial::RunTasks::default());
+        Arc::new(move |payload: Vec<u8>| tasks.run(&payload))
+    }
+
+    /// Every other process of `--distribute runs`.
+    pub fn serve_runs(args: &ClusterArgs, jobs: usize) -> Result<()> {
+        let cfg = config(args)?;
+        tracing::info!(
+            process = cfg.process,
+            processes = cfg.processes,
+            workers = cfg.workers,
+            jobs,
+            "serving runs of process 0's sweep"
+        );
+        farm_serve(&cfg, jobs, run_tasks())?;
+        tracing::info!("process 0 has every record");
+        Ok(())
+    }
+
+    /// `--distribute slots`: the ordinary sweep of `specs` (`runner::run_specs`) with the
+    /// cluster as the solver of every KSubMR round.
     pub fn sweep(
         cfg: &ExperimentConfig,
+        specs: &[RunSpec],
         jobs: usize,
         observer: &dyn RunObserver,
         args: &ClusterArgs,
@@ -122,7 +199,7 @@ mod imp {
         );
         let solver: Arc<dyn urbanhuro_policy::ksubmr::RoundSolver> = cluster.clone();
         let out = catch_unwind(AssertUnwindSafe(|| {
-            runner::run_sweep_with(cfg, jobs, observer, Some(solver))
+            runner::run_specs(cfg, specs, jobs, observer, Some(solver))
         }));
         match out {
             Ok(Ok(records)) => {
@@ -157,18 +234,47 @@ pub fn serve(args: &ClusterArgs) -> Result<()> {
     }
 }
 
-/// Process 0: the sweep with distributed KSubMR dispatch.
+/// Process 0 of `--distribute slots`: the sweep of `specs` with distributed KSubMR dispatch.
 pub fn sweep(
     cfg: &ExperimentConfig,
+    specs: &[RunSpec],
     jobs: usize,
     observer: &dyn RunObserver,
     args: &ClusterArgs,
 ) -> Result<Vec<RunRecord>> {
     #[cfg(feature = "distributed")]
-    return imp::sweep(cfg, jobs, observer, args);
+    return imp::sweep(cfg, specs, jobs, observer, args);
     #[cfg(not(feature = "distributed"))]
     {
-        let _ = (cfg, jobs, observer, args);
+        let _ = (cfg, specs, jobs, observer, args);
+        anyhow::bail!(NO_FEATURE)
+    }
+}
+
+/// Process 0 of `--distribute runs`: `specs` spread over the cluster.
+pub fn sweep_runs(
+    cfg: &ExperimentConfig,
+    specs: &[RunSpec],
+    jobs: usize,
+    args: &ClusterArgs,
+    on_record: &mut dyn FnMut(&RunRecord) -> Result<()>,
+) -> Result<Vec<RunRecord>> {
+    #[cfg(feature = "distributed")]
+    return imp::sweep_runs(cfg, specs, jobs, args, on_record);
+    #[cfg(not(feature = "distributed"))]
+    {
+        let _ = (cfg, specs, jobs, args, on_record);
+        anyhow::bail!(NO_FEATURE)
+    }
+}
+
+/// Every other process of `--distribute runs`: runs its share of process 0's sweep.
+pub fn serve_runs(args: &ClusterArgs, jobs: usize) -> Result<()> {
+    #[cfg(feature = "distributed")]
+    return imp::serve_runs(args, jobs);
+    #[cfg(not(feature = "distributed"))]
+    {
+        let _ = (args, jobs);
         anyhow::bail!(NO_FEATURE)
     }
 }

@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Mutex;
 use urbanhuro_experiment::load::{self, LoadObserver};
 use urbanhuro_experiment::mdrp_suite;
+use urbanhuro_experiment::partial::{Partial, PartialError};
 use urbanhuro_experiment::runner::{self, RunObserver, RunRecord, RunSpec};
 use urbanhuro_experiment::{records, ExperimentConfig};
 
@@ -72,6 +73,10 @@ enum Command {
         /// `[record] trajectories = true` does.
         #[arg(long)]
         trajectories: bool,
+        /// Finish an interrupted sweep in DIR: run only the runs DIR/partial/ does not hold
+        /// (the same file and --set values as the interrupted sweep), then write the records.
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
     },
     /// Run the sweep once per courier count of the file's `[load] couriers_at_noon` and write
     /// each point's records (DIR/couriers-N/), load.csv and load_overdue_income.{svg,png}.
@@ -264,6 +269,47 @@ impl RunObserver for Bars {
     }
 }
 
+/// The progress bars, and each finished run kept in `DIR/partial/` for `--resume`.
+struct Keeping<'a> {
+    bars: &'a Bars,
+    partial: &'a Partial,
+    error: Mutex<Option<PartialError>>,
+}
+
+impl<'a> Keeping<'a> {
+    fn new(bars: &'a Bars, partial: &'a Partial) -> Keeping<'a> {
+        Keeping {
+            bars,
+            partial,
+            error: Mutex::new(None),
+        }
+    }
+
+    /// The first run that could not be kept, as an error.
+    fn check(self) -> Result<()> {
+        match self.error.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            Some(e) => Err(e.into()),
+            None => Ok(()),
+        }
+    }
+}
+
+impl RunObserver for Keeping<'_> {
+    fn started(&self, spec: &RunSpec, slots: u32) {
+        self.bars.started(spec, slots)
+    }
+    fn slot(&self, spec: &RunSpec) {
+        self.bars.slot(spec)
+    }
+    fn finished(&self, r: &RunRecord) {
+        self.bars.finished(r);
+        if let Err(e) = self.partial.save(r) {
+            let mut slot = self.error.lock().unwrap_or_else(|e| e.into_inner());
+            slot.get_or_insert(e);
+        }
+    }
+}
+
 fn init_logging(verbose: u8, quiet: bool) {
     let level = match (quiet, verbose) {
         (true, _) => "error",
@@ -302,27 +348,68 @@ fn dispatch(cmd: Command) -> Result<()> {
             sweep: SweepArgs { config, out, jobs },
             cluster,
             trajectories,
+            resume,
         } => {
             let mut cfg = load(&config)?;
             cfg.record.trajectories |= trajectories;
-            if cluster.serves() {
-                return cluster::serve(&cluster);
-            }
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
-            let specs = runner::plan(&cfg);
             let jobs =
                 jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            tracing::info!(experiment = %cfg.name, runs = specs.len(), jobs, out = %out.display(), "starting sweep");
-            let bars = Bars::new(specs.len());
-            let records = if cluster.is_set() {
-                cluster::sweep(&cfg, jobs, &bars, &cluster)?
+            if cluster.serves() {
+                return match cluster.distribute {
+                    cluster::Distribute::Runs => cluster::serve_runs(&cluster, jobs),
+                    cluster::Distribute::Slots => cluster::serve(&cluster),
+                };
+            }
+            if resume.is_some() && out.is_some() {
+                anyhow::bail!("--resume DIR writes into DIR: give it or --out, not both");
+            }
+            let out = resume
+                .clone()
+                .or(out)
+                .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+            let partial = Partial::open(&out, &cfg, resume.is_some())?;
+            let done = if resume.is_some() {
+                partial.load()?
             } else {
-                runner::run_sweep(&cfg, jobs, &bars)?
+                Vec::new()
+            };
+            let specs = partial.missing(&done);
+            tracing::info!(
+                experiment = %cfg.name,
+                runs = specs.len(),
+                kept = done.len(),
+                jobs,
+                out = %out.display(),
+                "starting sweep"
+            );
+            let bars = Bars::new(partial.specs().len());
+            bars.total.set_length(specs.len() as u64);
+            let fresh = match (cluster.is_set(), cluster.distribute) {
+                (true, cluster::Distribute::Runs) => {
+                    cluster::sweep_runs(&cfg, &specs, jobs, &cluster, &mut |r| {
+                        bars.finished(r);
+                        Ok(partial.save(r)?)
+                    })?
+                }
+                (true, cluster::Distribute::Slots) => {
+                    let keep = Keeping::new(&bars, &partial);
+                    let r = cluster::sweep(&cfg, &specs, jobs, &keep, &cluster)?;
+                    keep.check()?;
+                    r
+                }
+                (false, _) => {
+                    let keep = Keeping::new(&bars, &partial);
+                    let r = runner::run_specs(&cfg, &specs, jobs, &keep, None)?;
+                    keep.check()?;
+                    r
+                }
             };
             bars.total.finish_and_clear();
+            let records = urbanhuro_experiment::partial::merge(&cfg, done, fresh)?;
             records::write_all(&out, &cfg, &records)
                 .with_context(|| format!("writing records into {}", out.display()))?;
             let files = urbanhuro_experiment::report::build_report(&out, &cfg.name)?;
+            partial.finish()?;
             tracing::info!(out = %out.display(), files = files.len() + 5, "wrote records, Table I and plots");
             Ok(())
         }

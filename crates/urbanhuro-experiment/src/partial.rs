@@ -231,3 +231,51 @@ pub fn merge(
     }
     Ok(all)
 }
+
+/// One run of a sweep as a task for another process: the configuration that runs it (as TOML,
+/// so the receiving process needs no file of its own beyond the scenario's inputs) and the run's
+/// index in the plan.
+pub fn task_payload(cfg: &ExperimentConfig, spec: &RunSpec) -> Vec<u8> {
+    bincode::serialize(&(cfg.resolved_toml(), spec.id as u64)).expect("payload serializes")
+}
+
+/// Runs the tasks of [`task_payload`] and returns each record [`encode`]d; holds the sweep's
+/// [`SweepRunner`] (one per configuration received), so each seed's scenario is built once per
+/// process.
+#[derive(Default)]
+pub struct RunTasks {
+    runner: std::sync::Mutex<Option<(String, std::sync::Arc<SweepRunner>)>>,
+}
+
+impl RunTasks {
+    /// Runs one task.
+    pub fn run(&self, payload: &[u8]) -> Result<Vec<u8>, String> {
+        let (text, id): (String, u64) =
+            bincode::deserialize(payload).map_err(|e| format!("damaged task: {e}"))?;
+        let runner = {
+            let mut slot = self.runner.lock().unwrap_or_else(|e| e.into_inner());
+            match slot.as_ref() {
+                Some((t, r)) if *t == text => r.clone(),
+                _ => {
+                    let cfg = ExperimentConfig::from_toml_str(
+                        &text,
+                        Path::new("<configuration from process 0>"),
+                        &[],
+                    )
+                    .map_err(|e| e.to_string())?;
+                    let r = std::sync::Arc::new(SweepRunner::new(&cfg).map_err(|e| e.to_string())?);
+                    *slot = Some((text, r.clone()));
+                    r
+                }
+            }
+        };
+        let specs = plan(runner.config());
+        let spec = specs
+            .get(id as usize)
+            .ok_or_else(|| format!("run {id} is not in the sweep's plan"))?;
+        let record = runner
+            .run(spec, &crate::runner::Quiet, None)
+            .map_err(|e| e.to_string())?;
+        Ok(encode(&record))
+    }
+}
