@@ -1,6 +1,7 @@
 //! Cluster mode of `urbanhuro run` with two processes on 127.0.0.1 (free ports, a generated host
-//! file): the records match the in-process run exactly (except `wall_s`), and killing either
-//! process ends the other with an error within seconds.
+//! file), in both `--distribute` modes: the records match the in-process run exactly (except
+//! `wall_s`), killing either process ends the other with an error within seconds, and after a
+//! killed sweep of runs `--resume` finishes it with the records of an uninterrupted one.
 #![cfg(feature = "distributed")]
 
 use std::io::{BufRead, BufReader};
@@ -84,34 +85,40 @@ fn two_processes_on_loopback_match_the_in_process_summary() {
         .status()
         .unwrap();
     assert!(local.success());
-    let hosts = hostfile(dir.path());
-    let mut serve = bin();
-    serve.arg("run").arg(&tiny).args(SHORT).arg("-q");
-    cluster_args(&mut serve, &hosts, 1);
-    let mut server = serve.stdout(Stdio::null()).spawn().unwrap();
-    let mut main = bin();
-    main.arg("run")
-        .arg(&tiny)
-        .args(SHORT)
-        .arg("--out")
-        .arg(dir.path().join("cluster"))
-        .arg("-q");
-    cluster_args(&mut main, &hosts, 0);
-    let st = main.stdout(Stdio::null()).status().unwrap();
-    assert!(st.success(), "process 0: {st}");
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let st1 = loop {
-        if let Some(s) = server.try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < deadline, "process 1 did not exit");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(st1.success(), "process 1: {st1}");
     let a = summary(&dir.path().join("local"));
-    let b = summary(&dir.path().join("cluster"));
     assert_eq!(a.len(), 3, "header + 2 runs");
-    assert_eq!(a, b);
+    for mode in ["runs", "slots"] {
+        let hosts = hostfile(dir.path());
+        let mut serve = bin();
+        serve
+            .arg("run")
+            .arg(&tiny)
+            .args(SHORT)
+            .args(["-q", "--distribute", mode]);
+        cluster_args(&mut serve, &hosts, 1);
+        let mut server = serve.stdout(Stdio::null()).spawn().unwrap();
+        let mut main = bin();
+        main.arg("run")
+            .arg(&tiny)
+            .args(SHORT)
+            .arg("--out")
+            .arg(dir.path().join(mode))
+            .args(["-q", "--distribute", mode]);
+        cluster_args(&mut main, &hosts, 0);
+        let st = main.stdout(Stdio::null()).status().unwrap();
+        assert!(st.success(), "{mode}: process 0: {st}");
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let st1 = loop {
+            if let Some(s) = server.try_wait().unwrap() {
+                break s;
+            }
+            assert!(Instant::now() < deadline, "{mode}: process 1 did not exit");
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        assert!(st1.success(), "{mode}: process 1: {st1}");
+        assert_eq!(a, summary(&dir.path().join(mode)), "{mode}");
+        assert!(!dir.path().join(mode).join("partial").exists());
+    }
 }
 
 /// Lines of a child's stderr as they come.
@@ -129,26 +136,37 @@ fn lines(child: &mut Child) -> Receiver<String> {
     rx
 }
 
-/// Starts both processes of a long sweep and waits until the cluster is up.
-fn long_cluster(dir: &Path) -> (Child, Child, Receiver<String>, Receiver<String>) {
+/// The long sweep of the kill tests: six day-long runs of one model.
+const LONG: [&str; 12] = [
+    "--set",
+    "sim.start_minute=0",
+    "--set",
+    "sim.duration_min=1440",
+    "--set",
+    "sweep.rvs=[200]",
+    "--set",
+    "sweep.seeds=[1,2,3,4,5,6]",
+    "--set",
+    "sweep.models=[\"urbanhuro\"]",
+    "--jobs",
+    "1",
+];
+
+/// Starts both processes of the long sweep in `mode` and waits until process 0 has logged a
+/// line containing `wait_for`.
+fn long_cluster(
+    dir: &Path,
+    mode: &str,
+    wait_for: &str,
+) -> (Child, Child, Receiver<String>, Receiver<String>) {
     let tiny = root().join("experiments/tiny.toml");
-    let long = [
-        "--set",
-        "sim.start_minute=0",
-        "--set",
-        "sim.duration_min=1440",
-        "--set",
-        "sweep.rvs=[200]",
-        "--set",
-        "sweep.seeds=[1,2,3,4,5,6]",
-        "--set",
-        "sweep.models=[\"urbanhuro\"]",
-        "--jobs",
-        "1",
-    ];
     let hosts = hostfile(dir);
     let mut serve = bin();
-    serve.arg("run").arg(&tiny).args(long);
+    serve
+        .arg("run")
+        .arg(&tiny)
+        .args(LONG)
+        .args(["--distribute", mode]);
     cluster_args(&mut serve, &hosts, 1);
     let mut p1 = serve
         .stdout(Stdio::null())
@@ -158,7 +176,8 @@ fn long_cluster(dir: &Path) -> (Child, Child, Receiver<String>, Receiver<String>
     let mut main = bin();
     main.arg("run")
         .arg(&tiny)
-        .args(long)
+        .args(LONG)
+        .args(["--distribute", mode])
         .arg("--out")
         .arg(dir.join("out"));
     cluster_args(&mut main, &hosts, 0);
@@ -168,12 +187,12 @@ fn long_cluster(dir: &Path) -> (Child, Child, Receiver<String>, Receiver<String>
         .spawn()
         .unwrap();
     let (l0, l1) = (lines(&mut p0), lines(&mut p1));
-    let deadline = Instant::now() + Duration::from_secs(30);
+    let deadline = Instant::now() + Duration::from_secs(60);
     loop {
         let line = l0
             .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            .expect("process 0 reports the cluster up");
-        if line.contains("cluster up") {
+            .unwrap_or_else(|_| panic!("process 0 never logged `{wait_for}`"));
+        if line.contains(wait_for) {
             break;
         }
     }
@@ -209,7 +228,7 @@ fn stderr_text(rx: &Receiver<String>) -> String {
 #[test]
 fn killing_the_serving_process_ends_process_0_with_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut p0, mut p1, l0, _l1) = long_cluster(dir.path());
+    let (mut p0, mut p1, l0, _l1) = long_cluster(dir.path(), "slots", "cluster up");
     assert!(
         p0.try_wait().unwrap().is_none(),
         "the sweep is still running"
@@ -229,7 +248,7 @@ fn killing_the_serving_process_ends_process_0_with_an_error() {
 #[test]
 fn killing_process_0_ends_the_serving_process_with_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut p0, mut p1, _l0, l1) = long_cluster(dir.path());
+    let (mut p0, mut p1, _l0, l1) = long_cluster(dir.path(), "slots", "cluster up");
     assert!(p1.try_wait().unwrap().is_none());
     p0.kill().unwrap();
     p0.wait().unwrap();
@@ -240,4 +259,88 @@ fn killing_process_0_ends_the_serving_process_with_an_error() {
         err.contains("error: distributed dispatch"),
         "took {took:?}: {err}"
     );
+}
+
+/// A sweep of runs whose serving process is killed after the first record came back: process 0
+/// fails within 5 s naming the lost connection, keeps the finished runs, and `--resume` (here
+/// in one process) completes the sweep with the records of an uninterrupted run.
+#[test]
+fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut p0, mut p1, l0, _l1) = long_cluster(dir.path(), "runs", "run finished");
+    assert!(
+        p0.try_wait().unwrap().is_none(),
+        "the sweep is still running"
+    );
+    p1.kill().unwrap();
+    p1.wait().unwrap();
+    let (st, took) = exit_within(&mut p0, Duration::from_secs(10));
+    let err = stderr_text(&l0);
+    assert!(!st.success());
+    assert!(took <= Duration::from_secs(5), "took {took:?}: {err}");
+    assert!(err.contains("error: distributed dispatch"), "{err}");
+    let out = dir.path().join("out");
+    assert!(!out.join("summary.csv").exists());
+    let kept = std::fs::read_dir(out.join("partial"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "rec")
+        })
+        .count();
+    assert!((1..6).contains(&kept), "{kept} runs kept");
+
+    let tiny = root().join("experiments/tiny.toml");
+    let resumed = bin()
+        .arg("run")
+        .arg(&tiny)
+        .args(LONG)
+        .arg("--resume")
+        .arg(&out)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let whole = bin()
+        .arg("run")
+        .arg(&tiny)
+        .args(LONG)
+        .arg("--out")
+        .arg(dir.path().join("whole"))
+        .arg("-q")
+        .status()
+        .unwrap();
+    assert!(whole.success());
+    assert_eq!(summary(&out), summary(&dir.path().join("whole")));
+    for f in [
+        "hourly.csv",
+        "heatmap.csv",
+        "resolved.toml",
+        "load_report.json",
+    ] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(dir.path().join("whole").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert!(!out.join("partial").exists());
+
+    // Nothing is left to resume in a finished sweep: refused with an error.
+    let other = bin()
+        .arg("run")
+        .arg(&tiny)
+        .args(["--set", "sweep.seeds=[1]", "--resume"])
+        .arg(dir.path().join("whole"))
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(!other.status.success());
 }
