@@ -2,8 +2,8 @@
 //! timely's `-w -n -p -h`), in one of two ways (`--distribute`):
 //!
 //! - `runs` (the default): the sweep's (model, fleet, seed) runs are spread over every worker
-//!   of every process by the task farm of `urbanhuro-distributed` (run `p` of the runs to do on
-//!   worker `p % peers`), each process running its share on `--jobs` threads; process 0 sends
+//!   of every process by the task farm of `urbanhuro-distributed` (workers pull the next run as
+//!   their threads free up, the longest runs first), each process running `--jobs` at once; process 0 sends
 //!   each run its configuration, gathers every record, keeps each in `DIR/partial/` as it
 //!   arrives (so `--resume DIR` loses no finished run) and writes the output as an in-process
 //!   sweep does. The records are those of `--jobs 1` on one machine, except `wall_s`.
@@ -136,9 +136,17 @@ mod imp {
         on_record: &mut dyn FnMut(&RunRecord) -> Result<()>,
     ) -> Result<Vec<RunRecord>> {
         let cc = config(args)?;
-        let tasks: Vec<Vec<u8>> = specs
+        // The farm hands tasks out in this order as workers free up: the longest runs first
+        // (DSRQN's inference dominates, then the fleet size), so none is left for last.
+        let cost = |s: &RunSpec| {
+            let dsrqn = s.model.name().starts_with("urbanhuro");
+            (s.rvs as u64 + 1) * if dsrqn { 10 } else { 1 }
+        };
+        let mut order: Vec<usize> = (0..specs.len()).collect();
+        order.sort_by_key(|&i| std::cmp::Reverse(cost(&specs[i])));
+        let tasks: Vec<Vec<u8>> = order
             .iter()
-            .map(|s| partial::task_payload(cfg, s))
+            .map(|&i| partial::task_payload(cfg, &specs[i]))
             .collect();
         let plan = runner::plan(cfg);
         let mut out: Vec<Option<RunRecord>> = vec![None; specs.len()];
@@ -151,7 +159,7 @@ mod imp {
         farm_lead(&cc, jobs, tasks, run_tasks(), |i, bytes| {
             let r = partial::decode(&bytes, &plan)?;
             on_record(&r).map_err(|e| format!("{e:#}"))?;
-            out[i] = Some(r);
+            out[order[i]] = Some(r);
             Ok(())
         })?;
         Ok(out.into_iter().map(|r| r.expect("every run")).collect())

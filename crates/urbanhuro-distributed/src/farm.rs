@@ -2,18 +2,20 @@
 //! spread over every worker of every process, their results gathered at process 0.
 //!
 //! ```text
-//! worker 0: tasks (position p, payload) --exchange(p)--> worker p % peers
-//!     each worker hands its tasks to its process's pool of `jobs` threads and
+//! every worker: "w has k free slots" --exchange(0)--> worker 0, which holds the task queue
+//! worker 0: the next tasks, addressed to w --exchange(w)--> worker w
+//!     w hands them to its process's pool of `jobs` threads, asks again as each one ends, and
 //!     sends each result --exchange(0)--> worker 0 --> the caller of `farm_lead`
 //! ```
 //!
-//! The assignment is fixed by a task's position (deterministic whatever the timing), and a task's
-//! result depends only on its payload, so the results are those of one process running every
-//! task. Tasks run on the pool, never on a worker thread, so every worker keeps stepping: a
-//! process that dies closes its sockets and the survivors' next step (at most [`PARK`] later)
-//! fails with an error naming the connection; a process that hangs holds the result stream's
-//! frontier still, and worker 0 gives up after the timeout (every worker advances its results
-//! input every [`HEARTBEAT`]).
+//! Workers pull tasks as their threads free up (work stealing from one queue, in the caller's
+//! order: put the longest first), so a long task does not hold up a worker that is owed others.
+//! Which worker runs a task depends on timing, but a task's result depends only on its payload,
+//! so the results are those of one process running every task. Tasks run on the pool, never on
+//! a worker thread, so every worker keeps stepping: a process that dies closes its sockets and
+//! the survivors' next step (at most [`PARK`] later) fails with an error; a process that hangs
+//! holds the result stream's frontier still, and worker 0 gives up after the timeout (every
+//! worker advances its inputs every [`HEARTBEAT`]).
 
 use crate::driver::{finish, start, Running, HEARTBEAT, PARK};
 use crate::{ClusterConfig, Error};
@@ -34,8 +36,17 @@ pub type Task = Arc<dyn Fn(Vec<u8>) -> Result<Vec<u8>, String> + Send + Sync>;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct TaskMsg {
+    /// The worker that asked for it.
+    worker: u64,
     position: u64,
     payload: Vec<u8>,
+}
+
+/// A worker's request for `slots` more tasks.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct AskMsg {
+    worker: u64,
+    slots: u64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -71,6 +82,8 @@ fn start_farm(
     let pool = pool(jobs)?;
     let lead = Arc::new(Mutex::new(lead));
     let timeout = cfg.timeout;
+    // Each worker keeps its share of the process's threads busy.
+    let slots = (jobs / cfg.workers).max(1);
     start(cfg, move |worker, ready| {
         let lead = if worker.index() == 0 {
             let taken = lead.lock().map_err(|_| "farm lock poisoned")?.take();
@@ -78,7 +91,7 @@ fn start_farm(
         } else {
             None
         };
-        work(worker, ready, &pool, &task, lead, timeout)
+        work(worker, ready, &pool, &task, lead, slots, timeout)
     })
 }
 
@@ -88,19 +101,27 @@ fn work(
     pool: &rayon::ThreadPool,
     task: &Task,
     lead: Option<Lead>,
+    slots: usize,
     timeout: std::time::Duration,
 ) -> Result<(), String> {
+    let me = worker.index() as u64;
+    let mut asks_in = InputHandleVec::<u64, AskMsg>::new();
     let mut tasks_in = InputHandleVec::<u64, TaskMsg>::new();
     let mut results_in = InputHandleVec::<u64, ResultMsg>::new();
     let task_probe = ProbeHandle::new();
     let result_probe = ProbeHandle::new();
+    let asked: Rc<RefCell<Vec<AskMsg>>> = Rc::default();
     let arrived: Rc<RefCell<Vec<TaskMsg>>> = Rc::default();
     let gathered: Rc<RefCell<Vec<ResultMsg>>> = Rc::default();
-    let (a, g) = (Rc::clone(&arrived), Rc::clone(&gathered));
+    let (q, a, g) = (Rc::clone(&asked), Rc::clone(&arrived), Rc::clone(&gathered));
     worker.dataflow::<u64, _, _>(|scope| {
         scope
+            .input_from(&mut asks_in)
+            .exchange(|_: &AskMsg| 0)
+            .map(move |m: AskMsg| q.borrow_mut().push(m));
+        scope
             .input_from(&mut tasks_in)
-            .exchange(|m: &TaskMsg| m.position)
+            .exchange(|m: &TaskMsg| m.worker)
             .map(move |m: TaskMsg| a.borrow_mut().push(m))
             .probe_with(&task_probe);
         scope
@@ -110,18 +131,29 @@ fn work(
             .probe_with(&result_probe);
     });
     ready();
-    let mut tasks_in = Some(tasks_in);
-    if let Some(l) = &lead {
-        let input = tasks_in.as_mut().expect("open");
-        for (position, payload) in l.tasks.iter().enumerate() {
-            input.send(TaskMsg {
-                position: position as u64,
-                payload: payload.clone(),
-            });
-        }
-    }
-    // Every task is sent (worker 0) or none will be (the others): close the task input.
-    drop(tasks_in.take());
+    // Worker 0 holds the queue; the other workers never send tasks.
+    let mut queue: std::collections::VecDeque<(u64, Vec<u8>)> = match &lead {
+        Some(l) => l
+            .tasks
+            .iter()
+            .cloned()
+            .enumerate()
+            .map(|(i, t)| (i as u64, t))
+            .collect(),
+        None => Default::default(),
+    };
+    // (Dropped explicitly: a shadowed handle would stay open to the end of the function.)
+    let mut tasks_in = if lead.is_some() && !queue.is_empty() {
+        Some(tasks_in)
+    } else {
+        drop(tasks_in);
+        None
+    };
+    let mut asks_in = Some(asks_in);
+    asks_in.as_mut().expect("open").send(AskMsg {
+        worker: me,
+        slots: slots as u64,
+    });
     let (done_tx, done_rx) = channel::<ResultMsg>();
     let mut results_in = Some(results_in);
     let mut outstanding = 0usize;
@@ -130,6 +162,28 @@ fn work(
     let (mut last, mut moved) = (frontier(), Instant::now());
     loop {
         let alive = worker.step_or_park(Some(PARK));
+        // Worker 0: answer the requests from the queue, then close the task input when empty.
+        if let Some(input) = tasks_in.as_mut() {
+            for ask in asked.borrow_mut().drain(..) {
+                for _ in 0..ask.slots {
+                    let Some((position, payload)) = queue.pop_front() else {
+                        break;
+                    };
+                    input.send(TaskMsg {
+                        worker: ask.worker,
+                        position,
+                        payload,
+                    });
+                }
+            }
+        }
+        if queue.is_empty() {
+            drop(tasks_in.take());
+        } else if let Some(input) = tasks_in.as_mut() {
+            let next = *input.time() + 1;
+            input.advance_to(next);
+        }
+        asked.borrow_mut().clear();
         for m in arrived.borrow_mut().drain(..) {
             outstanding += 1;
             let (task, tx) = (Arc::clone(task), done_tx.clone());
@@ -143,23 +197,37 @@ fn work(
                 });
             });
         }
-        let mut sent = false;
+        let mut finished = 0u64;
         while let Ok(r) = done_rx.try_recv() {
             outstanding -= 1;
+            finished += 1;
             if let Some(input) = results_in.as_mut() {
                 input.send(r);
-                sent = true;
             }
+        }
+        let beat_now = beat.elapsed() >= HEARTBEAT;
+        if let Some(input) = asks_in.as_mut() {
+            if finished > 0 {
+                input.send(AskMsg {
+                    worker: me,
+                    slots: finished,
+                });
+            }
+            let next = *input.time() + 1;
+            input.advance_to(next);
         }
         if let Some(input) = results_in.as_mut() {
-            if sent || beat.elapsed() >= HEARTBEAT {
+            if finished > 0 || beat_now {
                 let next = *input.time() + 1;
                 input.advance_to(next);
-                beat = Instant::now();
             }
         }
-        // All tasks of this worker arrived and finished: its results input closes.
+        if beat_now {
+            beat = Instant::now();
+        }
+        // No task will come any more and every one given here is done: close the inputs.
         if task_probe.done() && outstanding == 0 && arrived.borrow().is_empty() {
+            drop(asks_in.take());
             drop(results_in.take());
         }
         if let Some(l) = &lead {
