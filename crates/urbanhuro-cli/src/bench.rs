@@ -97,6 +97,23 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// A sweep in one process with `--jobs 1`, then spread over `--processes` processes on
+    /// loopback with `--jobs 1` each (`run --distribute runs`), side by side: wall times, their
+    /// ratio, and a check that every record is the same (`distributed` feature).
+    Sweep {
+        /// An experiment file.
+        #[arg(default_value = "experiments/quick.toml")]
+        file: std::path::PathBuf,
+        /// Override a value of the file.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Processes, this one included.
+        #[arg(long, default_value_t = 2)]
+        processes: usize,
+        /// Print JSON (the only output format).
+        #[arg(long)]
+        json: bool,
+    },
     /// A serving process of `bench dispatch --processes` (spawned by it).
     #[command(hide = true)]
     DispatchServe {
@@ -191,6 +208,15 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             json: _,
         } => bench_roads(&file, pairs, &set),
         BenchCommand::Trajectories { file, set, json: _ } => bench_trajectories(&file, &set),
+        BenchCommand::Sweep {
+            file,
+            set,
+            processes,
+            json: _,
+        } => {
+            println!("{}", crate::bench_dist::sweep(&file, &set, processes)?);
+            Ok(())
+        }
         BenchCommand::DispatchServe { cluster } => crate::cluster::serve(&cluster),
     }
 }
