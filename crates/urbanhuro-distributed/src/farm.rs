@@ -158,12 +158,17 @@ fn work(
     let mut results_in = Some(results_in);
     let mut outstanding = 0usize;
     let mut beat = Instant::now();
+    let mut first = true;
     let frontier = || result_probe.with_frontier(|f| f.iter().next().copied());
     let (mut last, mut moved) = (frontier(), Instant::now());
     loop {
         let alive = worker.step_or_park(Some(PARK));
         // Worker 0: answer the requests from the queue, then close the task input when empty.
+        let beat_now = beat.elapsed() >= HEARTBEAT;
+        // Inputs advance only after a send (which flushes it) or on a heartbeat: advancing at
+        // every step would wake every worker of every process at every step, a busy loop.
         if let Some(input) = tasks_in.as_mut() {
+            let mut sent = false;
             for ask in asked.borrow_mut().drain(..) {
                 for _ in 0..ask.slots {
                     let Some((position, payload)) = queue.pop_front() else {
@@ -174,19 +179,23 @@ fn work(
                         position,
                         payload,
                     });
+                    sent = true;
                 }
+            }
+            if sent || beat_now {
+                let next = *input.time() + 1;
+                input.advance_to(next);
             }
         }
         if queue.is_empty() {
             drop(tasks_in.take());
-        } else if let Some(input) = tasks_in.as_mut() {
-            let next = *input.time() + 1;
-            input.advance_to(next);
         }
         asked.borrow_mut().clear();
         for m in arrived.borrow_mut().drain(..) {
             outstanding += 1;
             let (task, tx) = (Arc::clone(task), done_tx.clone());
+            // The worker parks between steps; the finished task wakes it at once.
+            let waker = std::thread::current();
             pool.spawn(move || {
                 let result =
                     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task(m.payload)))
@@ -195,6 +204,7 @@ fn work(
                     position: m.position,
                     result,
                 });
+                waker.unpark();
             });
         }
         let mut finished = 0u64;
@@ -205,7 +215,6 @@ fn work(
                 input.send(r);
             }
         }
-        let beat_now = beat.elapsed() >= HEARTBEAT;
         if let Some(input) = asks_in.as_mut() {
             if finished > 0 {
                 input.send(AskMsg {
@@ -213,9 +222,12 @@ fn work(
                     slots: finished,
                 });
             }
-            let next = *input.time() + 1;
-            input.advance_to(next);
+            if finished > 0 || beat_now || first {
+                let next = *input.time() + 1;
+                input.advance_to(next);
+            }
         }
+        first = false;
         if let Some(input) = results_in.as_mut() {
             if finished > 0 || beat_now {
                 let next = *input.time() + 1;
