@@ -19,6 +19,9 @@ use std::path::PathBuf;
 use urbanhuro_experiment::runner::{RunObserver, RunRecord, RunSpec};
 use urbanhuro_experiment::ExperimentConfig;
 
+/// What runs one task of a farm ([`farm`]): its payload in, its result out.
+pub type Task = std::sync::Arc<dyn Fn(Vec<u8>) -> Result<Vec<u8>, String> + Send + Sync>;
+
 /// What cluster mode spreads over the processes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum Distribute {
@@ -73,13 +76,12 @@ impl ClusterArgs {
 #[cfg(feature = "distributed")]
 mod imp {
     use super::ClusterArgs;
+    use super::Task;
     use anyhow::{anyhow, bail, Context, Result};
     use std::panic::{catch_unwind, AssertUnwindSafe};
     use std::sync::Arc;
     use std::time::{Duration, Instant};
-    use urbanhuro_distributed::{
-        farm_lead, farm_serve, read_hostfile, Cluster, ClusterConfig, Task,
-    };
+    use urbanhuro_distributed::{farm_lead, farm_serve, read_hostfile, Cluster, ClusterConfig};
     use urbanhuro_experiment::partial;
     use urbanhuro_experiment::runner::{self, RunObserver, RunRecord, RunSpec};
     use urbanhuro_experiment::ExperimentConfig;
@@ -163,6 +165,27 @@ mod imp {
             Ok(())
         })?;
         Ok(out.into_iter().map(|r| r.expect("every run")).collect())
+    }
+
+    /// Process 0 of a farm of `tasks` on the cluster the flags describe (this process alone
+    /// when none is given).
+    pub fn farm(
+        args: &ClusterArgs,
+        jobs: usize,
+        tasks: Vec<Vec<u8>>,
+        task: super::Task,
+        on_result: &mut dyn FnMut(usize, Vec<u8>) -> Result<(), String>,
+    ) -> Result<()> {
+        let cc = config(args)?;
+        farm_lead(&cc, jobs, tasks, task, on_result)?;
+        Ok(())
+    }
+
+    /// Every other process of a farm.
+    pub fn serve_farm(args: &ClusterArgs, jobs: usize, task: super::Task) -> Result<()> {
+        let cc = config(args)?;
+        farm_serve(&cc, jobs, task)?;
+        Ok(())
     }
 
     /// The task of `--distribute runs`: one run from its configuration and index.
@@ -283,6 +306,42 @@ pub fn serve_runs(args: &ClusterArgs, jobs: usize) -> Result<()> {
     #[cfg(not(feature = "distributed"))]
     {
         let _ = (args, jobs);
+        anyhow::bail!(NO_FEATURE)
+    }
+}
+
+/// Process 0 of a farm of `tasks` (`urbanhuro train --seeds`): over the cluster the flags
+/// describe, or in this process alone when none is given.
+pub fn farm(
+    args: &ClusterArgs,
+    jobs: usize,
+    tasks: Vec<Vec<u8>>,
+    task: Task,
+    on_result: &mut dyn FnMut(usize, Vec<u8>) -> Result<(), String>,
+) -> Result<()> {
+    #[cfg(feature = "distributed")]
+    return imp::farm(args, jobs, tasks, task, on_result);
+    #[cfg(not(feature = "distributed"))]
+    {
+        if args.is_set() {
+            anyhow::bail!(NO_FEATURE)
+        }
+        let _ = jobs;
+        for (i, t) in tasks.into_iter().enumerate() {
+            let r = task(t).map_err(|e| anyhow::anyhow!("task {i}: {e}"))?;
+            on_result(i, r).map_err(|e| anyhow::anyhow!(e))?;
+        }
+        Ok(())
+    }
+}
+
+/// Every other process of a farm.
+pub fn serve_farm(args: &ClusterArgs, jobs: usize, task: Task) -> Result<()> {
+    #[cfg(feature = "distributed")]
+    return imp::serve_farm(args, jobs, task);
+    #[cfg(not(feature = "distributed"))]
+    {
+        let _ = (args, jobs, task);
         anyhow::bail!(NO_FEATURE)
     }
 }

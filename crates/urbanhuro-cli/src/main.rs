@@ -129,9 +129,26 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Continue from DIR/train.ckpt (it must match the configuration), or from the previous
-        /// checkpoint DIR/train.prev.ckpt when that one is missing, damaged or foreign
+        /// checkpoint DIR/train.prev.ckpt when that one is missing, damaged or foreign (with
+        /// --seeds: each seed from its DIR/seed-S/)
         #[arg(long)]
         resume: bool,
+        /// Train one checkpoint per seed (`[dsrqn] seed`) into DIR/seed-S/, over the cluster
+        /// the cluster flags describe, then evaluate each and write DIR/seeds.csv and seeds.md.
+        #[arg(long, value_delimiter = ',')]
+        seeds: Option<Vec<u64>>,
+        /// Held-out seeds the checkpoints of --seeds are evaluated on.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "101,102,103,104,105,106,107,108,109,110"
+        )]
+        eval_seeds: Vec<u64>,
+        /// Seeds trained (and evaluation runs made) at once in this process (default: cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        #[command(flatten)]
+        cluster: cluster::ClusterArgs,
     },
     /// Rerun the golden experiment and compare its summary (metrics and event-log hashes) with
     /// the stored one; fails on any difference.
@@ -515,7 +532,22 @@ fn dispatch(cmd: Command) -> Result<()> {
             config,
             out,
             resume,
-        } => train::run(&load(&config)?, out, resume),
+            seeds,
+            eval_seeds,
+            jobs,
+            cluster,
+        } => {
+            let cfg = load(&config)?;
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            match seeds {
+                None if !cluster.is_set() => train::run(&cfg, out, resume),
+                None => anyhow::bail!("the cluster flags of `train` need --seeds"),
+                Some(seeds) => {
+                    train::run_seeds(&cfg, out, resume, &seeds, &eval_seeds, jobs, &cluster)
+                }
+            }
+        }
         Command::Bench { which } => bench::run(which),
         Command::Golden {
             experiment,

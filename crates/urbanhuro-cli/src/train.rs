@@ -3,10 +3,20 @@
 //! draws a progress bar with loss, epsilon and reward, and writes `train.ckpt` (full state),
 //! `dsrqn.ckpt` (weights only, what `[dsrqn] checkpoint` points at), `curve.csv`, and its plot
 //! `curve.svg` and `curve.png` (`urbanhuro_experiment::training_curve`).
+//!
+//! With `--seeds 1,2,3` it trains one checkpoint per training seed (`[dsrqn] seed`) into
+//! `DIR/seed-S/`, spread over a cluster's processes with the cluster flags of `run` (the task
+//! farm of `urbanhuro-distributed`; each seed trains, and resumes with `--resume`, in `DIR/seed-S/`
+//! on the host that runs it, and its weights and curve come back to process 0). Then process 0
+//! runs each checkpoint's `urbanhuro` model on the held-out evaluation seeds (`--eval-seeds`,
+//! default 101-110, at the file's fleet sizes) and writes `DIR/seeds.csv` and `DIR/seeds.md`,
+//! naming the checkpoint whose robots cover the most cells.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
+use std::path::Path;
 use std::path::PathBuf;
 use urbanhuro_dsrqn::checkpoint::{export_weights, load_any_train_state};
 use urbanhuro_dsrqn::train::{CurveRow, Progress, TrainObserver};
@@ -50,12 +60,18 @@ impl TrainObserver for Bar {
     }
 }
 
-/// Runs `urbanhuro train`.
+/// Runs `urbanhuro train` (one seed, the file's `[dsrqn] seed`).
 pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result<()> {
-    let d = &cfg.policy.dsrqn;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    train_into(cfg, &out, resume, true).map(|_| ())
+}
+
+/// Trains `cfg`'s DSRQN into `out`; returns the weights-only checkpoint's path.
+fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) -> Result<PathBuf> {
+    let d = &cfg.policy.dsrqn;
+    let out = out.to_path_buf();
     let scenario = urbanhuro_experiment::runner::build_scenario(cfg, d.seed, d.train_rvs)?;
-    let target = if std::io::stderr().is_terminal() {
+    let target = if bar_on && std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()
     } else {
         ProgressDrawTarget::hidden()
@@ -114,5 +130,147 @@ pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result
             .join(", "),
         "training finished"
     );
+    Ok(weights)
+}
+
+/// What one training seed sends back to process 0.
+#[derive(Serialize, Deserialize)]
+struct Trained {
+    seed: u64,
+    weights: Vec<u8>,
+    curve_csv: Vec<u8>,
+    wall_s: f64,
+}
+
+/// One seed of `--seeds` as a farm task: the configuration, the seed, its directory, resume.
+type SeedTask = (String, u64, PathBuf, bool);
+
+fn train_task() -> crate::cluster::Task {
+    std::sync::Arc::new(|payload: Vec<u8>| {
+        let (text, seed, dir, resume): SeedTask =
+            bincode::deserialize(&payload).map_err(|e| format!("damaged task: {e}"))?;
+        let mut cfg = ExperimentConfig::from_toml_str(
+            &text,
+            Path::new("<configuration from process 0>"),
+            &[],
+        )
+        .map_err(|e| e.to_string())?;
+        cfg.policy.dsrqn.seed = seed;
+        let t0 = std::time::Instant::now();
+        let weights = train_into(&cfg, &dir, resume, false).map_err(|e| format!("{e:#}"))?;
+        let read = |p: &Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+        let t = Trained {
+            seed,
+            weights: read(&weights)?,
+            curve_csv: read(&dir.join("curve.csv"))?,
+            wall_s: t0.elapsed().as_secs_f64(),
+        };
+        Ok(bincode::serialize(&t).expect("serializes"))
+    })
+}
+
+/// `urbanhuro train --seeds`: one checkpoint per seed over the cluster (or this process), then
+/// their evaluation on `eval_seeds` in this process, `seeds.csv` and `seeds.md`.
+pub fn run_seeds(
+    cfg: &ExperimentConfig,
+    out: Option<PathBuf>,
+    resume: bool,
+    seeds: &[u64],
+    eval_seeds: &[u64],
+    jobs: usize,
+    cluster: &crate::cluster::ClusterArgs,
+) -> Result<()> {
+    if cluster.serves() {
+        return crate::cluster::serve_farm(cluster, jobs, train_task());
+    }
+    if seeds.is_empty() || eval_seeds.is_empty() {
+        bail!("--seeds and --eval-seeds need at least one seed each");
+    }
+    if let Some(s) = seeds.iter().find(|s| eval_seeds.contains(s)) {
+        bail!("seed {s} is both a training and an evaluation seed: evaluation seeds are held out");
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    let text = cfg.resolved_toml();
+    let dir_of = |s: u64| out.join(format!("seed-{s}"));
+    let tasks: Vec<Vec<u8>> = seeds
+        .iter()
+        .map(|&s| {
+            let t: SeedTask = (text.clone(), s, std::path::absolute(dir_of(s))?, resume);
+            Ok(bincode::serialize(&t).expect("serializes"))
+        })
+        .collect::<Result<_>>()?;
+    tracing::info!(seeds = ?seeds, processes = cluster.processes.unwrap_or(1), "training one checkpoint per seed");
+    let mut walls = vec![0.0; seeds.len()];
+    crate::cluster::farm(cluster, jobs, tasks, train_task(), &mut |i, bytes| {
+        let t: Trained = bincode::deserialize(&bytes).map_err(|e| e.to_string())?;
+        let dir = dir_of(t.seed);
+        let io = |e: std::io::Error| format!("{}: {e}", dir.display());
+        std::fs::create_dir_all(&dir).map_err(io)?;
+        std::fs::write(dir.join("dsrqn.ckpt"), &t.weights).map_err(io)?;
+        std::fs::write(dir.join("curve.csv"), &t.curve_csv).map_err(io)?;
+        plot_training_curve(&dir).map_err(|e| e.to_string())?;
+        walls[i] = t.wall_s;
+        tracing::info!(
+            seed = t.seed,
+            wall_s = format!("{:.1}", t.wall_s),
+            "seed trained"
+        );
+        Ok(())
+    })?;
+    // Each checkpoint's robots on the held-out seeds, with the file's dispatch and fleet sizes.
+    let mut rows = Vec::new();
+    for (&seed, wall) in seeds.iter().zip(&walls) {
+        let mut e = cfg.clone();
+        e.sweep.models = vec!["urbanhuro".into()];
+        e.sweep.seeds = eval_seeds.to_vec();
+        e.policy.dsrqn.checkpoint = Some(std::path::absolute(dir_of(seed).join("dsrqn.ckpt"))?);
+        let records = urbanhuro_experiment::runner::run_sweep(
+            &e,
+            jobs,
+            &urbanhuro_experiment::runner::Quiet,
+        )?;
+        let mean = |f: &dyn Fn(&urbanhuro_experiment::runner::RunRecord) -> f64| {
+            records.iter().map(f).sum::<f64>() / records.len() as f64
+        };
+        rows.push((
+            seed,
+            mean(&|r| r.outcome.metrics.rv_coverage_cells as f64),
+            mean(&|r| r.outcome.metrics.coverage_cells as f64),
+            mean(&|r| r.outcome.metrics.overdue_per_hour()),
+            *wall,
+        ));
+    }
+    let best = rows
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+        .map(|r| r.0)
+        .expect("one seed at least");
+    let mut csv =
+        String::from("seed,rv_coverage_cells,coverage_cells,overdue_per_hour,train_wall_s,best\n");
+    let eval_list = eval_seeds
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut md = format!(
+        "# DSRQN training seeds of `{}`\n\nEach checkpoint's `urbanhuro` model on the held-out \
+         evaluation seeds {eval_list} (fleet sizes {:?}); means per run. Best: seed {best} \
+         (most robot-sensed cell-hours), `seed-{best}/dsrqn.ckpt`.\n\n| seed | robot coverage \
+         (cell-hours) | coverage (cell-hours) | overdue per hour | training wall s |\n|---|---|---|---|---|\n",
+        cfg.name, cfg.sweep.rvs
+    );
+    for (seed, rv, cov, od, wall) in &rows {
+        let mark = if *seed == best { "yes" } else { "no" };
+        csv.push_str(&format!(
+            "{seed},{rv:.1},{cov:.1},{od:.4},{wall:.1},{mark}\n"
+        ));
+        let star = if *seed == best { " (best)" } else { "" };
+        md.push_str(&format!(
+            "| {seed}{star} | {rv:.0} | {cov:.0} | {od:.2} | {wall:.1} |\n"
+        ));
+    }
+    std::fs::write(out.join("seeds.csv"), csv)?;
+    std::fs::write(out.join("seeds.md"), md)?;
+    tracing::info!(best, out = %out.display(), "wrote seeds.csv and seeds.md");
     Ok(())
 }

@@ -344,3 +344,74 @@ fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
         .unwrap();
     assert!(!other.status.success());
 }
+
+/// `train --seeds` over two processes trains the same checkpoints as one process (bit for bit)
+/// and writes the same evaluation table (but the wall times).
+#[test]
+fn training_seeds_over_two_processes_match_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = root().join("experiments/tiny-train.toml");
+    let args = [
+        "--seeds",
+        "1,2,3",
+        "--eval-seeds",
+        "101",
+        "--set",
+        "dsrqn.episodes=3",
+        "--set",
+        "sim.start_minute=600",
+        "--set",
+        "sim.duration_min=60",
+        "-q",
+    ];
+    let one = bin()
+        .arg("train")
+        .arg(&file)
+        .args(args)
+        .arg("--out")
+        .arg(dir.path().join("one"))
+        .status()
+        .unwrap();
+    assert!(one.success());
+    let hosts = hostfile(dir.path());
+    let mut serve = bin();
+    serve
+        .arg("train")
+        .arg(&file)
+        .args(args)
+        .args(["--jobs", "1"]);
+    cluster_args(&mut serve, &hosts, 1);
+    // The serving process trains its seeds in its own directory (the path process 0 sends).
+    let mut server = serve.stdout(Stdio::null()).spawn().unwrap();
+    let mut main = bin();
+    main.arg("train")
+        .arg(&file)
+        .args(args)
+        .args(["--jobs", "1", "--out"])
+        .arg(dir.path().join("two"));
+    cluster_args(&mut main, &hosts, 0);
+    assert!(main.stdout(Stdio::null()).status().unwrap().success());
+    assert!(server.wait().unwrap().success());
+    for s in 1..=3 {
+        let f = format!("seed-{s}/dsrqn.ckpt");
+        assert_eq!(
+            std::fs::read(dir.path().join("one").join(&f)).unwrap(),
+            std::fs::read(dir.path().join("two").join(&f)).unwrap(),
+            "{f}"
+        );
+    }
+    let table = |d: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.path().join(d).join("seeds.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                format!("{},{},{},{},{}", c[0], c[1], c[2], c[3], c[5])
+            })
+            .collect()
+    };
+    let t = table("one");
+    assert_eq!(t.len(), 4, "{t:?}");
+    assert_eq!(t, table("two"));
+    assert_eq!(t.iter().filter(|l| l.ends_with(",yes")).count(), 1);
+}
