@@ -225,10 +225,14 @@ fn stderr_text(rx: &Receiver<String>) -> String {
     out
 }
 
-#[test]
-fn killing_the_serving_process_ends_process_0_with_an_error() {
-    let dir = tempfile::tempdir().unwrap();
-    let (mut p0, mut p1, l0, _l1) = long_cluster(dir.path(), "slots", "cluster up");
+/// Starts the long sweep in `mode`, kills process 1 once process 0 has logged `wait_for`, and
+/// returns how process 0 ended, how long after the kill, and what it wrote on stderr.
+fn kill_the_serving_process(
+    dir: &Path,
+    mode: &str,
+    wait_for: &str,
+) -> (std::process::ExitStatus, Duration, String) {
+    let (mut p0, mut p1, l0, _l1) = long_cluster(dir, mode, wait_for);
     assert!(
         p0.try_wait().unwrap().is_none(),
         "the sweep is still running"
@@ -236,8 +240,14 @@ fn killing_the_serving_process_ends_process_0_with_an_error() {
     p1.kill().unwrap();
     p1.wait().unwrap();
     let (st, took) = exit_within(&mut p0, Duration::from_secs(10));
+    (st, took, stderr_text(&l0))
+}
+
+#[test]
+fn killing_the_serving_process_ends_process_0_with_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (st, took, err) = kill_the_serving_process(dir.path(), "slots", "cluster up");
     assert!(!st.success());
-    let err = stderr_text(&l0);
     assert!(
         err.contains("error: distributed dispatch"),
         "took {took:?}: {err}"
@@ -267,18 +277,14 @@ fn killing_process_0_ends_the_serving_process_with_an_error() {
 #[test]
 fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut p0, mut p1, l0, _l1) = long_cluster(dir.path(), "runs", "run finished");
-    assert!(
-        p0.try_wait().unwrap().is_none(),
-        "the sweep is still running"
-    );
-    p1.kill().unwrap();
-    p1.wait().unwrap();
-    let (st, took) = exit_within(&mut p0, Duration::from_secs(10));
-    let err = stderr_text(&l0);
+    let (st, took, err) = kill_the_serving_process(dir.path(), "runs", "run finished");
     assert!(!st.success());
     assert!(took <= Duration::from_secs(5), "took {took:?}: {err}");
     assert!(err.contains("error: distributed dispatch"), "{err}");
+    assert!(
+        err.contains("lost process 1"),
+        "the error names the process: {err}"
+    );
     let out = dir.path().join("out");
     assert!(!out.join("summary.csv").exists());
     let kept = std::fs::read_dir(out.join("partial"))

@@ -102,7 +102,15 @@ pub fn quiet_timely_panics() {
                     .or_else(|| info.payload().downcast_ref::<&str>().copied())
                     .unwrap_or("panic");
                 if msg.starts_with("timely communication error") {
-                    let _ = NETWORK_ERROR.set(msg.to_string());
+                    // timely names its network threads by the peer process they serve.
+                    let peer = name
+                        .strip_prefix("timely:recv-")
+                        .or_else(|| name.strip_prefix("timely:send-"))
+                        .and_then(|p| p.parse::<usize>().ok());
+                    let _ = NETWORK_ERROR.set(match peer {
+                        Some(p) => format!("lost process {p}: {msg}"),
+                        None => msg.to_string(),
+                    });
                 }
                 match info.location() {
                     Some(l) => eprintln!("{name}: {msg} ({}:{})", l.file(), l.line()),

@@ -1,17 +1,12 @@
 //! The task farm: every task's result arrives once, equal to running it locally, with one or
 //! two processes and any worker and job counts; a failing task fails the farm with its message.
 
+mod common;
+
+use common::free_port;
 use std::sync::Arc;
 use std::time::Duration;
 use urbanhuro_distributed::{farm_collect, farm_serve, ClusterConfig, Task};
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// A task whose result depends only on its payload, with some work and a payload-dependent
 /// duration, so results arrive out of order.

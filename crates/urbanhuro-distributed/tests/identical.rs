@@ -2,18 +2,13 @@
 //! objective bits, same counters, on random instances, for one process with several workers and
 //! for two processes connected over loopback (both inside this test process).
 
+mod common;
+
+use common::free_port;
 use std::sync::Arc;
 use std::time::Duration;
 use urbanhuro_distributed::{serve, Cluster, ClusterConfig};
 use urbanhuro_policy::ksubmr::{bench::bench_instance, solve, Instance, KsubmrConfig};
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// Configurations that exercise every branch of the map and reduce rounds.
 fn configs(seed: u64) -> Vec<KsubmrConfig> {
