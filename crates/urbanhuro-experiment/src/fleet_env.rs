@@ -1,0 +1,307 @@
+//! The robot fleet as a multi-agent environment (beyond the paper; what the Python package's
+//! `RobotFleetEnv` drives): one step is one simulated sub-step of robot moves (paper Sec. III-B.3,
+//! the lower layer's action `a^s`), observed through DSRQN's state vectors, rewarded with Eq. 2's
+//! terms per robot, with the configured model's dispatch layer running inside.
+//!
+//! The simulator calls its router; here the router is the caller. The run goes on a thread of
+//! its own whose router hands each sub-step's state to [`FleetEnv::step`]'s caller and waits for
+//! the actions, so the simulator, its validation and every event stay exactly as in a sweep:
+//! the same seed and the same actions give the same observations and the same records.
+//!
+//! Layout of a [`FleetStep`] for `n` robots (robot `i` is agent `couriers + i` of the run):
+//! `obs` is `n x N_FEATURES` `f32` (DSRQN's features, [`urbanhuro_dsrqn::features`]), `mask` is
+//! `n x 9` (moves N, NE, E, SE, S, SW, W, NW allowed, then stay, always allowed: the simulator
+//! replaces an unsafe stay by the shortest path), `active` says which robots await a move this
+//! sub-step (the others are serving, or the sub-step is not theirs; their actions are ignored),
+//! `reward` is each robot's Eq. 2 reward since its previous step (`r_reg + r_nbr` of its moves
+//! minus `r_pen` of the slots ended since).
+
+use crate::config::ExperimentConfig;
+use crate::runner::{RunError, RunSpec, SweepRunner};
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use urbanhuro_dsrqn::features::{Featurizer, N_FEATURES};
+use urbanhuro_policy::ModelKind;
+use urbanhuro_sim::{
+    run_to_end, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
+    Simulator,
+};
+
+/// Actions per robot: the 8 moves in [`Dir::ALL`] order, then stay.
+pub const N_ACTIONS: usize = 9;
+/// The stay action.
+pub const STAY: usize = 8;
+
+/// What the environment shows after a step (or a reset).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FleetStep {
+    /// Robots' state vectors, `robots x N_FEATURES`.
+    pub obs: Vec<f32>,
+    /// Allowed actions, `robots x N_ACTIONS`.
+    pub mask: Vec<bool>,
+    /// Robots awaiting a move in this sub-step.
+    pub active: Vec<bool>,
+    /// Eq. 2 reward per robot since its previous step.
+    pub reward: Vec<f32>,
+    /// The simulated minute.
+    pub minute: u32,
+    /// The run has ended (no more steps).
+    pub done: bool,
+}
+
+/// The environment could not start or the run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// Building the scenario or the model.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// Anything else (a model name, a step after the end, a dead run thread).
+    #[error("{0}")]
+    Other(String),
+}
+
+/// The router of the run thread: sends each sub-step out, takes the actions back.
+struct External {
+    out: Sender<FleetStep>,
+    actions: Receiver<Vec<i64>>,
+    featurizer: Featurizer,
+    couriers: usize,
+    robots: usize,
+    /// Rewards since each robot's last step; the run thread takes the last ones at the end.
+    reward: Arc<Mutex<Vec<f32>>>,
+    buf: Vec<f32>,
+}
+
+fn take(reward: &Mutex<Vec<f32>>) -> Vec<f32> {
+    let mut r = reward.lock().unwrap_or_else(|e| e.into_inner());
+    let n = r.len();
+    std::mem::replace(&mut *r, vec![0.0; n])
+}
+
+impl SensingValue for External {}
+
+impl External {
+    fn snapshot(&mut self, city: &City, movers: &[Mover], done: bool) -> FleetStep {
+        let n = self.robots;
+        let mut mask = vec![false; n * N_ACTIONS];
+        let mut active = vec![false; n];
+        for m in movers {
+            let i = m.agent as usize - self.couriers;
+            active[i] = true;
+            mask[i * N_ACTIONS..i * N_ACTIONS + 8].copy_from_slice(&m.mask);
+        }
+        for i in 0..n {
+            mask[i * N_ACTIONS + STAY] = true;
+        }
+        self.featurizer.prepare(city);
+        self.buf.clear();
+        for i in 0..n {
+            self.featurizer
+                .features(city, (self.couriers + i) as AgentIdx, &mut self.buf);
+        }
+        FleetStep {
+            obs: self.buf.clone(),
+            mask,
+            active,
+            reward: take(&self.reward),
+            minute: city.now,
+            done,
+        }
+    }
+}
+
+impl RoutingPolicy for External {
+    fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        let step = self.snapshot(city, movers, false);
+        if self.out.send(step).is_err() {
+            // The environment was dropped: finish the run standing still.
+            return vec![None; movers.len()];
+        }
+        let Ok(actions) = self.actions.recv() else {
+            return vec![None; movers.len()];
+        };
+        movers
+            .iter()
+            .map(|m| {
+                let a = actions
+                    .get(m.agent as usize - self.couriers)
+                    .copied()
+                    .unwrap_or(STAY as i64);
+                usize::try_from(a).ok().and_then(Dir::from_index)
+            })
+            .collect()
+    }
+
+    fn feedback(&mut self, _city: &City, moves: &[MoveFeedback]) {
+        let mut r = self.reward.lock().unwrap_or_else(|e| e.into_inner());
+        for fb in moves {
+            if let Some(i) = (fb.agent as usize).checked_sub(self.couriers) {
+                r[i] += (fb.r_reg + fb.r_nbr) as f32;
+            }
+        }
+    }
+
+    fn slot_end(&mut self, _city: &City, penalties: &[(AgentIdx, f64)]) {
+        let mut r = self.reward.lock().unwrap_or_else(|e| e.into_inner());
+        for &(a, p) in penalties {
+            if let Some(i) = (a as usize).checked_sub(self.couriers) {
+                r[i] -= p as f32;
+            }
+        }
+    }
+}
+
+/// One run of `cfg`'s scenario with `model`'s dispatch and the caller's robot moves.
+pub struct FleetEnv {
+    actions: Option<Sender<Vec<i64>>>,
+    steps: Receiver<FleetStep>,
+    run: Option<std::thread::JoinHandle<Result<RunOutcome, String>>>,
+    robots: usize,
+    done: bool,
+    outcome: Option<RunOutcome>,
+}
+
+impl FleetEnv {
+    /// Starts the run of `model` (a model name, its dispatch layer is used) with `rvs` robots on
+    /// seed `seed` of `cfg`'s scenario and returns the first sub-step.
+    pub fn start(
+        cfg: &ExperimentConfig,
+        model: &str,
+        rvs: usize,
+        seed: u64,
+    ) -> Result<(FleetEnv, FleetStep), EnvError> {
+        let kind = ModelKind::from_name(model).ok_or_else(|| {
+            EnvError::Other(format!(
+                "unknown model `{model}`; known: {}",
+                ModelKind::ALL
+                    .iter()
+                    .map(|m| m.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?;
+        let mut c = cfg.clone();
+        c.sweep.rvs = vec![rvs];
+        c.sweep.seeds = vec![seed];
+        let runner = SweepRunner::new(&c)?;
+        let (scenario, _) = runner.scenario(seed)?;
+        let run_cfg = runner.config().clone();
+        let spec = RunSpec {
+            id: 0,
+            model: kind,
+            rvs,
+            seed,
+        };
+        let mut sim = Simulator::new(&scenario, rvs, run_cfg.sim.clone(), run_cfg.reward.clone())
+            .map_err(|e| EnvError::Other(e.to_string()))?;
+        let mut model = urbanhuro_policy::build(kind, &run_cfg.policy, spec.seed)
+            .map_err(|e| EnvError::Other(e.to_string()))?;
+        let couriers = sim.city().n_couriers;
+        let robots = sim.city().agents.len() - couriers;
+        let (step_tx, step_rx) = channel();
+        let (act_tx, act_rx) = channel();
+        let reward = Arc::new(Mutex::new(vec![0.0; robots]));
+        model.routing = Box::new(External {
+            out: step_tx.clone(),
+            actions: act_rx,
+            featurizer: Featurizer::new(),
+            couriers,
+            robots,
+            reward: Arc::clone(&reward),
+            buf: Vec::with_capacity(robots * N_FEATURES),
+        });
+        let run = std::thread::Builder::new()
+            .name("urbanhuro-fleet-env".into())
+            .spawn(move || {
+                let outcome =
+                    run_to_end(&mut sim, &mut model, |_, _| {}).map_err(|e| e.to_string());
+                // The end, with the rewards of the moves and slots after the last sub-step.
+                let _ = step_tx.send(FleetStep {
+                    obs: vec![0.0; robots * N_FEATURES],
+                    mask: vec![false; robots * N_ACTIONS],
+                    active: vec![false; robots],
+                    reward: take(&reward),
+                    minute: sim.city().now,
+                    done: true,
+                });
+                outcome
+            })
+            .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
+        let mut env = FleetEnv {
+            actions: Some(act_tx),
+            steps: step_rx,
+            run: Some(run),
+            robots,
+            done: false,
+            outcome: None,
+        };
+        let first = env.next()?;
+        Ok((env, first))
+    }
+
+    /// Robots in the run.
+    pub fn robots(&self) -> usize {
+        self.robots
+    }
+
+    fn next(&mut self) -> Result<FleetStep, EnvError> {
+        let step = self
+            .steps
+            .recv()
+            .map_err(|_| EnvError::Other("the run thread ended without a result".into()))?;
+        if step.done {
+            self.done = true;
+            self.actions = None;
+            let outcome = self
+                .run
+                .take()
+                .expect("one end")
+                .join()
+                .map_err(|_| EnvError::Other("the run thread panicked".into()))?
+                .map_err(EnvError::Other)?;
+            self.outcome = Some(outcome);
+        }
+        Ok(step)
+    }
+
+    /// Applies one action per robot (an index into [`N_ACTIONS`]; robots not awaiting a move
+    /// are ignored, an action the mask forbids is rejected by the simulator and the robot
+    /// stays) and runs to the next sub-step.
+    pub fn step(&mut self, actions: &[i64]) -> Result<FleetStep, EnvError> {
+        if self.done {
+            return Err(EnvError::Other(
+                "the run has ended: reset the environment".into(),
+            ));
+        }
+        if actions.len() != self.robots {
+            return Err(EnvError::Other(format!(
+                "{} actions for {} robots",
+                actions.len(),
+                self.robots
+            )));
+        }
+        if let Some(a) = actions.iter().find(|&&a| a < 0 || a >= N_ACTIONS as i64) {
+            return Err(EnvError::Other(format!(
+                "action {a} is not in 0..{N_ACTIONS} (8 moves, then stay)"
+            )));
+        }
+        self.actions
+            .as_ref()
+            .expect("open while running")
+            .send(actions.to_vec())
+            .map_err(|_| EnvError::Other("the run thread ended".into()))?;
+        self.next()
+    }
+
+    /// The run's metrics and event hash, once it has ended.
+    pub fn outcome(&self) -> Option<&RunOutcome> {
+        self.outcome.as_ref()
+    }
+}
+
+impl Drop for FleetEnv {
+    fn drop(&mut self) {
+        // Closing the action channel lets the run finish standing still; it is not waited for.
+        self.actions = None;
+    }
+}
