@@ -20,7 +20,8 @@ use crate::config::ExperimentConfig;
 use crate::runner::{RunError, RunSpec, SweepRunner};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
-use urbanhuro_dsrqn::features::{Featurizer, N_FEATURES};
+use urbanhuro_dsrqn::features::Featurizer;
+pub use urbanhuro_dsrqn::features::N_FEATURES;
 use urbanhuro_policy::ModelKind;
 use urbanhuro_sim::{
     run_to_end, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
