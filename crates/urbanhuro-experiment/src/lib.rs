@@ -9,6 +9,7 @@
 //! writes files; it never draws on the terminal (progress goes through [`runner::RunObserver`]).
 
 pub mod config;
+pub mod dispatch_env;
 pub mod fleet_env;
 pub mod golden;
 pub mod load;

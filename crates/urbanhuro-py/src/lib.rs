@@ -2,7 +2,8 @@
 //!
 //! The extension module `urbanhuro._core` of the Python package `urbanhuro` (built by maturin
 //! from `crates/urbanhuro-py/pyproject.toml`). It is thin: the environments and the runner are
-//! the workspace's own ([`urbanhuro_experiment::fleet_env`], [`urbanhuro_experiment::runner`]),
+//! the workspace's own ([`urbanhuro_experiment::fleet_env`], [`urbanhuro_experiment::dispatch_env`],
+//! [`urbanhuro_experiment::runner`]),
 //! and the Python side (`python/urbanhuro/`) adds the PettingZoo and pandas faces. Arrays cross
 //! as `bytes` that numpy views without another copy (`np.frombuffer`). Every error becomes a
 //! Python `ValueError` with the message the CLI prints; the GIL is released while the simulator
@@ -12,6 +13,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::{Path, PathBuf};
+use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
 use urbanhuro_experiment::fleet_env::{FleetEnv, FleetStep, N_ACTIONS, N_FEATURES};
 use urbanhuro_experiment::{records, runner, ExperimentConfig};
 
@@ -142,6 +144,84 @@ impl FleetCore {
     }
 }
 
+/// One dispatch step as Python values: (pairs bytes, mask bytes, len, reward, overdue, minute,
+/// done).
+type DispatchTuple = (Py<PyBytes>, Py<PyBytes>, usize, f64, u64, u32, bool);
+
+fn dispatch_to_py(py: Python<'_>, s: &DispatchStep) -> DispatchTuple {
+    let pairs: Vec<u8> = s.pairs.iter().flat_map(|x| x.to_le_bytes()).collect();
+    let mask: Vec<u8> = s.mask.iter().map(|&b| b as u8).collect();
+    (
+        PyBytes::new(py, &pairs).unbind(),
+        PyBytes::new(py, &mask).unbind(),
+        s.len,
+        s.reward,
+        s.overdue,
+        s.minute,
+        s.done,
+    )
+}
+
+/// The dispatch layer of one run, stepped from Python (`urbanhuro.DispatchEnv` wraps it).
+#[pyclass(module = "urbanhuro._core")]
+struct DispatchCore {
+    cfg: ExperimentConfig,
+    model: String,
+    rvs: usize,
+    max_pairs: usize,
+    env: std::sync::Mutex<Option<DispatchEnv>>,
+}
+
+#[pymethods]
+impl DispatchCore {
+    #[new]
+    #[pyo3(signature = (experiment, model, rvs, max_pairs, set))]
+    fn new(
+        experiment: &str,
+        model: String,
+        rvs: usize,
+        max_pairs: usize,
+        set: Vec<String>,
+    ) -> PyResult<DispatchCore> {
+        Ok(DispatchCore {
+            cfg: load(experiment, set)?,
+            model,
+            rvs,
+            max_pairs,
+            env: std::sync::Mutex::new(None),
+        })
+    }
+
+    /// Starts the run of `seed` and returns its first slot with candidates.
+    fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<DispatchTuple> {
+        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = None;
+        let (cfg, model, rvs, p) = (&self.cfg, self.model.as_str(), self.rvs, self.max_pairs);
+        let (env, first) = py
+            .allow_threads(|| DispatchEnv::start(cfg, model, rvs, seed, p))
+            .map_err(err)?;
+        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(env);
+        Ok(dispatch_to_py(py, &first))
+    }
+
+    /// Assigns the picked rows (a list of row indices) and runs to the next slot.
+    fn step(&mut self, py: Python<'_>, picks: Vec<usize>) -> PyResult<DispatchTuple> {
+        let env = self
+            .env
+            .get_mut()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_mut()
+            .ok_or_else(|| err("call reset() before step()"))?;
+        let s = py.allow_threads(|| env.step(&picks)).map_err(err)?;
+        Ok(dispatch_to_py(py, &s))
+    }
+
+    /// Features per pair.
+    #[getter]
+    fn pair_features(&self) -> usize {
+        PAIR_FEATURES
+    }
+}
+
 /// Runs a sweep as `urbanhuro run` does; writes its records into `out` (when given) and
 /// returns `summary.csv` as text.
 #[pyfunction]
@@ -221,6 +301,7 @@ fn drive_random(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<FleetCore>()?;
+    m.add_class::<DispatchCore>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(report, m)?)?;
     m.add_function(wrap_pyfunction!(drive_random, m)?)?;

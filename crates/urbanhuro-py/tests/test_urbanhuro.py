@@ -13,6 +13,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import urbanhuro
@@ -106,3 +107,30 @@ def test_run_gives_the_cli_summary(tmp_path):
         assert without_wall(list(csv.DictReader(f))) == without_wall(cli)
     files = urbanhuro.report(str(tmp_path / "py"))
     assert any(f.endswith("table1.md") for f in files)
+
+
+def dispatch(**kw):
+    return urbanhuro.DispatchEnv(TINY, rvs=20, seed=1, max_pairs=64, set={"sim.duration_min": 30}, **kw)
+
+
+def test_gymnasium_check_env_on_dispatch():
+    check_env(dispatch(), skip_render_check=True)
+
+
+def test_dispatch_is_deterministic_and_picking_pays():
+    def total(pick):
+        env = dispatch()
+        obs, info = env.reset(seed=2)
+        first = obs["pairs"].copy()
+        done, revenue = False, 0.0
+        while not done:
+            obs, r, done, _, info = env.step(pick(obs))
+            revenue += r
+        return first, revenue
+
+    greedy = lambda obs: obs["mask"].copy()
+    a, ra = total(greedy)
+    b, rb = total(greedy)
+    assert np.array_equal(a, b) and ra == rb
+    _, none = total(lambda obs: np.zeros_like(obs["mask"]))
+    assert ra > none

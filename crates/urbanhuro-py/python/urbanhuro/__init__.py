@@ -4,6 +4,9 @@
   one agent per robot, one step per sub-step of robot moves, the configured model's dispatch
   layer running inside (see ``crates/urbanhuro-experiment/src/fleet_env.rs``). Its
   :meth:`RobotFleetEnv.step_arrays` steps the whole fleet with one numpy array.
+* :class:`DispatchEnv`: the dispatch layer as a Gymnasium ``Env``: one step per slot, the
+  slot's KSubMR candidate (order, agent) pairs in, the picked pairs out (see
+  ``crates/urbanhuro-experiment/src/dispatch_env.rs``).
 * :func:`run` and :func:`report`: ``urbanhuro run`` and ``urbanhuro report`` of the CLI.
 
 Errors are ``ValueError`` with the CLI's message (an unknown key names the key).
@@ -18,12 +21,13 @@ import os
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
+import gymnasium
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import _core
 
-__all__ = ["RobotFleetEnv", "run", "report", "N_FEATURES", "N_ACTIONS", "STAY"]
+__all__ = ["RobotFleetEnv", "DispatchEnv", "run", "report", "N_FEATURES", "N_ACTIONS", "STAY"]
 
 #: Length of a robot's state vector (DSRQN's features).
 N_FEATURES: int = _core.N_FEATURES
@@ -160,6 +164,71 @@ class RobotFleetEnv(ParallelEnv):
     def metrics(self) -> Optional[Dict[str, Any]]:
         """The ended run's headline metrics (None while it runs)."""
         return self._core.metrics()
+
+
+class DispatchEnv(gymnasium.Env):
+    """The dispatch layer of one run as a Gymnasium environment; robots follow ``model``'s
+    router (its sensing values are the pairs' ``v_s``).
+
+    Observation: ``{"pairs": float32[max_pairs, 5], "mask": int8[max_pairs]}``, one row per
+    candidate (order, agent) pair of the slot, best first by Eq. 5's ``r_d + lambda * v_s``:
+    ``[r_d, v_s, is_robot, agent's spare capacity, minutes to the order's deadline]``; rows
+    past the candidates are zero with mask 0. Action: ``MultiBinary(max_pairs)``, 1 = assign
+    that pair; rows with mask 0 are ignored; the simulator rejects a second pick of one order
+    or one over an agent's capacity. Reward: Eq. 1 rewards of the orders delivered since the
+    previous step. ``info``: ``minute``, ``overdue`` (orders whose deadline passed since),
+    ``candidates``. The episode terminates when the simulated window ends.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        experiment: str = "experiments/quick.toml",
+        rvs: int = 1000,
+        seed: int = 1,
+        model: str = "urbanhuro",
+        max_pairs: int = 512,
+        set: Optional[Mapping[str, Any]] = None,
+    ):
+        super().__init__()
+        self._core = _core.DispatchCore(os.fspath(experiment), model, int(rvs), int(max_pairs),
+                                        _overrides(set))
+        self._seed = int(seed)
+        self.max_pairs = int(max_pairs)
+        f = self._core.pair_features
+        self.observation_space = spaces.Dict(
+            {
+                "pairs": spaces.Box(-np.inf, np.inf, (self.max_pairs, f), np.float32),
+                "mask": spaces.MultiBinary(self.max_pairs),
+            }
+        )
+        self.action_space = spaces.MultiBinary(self.max_pairs)
+        self._len = 0
+
+    def _out(self, raw):
+        pairs_b, mask_b, n, reward, overdue, minute, done = raw
+        f = self._core.pair_features
+        obs = {
+            "pairs": np.frombuffer(pairs_b, dtype="<f4").reshape(self.max_pairs, f),
+            "mask": np.frombuffer(mask_b, dtype=np.int8),
+        }
+        self._len = n
+        info = {"minute": minute, "overdue": overdue, "candidates": n}
+        return obs, float(reward), bool(done), info
+
+    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._seed = int(seed)
+        obs, _, _, info = self._out(self._core.reset(self._seed))
+        return obs, info
+
+    def step(self, action):
+        a = np.asarray(action).reshape(-1)[: self._len]
+        picks = [int(i) for i in np.flatnonzero(a)]
+        obs, reward, done, info = self._out(self._core.step(picks))
+        return obs, reward, done, False, info
 
 
 def run(
