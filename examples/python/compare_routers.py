@@ -1,0 +1,60 @@
+"""A user's Python robot router against DSRQN and TSMTC on one day, all under KSubMR dispatch.
+
+The Python router here sends each robot to the allowed neighbour its features rate least
+recently sensed (features 19-20 of DSRQN's state are the offset of the robot's last sensed cell;
+this router simply avoids stepping back towards it) and otherwise moves at random. Replace
+`python_router` with your own.
+
+    pip install ./crates/urbanhuro-py
+    python examples/python/compare_routers.py [--experiment experiments/tiny.toml] [--rvs 20]
+"""
+
+import argparse
+
+import numpy as np
+
+import urbanhuro
+
+# Dir order of the actions: N, NE, E, SE, S, SW, W, NW, stay.
+DELTAS = np.array([(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], float)
+
+
+def python_router(obs, mask, rng):
+    """One action per robot: away from the last sensed cell, among the allowed moves."""
+    back = obs[:, 19:21]  # offset of the last sensed cell
+    score = -(DELTAS @ back.T).T + 0.1 * rng.random((len(obs), 8))  # away from it, ties random
+    score = np.where(mask[:, :8] == 1, score, -np.inf)
+    actions = score.argmax(axis=1)
+    actions[~np.isfinite(score.max(axis=1))] = urbanhuro.STAY
+    return actions
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--experiment", default="experiments/tiny.toml")
+    p.add_argument("--rvs", type=int, default=20)
+    p.add_argument("--seed", type=int, default=101)
+    a = p.parse_args()
+
+    env = urbanhuro.RobotFleetEnv(a.experiment, rvs=a.rvs, seed=a.seed, model="urbanhuro")
+    obs, mask, active = env.reset_arrays()
+    rng = np.random.default_rng(0)
+    done = False
+    while not done:
+        obs, mask, reward, done = env.step_arrays(python_router(obs, mask, rng))
+    mine = env.metrics()
+
+    rows = urbanhuro.run(
+        a.experiment,
+        set={"sweep.models": ["urbanhuro", "ksubmr-tsmtc"], "sweep.rvs": [a.rvs], "sweep.seeds": [a.seed]},
+        jobs=1,
+    )
+    print(f"{'router':>14} {'robot coverage':>15} {'coverage':>9} {'overdue/h':>9}")
+    print(f"{'python':>14} {mine['rv_coverage_cells']:>15} {mine['coverage_cells']:>9} {mine['overdue_per_hour']:>9.2f}")
+    for r in rows:
+        name = {"urbanhuro": "DSRQN", "ksubmr-tsmtc": "TSMTC"}[r["model"]]
+        print(f"{name:>14} {r['rv_coverage_cells']:>15} {r['coverage_cells']:>9} {float(r['overdue_per_hour']):>9.2f}")
+
+
+if __name__ == "__main__":
+    main()
