@@ -18,13 +18,12 @@
 //! orders whose deadline passed in that time.
 
 use crate::config::ExperimentConfig;
-use crate::runner::SweepRunner;
+use crate::fleet_env::{prepare, Driven, EnvError};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use urbanhuro_policy::ksubmr::candidates::build_instance;
-use urbanhuro_policy::ModelKind;
 use urbanhuro_sim::{
-    run_to_end, AgentIdx, AgentKind, Assignment, City, DispatchPolicy, Event, OrderIdx, RunOutcome,
+    AgentIdx, AgentKind, Assignment, City, DispatchPolicy, Event, OrderIdx, RunOutcome,
     SensingValue, Simulator,
 };
 
@@ -134,14 +133,16 @@ impl DispatchPolicy for External {
     }
 }
 
+impl crate::fleet_env::Last for DispatchStep {
+    fn is_last(&self) -> bool {
+        self.done
+    }
+}
+
 /// One run of `cfg`'s scenario with the caller's dispatch and `model`'s robot router.
 pub struct DispatchEnv {
-    picks: Option<Sender<Vec<usize>>>,
-    steps: Receiver<DispatchStep>,
-    run: Option<std::thread::JoinHandle<Result<RunOutcome, String>>>,
+    run: Driven<DispatchStep, Vec<usize>>,
     last_len: usize,
-    done: bool,
-    outcome: Option<RunOutcome>,
 }
 
 impl DispatchEnv {
@@ -153,120 +154,74 @@ impl DispatchEnv {
         rvs: usize,
         seed: u64,
         max_pairs: usize,
-    ) -> Result<(DispatchEnv, DispatchStep), crate::fleet_env::EnvError> {
-        use crate::fleet_env::EnvError;
+    ) -> Result<(DispatchEnv, DispatchStep), EnvError> {
         if max_pairs == 0 {
             return Err(EnvError::Other("max_pairs must be at least 1".into()));
         }
-        let kind = ModelKind::from_name(model)
-            .ok_or_else(|| EnvError::Other(format!("unknown model `{model}`")))?;
-        let mut c = cfg.clone();
-        c.sweep.rvs = vec![rvs];
-        c.sweep.seeds = vec![seed];
-        let runner = SweepRunner::new(&c).map_err(EnvError::Run)?;
-        let (scenario, _) = runner.scenario(seed).map_err(EnvError::Run)?;
-        let run_cfg = runner.config().clone();
-        let mut sim = Simulator::new(&scenario, rvs, run_cfg.sim.clone(), run_cfg.reward.clone())
-            .map_err(|e| EnvError::Other(e.to_string()))?;
-        let mut model = urbanhuro_policy::build(kind, &run_cfg.policy, seed)
-            .map_err(|e| EnvError::Other(e.to_string()))?;
+        let (sim, mut model) = prepare(cfg, model, rvs, seed)?;
         let (step_tx, step_rx) = channel();
         let (pick_tx, pick_rx) = channel();
         let accrued = Arc::new(Mutex::new(Accrued::default()));
         model.dispatch = Box::new(External {
             out: step_tx.clone(),
             picks: pick_rx,
-            policy: run_cfg.policy.ksubmr.clone(),
+            policy: cfg.policy.ksubmr.clone(),
             max_pairs,
             accrued: Arc::clone(&accrued),
         });
-        let run = std::thread::Builder::new()
-            .name("urbanhuro-dispatch-env".into())
-            .spawn(move || {
-                let outcome = run_to_end(&mut sim, &mut model, |sim, _| {
-                    let mut a = accrued.lock().unwrap_or_else(|e| e.into_inner());
-                    for e in sim.events() {
-                        match e {
-                            Event::OrderDelivered { reward, .. } => a.reward += reward,
-                            Event::OrderOverdue { .. } => a.overdue += 1,
-                            _ => {}
-                        }
-                    }
-                })
-                .map_err(|e| e.to_string());
-                let acc = take(&accrued);
-                let _ = step_tx.send(DispatchStep {
-                    pairs: vec![0.0; max_pairs * PAIR_FEATURES],
-                    mask: vec![false; max_pairs],
-                    len: 0,
-                    ids: Vec::new(),
-                    reward: acc.reward,
-                    overdue: acc.overdue,
-                    minute: sim.city().now,
-                    done: true,
-                });
-                outcome
-            })
-            .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
-        let mut env = DispatchEnv {
-            picks: Some(pick_tx),
-            steps: step_rx,
-            run: Some(run),
-            last_len: 0,
-            done: false,
-            outcome: None,
+        let acc = Arc::clone(&accrued);
+        let on_slot = move |sim: &Simulator| {
+            let mut a = acc.lock().unwrap_or_else(|e| e.into_inner());
+            for e in sim.events() {
+                match e {
+                    Event::OrderDelivered { reward, .. } => a.reward += reward,
+                    Event::OrderOverdue { .. } => a.overdue += 1,
+                    _ => {}
+                }
+            }
         };
-        let first = env.next()?;
-        Ok((env, first))
-    }
-
-    fn next(&mut self) -> Result<DispatchStep, crate::fleet_env::EnvError> {
-        use crate::fleet_env::EnvError;
-        let step = self
-            .steps
-            .recv()
-            .map_err(|_| EnvError::Other("the run thread ended without a result".into()))?;
-        self.last_len = step.len;
-        if step.done {
-            self.done = true;
-            self.picks = None;
-            let outcome = self
-                .run
-                .take()
-                .expect("one end")
-                .join()
-                .map_err(|_| EnvError::Other("the run thread panicked".into()))?
-                .map_err(EnvError::Other)?;
-            self.outcome = Some(outcome);
-        }
-        Ok(step)
+        let last = move |sim: &Simulator| {
+            let acc = take(&accrued);
+            DispatchStep {
+                pairs: vec![0.0; max_pairs * PAIR_FEATURES],
+                mask: vec![false; max_pairs],
+                len: 0,
+                ids: Vec::new(),
+                reward: acc.reward,
+                overdue: acc.overdue,
+                minute: sim.city().now,
+                done: true,
+            }
+        };
+        let (run, first) = Driven::spawn(
+            "urbanhuro-dispatch-env",
+            sim,
+            model,
+            (step_tx, step_rx),
+            pick_tx,
+            on_slot,
+            last,
+        )?;
+        let last_len = first.len;
+        Ok((DispatchEnv { run, last_len }, first))
     }
 
     /// Assigns the picked pairs (row indices of the last step, in the order given) and runs to
     /// the next slot with candidates.
-    pub fn step(&mut self, picks: &[usize]) -> Result<DispatchStep, crate::fleet_env::EnvError> {
-        use crate::fleet_env::EnvError;
-        if self.done {
-            return Err(EnvError::Other(
-                "the run has ended: reset the environment".into(),
-            ));
-        }
+    pub fn step(&mut self, picks: &[usize]) -> Result<DispatchStep, EnvError> {
         if let Some(p) = picks.iter().find(|&&p| p >= self.last_len) {
             return Err(EnvError::Other(format!(
                 "pair {p} is not one of this slot's {} candidates",
                 self.last_len
             )));
         }
-        self.picks
-            .as_ref()
-            .expect("open while running")
-            .send(picks.to_vec())
-            .map_err(|_| EnvError::Other("the run thread ended".into()))?;
-        self.next()
+        let s = self.run.answer(picks.to_vec())?;
+        self.last_len = s.len;
+        Ok(s)
     }
 
     /// The ended run's metrics and event hash.
     pub fn outcome(&self) -> Option<&RunOutcome> {
-        self.outcome.as_ref()
+        self.run.outcome()
     }
 }

@@ -17,7 +17,7 @@
 //! minus `r_pen` of the slots ended since).
 
 use crate::config::ExperimentConfig;
-use crate::runner::{RunError, RunSpec, SweepRunner};
+use crate::runner::{RunError, SweepRunner};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use urbanhuro_dsrqn::features::Featurizer;
@@ -152,14 +152,143 @@ impl RoutingPolicy for External {
     }
 }
 
-/// One run of `cfg`'s scenario with `model`'s dispatch and the caller's robot moves.
-pub struct FleetEnv {
-    actions: Option<Sender<Vec<i64>>>,
-    steps: Receiver<FleetStep>,
+/// A run driven by its caller, shared by this environment and [`crate::dispatch_env`]: the
+/// simulator and model of one seed, run to its end on a thread of its own; its policy sends each
+/// step of type `S` out and waits for the caller's answer of type `A`.
+pub(crate) struct Driven<S, A> {
+    answers: Option<Sender<A>>,
+    steps: Receiver<S>,
     run: Option<std::thread::JoinHandle<Result<RunOutcome, String>>>,
-    robots: usize,
     done: bool,
     outcome: Option<RunOutcome>,
+}
+
+/// The simulator and the model of `model` for one run of seed `seed` with `rvs` robots (the
+/// configuration a sweep of that run would use).
+pub(crate) fn prepare(
+    cfg: &ExperimentConfig,
+    model: &str,
+    rvs: usize,
+    seed: u64,
+) -> Result<(Simulator, urbanhuro_sim::Model), EnvError> {
+    let kind = ModelKind::from_name(model).ok_or_else(|| {
+        EnvError::Other(format!(
+            "unknown model `{model}`; known: {}",
+            ModelKind::ALL
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    })?;
+    let mut c = cfg.clone();
+    c.sweep.rvs = vec![rvs];
+    c.sweep.seeds = vec![seed];
+    let runner = SweepRunner::new(&c)?;
+    let (scenario, _) = runner.scenario(seed)?;
+    let run_cfg = runner.config();
+    let sim = Simulator::new(&scenario, rvs, run_cfg.sim.clone(), run_cfg.reward.clone())
+        .map_err(|e| EnvError::Other(e.to_string()))?;
+    let model = urbanhuro_policy::build(kind, &run_cfg.policy, seed)
+        .map_err(|e| EnvError::Other(e.to_string()))?;
+    Ok((sim, model))
+}
+
+/// Whether a step is the last one.
+pub(crate) trait Last {
+    fn is_last(&self) -> bool;
+}
+
+impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
+    /// Runs `sim` with `model` on a new thread (`on_slot` after each slot, `last` makes the
+    /// final step) and waits for the first step. The model's policy holds the other ends of
+    /// `steps` and `answers`.
+    pub(crate) fn spawn(
+        name: &str,
+        mut sim: Simulator,
+        mut model: urbanhuro_sim::Model,
+        steps: (Sender<S>, Receiver<S>),
+        answers: Sender<A>,
+        mut on_slot: impl FnMut(&Simulator) + Send + 'static,
+        last: impl FnOnce(&Simulator) -> S + Send + 'static,
+    ) -> Result<(Driven<S, A>, S), EnvError> {
+        let (tx, rx) = steps;
+        let run = std::thread::Builder::new()
+            .name(name.into())
+            .spawn(move || {
+                let outcome = run_to_end(&mut sim, &mut model, |sim, _| on_slot(sim))
+                    .map_err(|e| e.to_string());
+                let _ = tx.send(last(&sim));
+                outcome
+            })
+            .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
+        let mut d = Driven {
+            answers: Some(answers),
+            steps: rx,
+            run: Some(run),
+            done: false,
+            outcome: None,
+        };
+        let first = d.next()?;
+        Ok((d, first))
+    }
+
+    fn next(&mut self) -> Result<S, EnvError> {
+        let step = self
+            .steps
+            .recv()
+            .map_err(|_| EnvError::Other("the run thread ended without a result".into()))?;
+        if step.is_last() {
+            self.done = true;
+            self.answers = None;
+            let outcome = self
+                .run
+                .take()
+                .expect("one end")
+                .join()
+                .map_err(|_| EnvError::Other("the run thread panicked".into()))?
+                .map_err(EnvError::Other)?;
+            self.outcome = Some(outcome);
+        }
+        Ok(step)
+    }
+
+    /// Sends the caller's answer and waits for the next step.
+    pub(crate) fn answer(&mut self, a: A) -> Result<S, EnvError> {
+        if self.done {
+            return Err(EnvError::Other(
+                "the run has ended: reset the environment".into(),
+            ));
+        }
+        self.answers
+            .as_ref()
+            .expect("open while running")
+            .send(a)
+            .map_err(|_| EnvError::Other("the run thread ended".into()))?;
+        self.next()
+    }
+
+    /// Whether the run has ended.
+    pub(crate) fn done(&self) -> bool {
+        self.done
+    }
+
+    /// The ended run's metrics and event hash.
+    pub(crate) fn outcome(&self) -> Option<&RunOutcome> {
+        self.outcome.as_ref()
+    }
+}
+
+impl Last for FleetStep {
+    fn is_last(&self) -> bool {
+        self.done
+    }
+}
+
+/// One run of `cfg`'s scenario with `model`'s dispatch and the caller's robot moves.
+pub struct FleetEnv {
+    run: Driven<FleetStep, Vec<i64>>,
+    robots: usize,
 }
 
 impl FleetEnv {
@@ -171,32 +300,7 @@ impl FleetEnv {
         rvs: usize,
         seed: u64,
     ) -> Result<(FleetEnv, FleetStep), EnvError> {
-        let kind = ModelKind::from_name(model).ok_or_else(|| {
-            EnvError::Other(format!(
-                "unknown model `{model}`; known: {}",
-                ModelKind::ALL
-                    .iter()
-                    .map(|m| m.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?;
-        let mut c = cfg.clone();
-        c.sweep.rvs = vec![rvs];
-        c.sweep.seeds = vec![seed];
-        let runner = SweepRunner::new(&c)?;
-        let (scenario, _) = runner.scenario(seed)?;
-        let run_cfg = runner.config().clone();
-        let spec = RunSpec {
-            id: 0,
-            model: kind,
-            rvs,
-            seed,
-        };
-        let mut sim = Simulator::new(&scenario, rvs, run_cfg.sim.clone(), run_cfg.reward.clone())
-            .map_err(|e| EnvError::Other(e.to_string()))?;
-        let mut model = urbanhuro_policy::build(kind, &run_cfg.policy, spec.seed)
-            .map_err(|e| EnvError::Other(e.to_string()))?;
+        let (sim, mut model) = prepare(cfg, model, rvs, seed)?;
         let couriers = sim.city().n_couriers;
         let robots = sim.city().agents.len() - couriers;
         let (step_tx, step_rx) = channel();
@@ -211,33 +315,25 @@ impl FleetEnv {
             reward: Arc::clone(&reward),
             buf: Vec::with_capacity(robots * N_FEATURES),
         });
-        let run = std::thread::Builder::new()
-            .name("urbanhuro-fleet-env".into())
-            .spawn(move || {
-                let outcome =
-                    run_to_end(&mut sim, &mut model, |_, _| {}).map_err(|e| e.to_string());
-                // The end, with the rewards of the moves and slots after the last sub-step.
-                let _ = step_tx.send(FleetStep {
-                    obs: vec![0.0; robots * N_FEATURES],
-                    mask: vec![false; robots * N_ACTIONS],
-                    active: vec![false; robots],
-                    reward: take(&reward),
-                    minute: sim.city().now,
-                    done: true,
-                });
-                outcome
-            })
-            .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
-        let mut env = FleetEnv {
-            actions: Some(act_tx),
-            steps: step_rx,
-            run: Some(run),
-            robots,
-            done: false,
-            outcome: None,
+        // The end, with the rewards of the moves and slots after the last sub-step.
+        let last = move |sim: &Simulator| FleetStep {
+            obs: vec![0.0; robots * N_FEATURES],
+            mask: vec![false; robots * N_ACTIONS],
+            active: vec![false; robots],
+            reward: take(&reward),
+            minute: sim.city().now,
+            done: true,
         };
-        let first = env.next()?;
-        Ok((env, first))
+        let (run, first) = Driven::spawn(
+            "urbanhuro-fleet-env",
+            sim,
+            model,
+            (step_tx, step_rx),
+            act_tx,
+            |_| {},
+            last,
+        )?;
+        Ok((FleetEnv { run, robots }, first))
     }
 
     /// Robots in the run.
@@ -245,36 +341,11 @@ impl FleetEnv {
         self.robots
     }
 
-    fn next(&mut self) -> Result<FleetStep, EnvError> {
-        let step = self
-            .steps
-            .recv()
-            .map_err(|_| EnvError::Other("the run thread ended without a result".into()))?;
-        if step.done {
-            self.done = true;
-            self.actions = None;
-            let outcome = self
-                .run
-                .take()
-                .expect("one end")
-                .join()
-                .map_err(|_| EnvError::Other("the run thread panicked".into()))?
-                .map_err(EnvError::Other)?;
-            self.outcome = Some(outcome);
-        }
-        Ok(step)
-    }
-
     /// Applies one action per robot (an index into [`N_ACTIONS`]; robots not awaiting a move
     /// are ignored, an action the mask forbids is rejected by the simulator and the robot
     /// stays) and runs to the next sub-step.
     pub fn step(&mut self, actions: &[i64]) -> Result<FleetStep, EnvError> {
-        if self.done {
-            return Err(EnvError::Other(
-                "the run has ended: reset the environment".into(),
-            ));
-        }
-        if actions.len() != self.robots {
+        if !self.run.done() && actions.len() != self.robots {
             return Err(EnvError::Other(format!(
                 "{} actions for {} robots",
                 actions.len(),
@@ -286,23 +357,19 @@ impl FleetEnv {
                 "action {a} is not in 0..{N_ACTIONS} (8 moves, then stay)"
             )));
         }
-        self.actions
-            .as_ref()
-            .expect("open while running")
-            .send(actions.to_vec())
-            .map_err(|_| EnvError::Other("the run thread ended".into()))?;
-        self.next()
+        self.run.answer(actions.to_vec())
     }
 
     /// The run's metrics and event hash, once it has ended.
     pub fn outcome(&self) -> Option<&RunOutcome> {
-        self.outcome.as_ref()
+        self.run.outcome()
     }
 }
 
-impl Drop for FleetEnv {
+impl<S, A> Drop for Driven<S, A> {
     fn drop(&mut self) {
-        // Closing the action channel lets the run finish standing still; it is not waited for.
-        self.actions = None;
+        // Closing the answer channel lets the run finish on its own (the policies then stand
+        // still or dispatch nothing); it is not waited for.
+        self.answers = None;
     }
 }

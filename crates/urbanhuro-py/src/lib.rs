@@ -21,6 +21,19 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
+/// The run an environment class holds (a Mutex so the class may be shared with other Python
+/// threads; `&mut self` methods reach it without locking).
+fn held<T>(m: &mut std::sync::Mutex<Option<T>>) -> &mut Option<T> {
+    m.get_mut().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The running environment, or the error of a step before reset.
+fn running<T>(m: &mut std::sync::Mutex<Option<T>>) -> PyResult<&mut T> {
+    held(m)
+        .as_mut()
+        .ok_or_else(|| err("call reset() before step()"))
+}
+
 /// Reads an experiment file with `key=value` overrides, as `urbanhuro run FILE --set ...`.
 fn load(experiment: &str, set: Vec<String>) -> PyResult<ExperimentConfig> {
     ExperimentConfig::load(Path::new(experiment), &set).map_err(err)
@@ -76,24 +89,19 @@ impl FleetCore {
 
     /// Starts the run of `seed` (a fresh run every time) and returns its first step.
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<StepTuple> {
-        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = None;
+        *held(&mut self.env) = None;
         let (cfg, model, rvs) = (&self.cfg, self.model.as_str(), self.rvs);
         let (env, first) = py
             .allow_threads(|| FleetEnv::start(cfg, model, rvs, seed))
             .map_err(err)?;
         self.robots = env.robots();
-        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(env);
+        *held(&mut self.env) = Some(env);
         Ok(to_py(py, &first))
     }
 
     /// Applies one action per robot (int64 little-endian bytes) and returns the next step.
     fn step(&mut self, py: Python<'_>, actions: &[u8]) -> PyResult<StepTuple> {
-        let env = self
-            .env
-            .get_mut()
-            .unwrap_or_else(|e| e.into_inner())
-            .as_mut()
-            .ok_or_else(|| err("call reset() before step()"))?;
+        let env = running(&mut self.env)?;
         if !actions.len().is_multiple_of(8) {
             return Err(err("actions must be int64 values"));
         }
@@ -194,23 +202,18 @@ impl DispatchCore {
 
     /// Starts the run of `seed` and returns its first slot with candidates.
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<DispatchTuple> {
-        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = None;
+        *held(&mut self.env) = None;
         let (cfg, model, rvs, p) = (&self.cfg, self.model.as_str(), self.rvs, self.max_pairs);
         let (env, first) = py
             .allow_threads(|| DispatchEnv::start(cfg, model, rvs, seed, p))
             .map_err(err)?;
-        *self.env.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(env);
+        *held(&mut self.env) = Some(env);
         Ok(dispatch_to_py(py, &first))
     }
 
     /// Assigns the picked rows (a list of row indices) and runs to the next slot.
     fn step(&mut self, py: Python<'_>, picks: Vec<usize>) -> PyResult<DispatchTuple> {
-        let env = self
-            .env
-            .get_mut()
-            .unwrap_or_else(|e| e.into_inner())
-            .as_mut()
-            .ok_or_else(|| err("call reset() before step()"))?;
+        let env = running(&mut self.env)?;
         let s = py.allow_threads(|| env.step(&picks)).map_err(err)?;
         Ok(dispatch_to_py(py, &s))
     }
