@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::free_port;
+use common::two_processes;
 use std::sync::Arc;
 use std::time::Duration;
 use urbanhuro_distributed::{farm_collect, farm_serve, ClusterConfig, Task};
@@ -50,20 +50,9 @@ fn one_process_gives_every_result_in_order() {
 #[test]
 fn two_processes_on_loopback_give_every_result() {
     let ts = tasks(30);
-    let addresses = vec![
-        format!("127.0.0.1:{}", free_port()),
-        format!("127.0.0.1:{}", free_port()),
-    ];
-    let cfg = |process| ClusterConfig {
-        workers: 2,
-        processes: 2,
-        process,
-        addresses: addresses.clone(),
-        timeout: Duration::from_secs(20),
-    };
-    let c1 = cfg(1);
+    let [c0, c1] = two_processes();
     let server = std::thread::spawn(move || farm_serve(&c1, 2, task()));
-    let got = farm_collect(&cfg(0), 1, ts.clone(), task()).unwrap();
+    let got = farm_collect(&c0, 1, ts.clone(), task()).unwrap();
     server.join().unwrap().unwrap();
     assert_eq!(got, local(&ts));
 }

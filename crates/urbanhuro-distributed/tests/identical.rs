@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::free_port;
+use common::{free_port, two_processes};
 use std::sync::Arc;
 use std::time::Duration;
 use urbanhuro_distributed::{serve, Cluster, ClusterConfig};
@@ -78,22 +78,9 @@ fn one_process_three_workers_matches_solve() {
 
 #[test]
 fn two_processes_on_loopback_match_solve() {
-    let addresses = vec![
-        format!("127.0.0.1:{}", free_port()),
-        format!("127.0.0.1:{}", free_port()),
-    ];
-    let cfg = |process| ClusterConfig {
-        workers: 2,
-        processes: 2,
-        process,
-        addresses: addresses.clone(),
-        timeout: Duration::from_secs(20),
-    };
-    let server = {
-        let c = cfg(1);
-        std::thread::spawn(move || serve(&c))
-    };
-    let cluster = Cluster::start(&cfg(0)).unwrap();
+    let [c0, c1] = two_processes();
+    let server = std::thread::spawn(move || serve(&c1));
+    let cluster = Cluster::start(&c0).unwrap();
     assert_eq!(cluster.peers(), 4);
     check_all(&cluster, 1..9);
     // Idle longer than a heartbeat: the server must not give up.
