@@ -24,7 +24,7 @@ use urbanhuro_dsrqn::features::Featurizer;
 pub use urbanhuro_dsrqn::features::N_FEATURES;
 use urbanhuro_policy::ModelKind;
 use urbanhuro_sim::{
-    run_to_end, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
+    run_until, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
     Simulator,
 };
 
@@ -156,6 +156,8 @@ impl RoutingPolicy for External {
 /// simulator and model of one seed, run to its end on a thread of its own; its policy sends each
 /// step of type `S` out and waits for the caller's answer of type `A`.
 pub(crate) struct Driven<S, A> {
+    /// Set when the environment is dropped: the run thread stops before its next slot.
+    abandoned: Arc<std::sync::atomic::AtomicBool>,
     answers: Option<Sender<A>>,
     steps: Receiver<S>,
     run: Option<std::thread::JoinHandle<Result<RunOutcome, String>>>,
@@ -213,16 +215,25 @@ impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
         last: impl FnOnce(&Simulator) -> S + Send + 'static,
     ) -> Result<(Driven<S, A>, S), EnvError> {
         let (tx, rx) = steps;
+        let abandoned = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop = Arc::clone(&abandoned);
         let run = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
-                let outcome = run_to_end(&mut sim, &mut model, |sim, _| on_slot(sim))
-                    .map_err(|e| e.to_string());
+                let outcome = run_until(
+                    &mut sim,
+                    &mut model,
+                    |sim, _| on_slot(sim),
+                    || stop.load(std::sync::atomic::Ordering::Relaxed),
+                )
+                .map_err(|e| e.to_string())?
+                .ok_or_else(|| "abandoned".to_string());
                 let _ = tx.send(last(&sim));
                 outcome
             })
             .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
         let mut d = Driven {
+            abandoned,
             answers: Some(answers),
             steps: rx,
             run: Some(run),
@@ -368,8 +379,11 @@ impl FleetEnv {
 
 impl<S, A> Drop for Driven<S, A> {
     fn drop(&mut self) {
-        // Closing the answer channel lets the run finish on its own (the policies then stand
-        // still or dispatch nothing); it is not waited for.
+        // The run thread stops before its next slot (its policy, waiting for an answer, sees
+        // the channel close and stands still or dispatches nothing for the rest of this one);
+        // it is not waited for.
+        self.abandoned
+            .store(true, std::sync::atomic::Ordering::Relaxed);
         self.answers = None;
     }
 }

@@ -32,6 +32,6 @@ pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{
     Assignment, DispatchPolicy, Model, MoveFeedback, Mover, RoutingPolicy, SensingValue,
 };
-pub use run::{check_conservation, run_to_end, ConservationError, RunOutcome};
+pub use run::{check_conservation, run_to_end, run_until, ConservationError, RunOutcome};
 pub use scenario::{CourierSpec, Environment, OrderSpec, Scenario, ScenarioError};
 pub use sim::{OrderCounts, SimError, Simulator, SlotTiming};

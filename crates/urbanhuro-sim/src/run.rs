@@ -40,12 +40,26 @@ pub struct ConservationError {
 pub fn run_to_end(
     sim: &mut Simulator,
     model: &mut Model,
-    mut on_slot: impl FnMut(&Simulator, &SlotTiming),
+    on_slot: impl FnMut(&Simulator, &SlotTiming),
 ) -> Result<RunOutcome, ConservationError> {
+    run_until(sim, model, on_slot, || false).map(|o| o.expect("never stopped"))
+}
+
+/// [`run_to_end`] that gives up before a slot when `stop` says so (`Ok(None)`: an abandoned
+/// run, with no outcome and no conservation check).
+pub fn run_until(
+    sim: &mut Simulator,
+    model: &mut Model,
+    mut on_slot: impl FnMut(&Simulator, &SlotTiming),
+    mut stop: impl FnMut() -> bool,
+) -> Result<Option<RunOutcome>, ConservationError> {
     let mut metrics = MetricsCollector::for_city(sim.city());
     let mut hasher = EventHasher::default();
     let mut timings = Vec::with_capacity((sim.end() - sim.city().now) as usize);
     while !sim.is_done() {
+        if stop() {
+            return Ok(None);
+        }
         let timing = sim.step(model);
         metrics.observe(sim.events());
         hasher.update(sim.events());
@@ -55,7 +69,7 @@ pub fn run_to_end(
     let counts = sim.order_counts();
     let m = metrics.run();
     check_conservation(counts, m)?;
-    Ok(RunOutcome {
+    Ok(Some(RunOutcome {
         metrics: m.clone(),
         hours: metrics.hours().to_vec(),
         event_hash: hasher.digest(),
@@ -63,7 +77,7 @@ pub fn run_to_end(
         counts,
         timings,
         heat: metrics.heat().clone(),
-    })
+    }))
 }
 
 /// The order-conservation check of a finished run (or training episode): the simulator's
