@@ -6,7 +6,7 @@
 
 use crate::config::{RewardConfig, SimConfig};
 use crate::events::{AgentIdx, OrderIdx};
-use crate::grid::{CellId, Dir, Grid};
+use crate::grid::{CellId, Dir, Grid, GridPath};
 use crate::index::AgentIndex;
 use crate::scenario::{Environment, OrderSpec};
 use serde::{Deserialize, Serialize};
@@ -128,6 +128,49 @@ pub struct City {
     pub(crate) index: AgentIndex,
     /// Couriers' state under MDRP rules ([`crate::mdrp`]), when the scenario has them.
     pub(crate) mdrp: Option<crate::mdrp::MdrpState>,
+    /// Courier road paths already searched this run (see [`PathMemo`]).
+    pub(crate) road_paths: PathMemo,
+}
+
+/// The courier road paths a run has searched, by (from, to) at the reference speed. A road
+/// search (`Grid::courier_path`, A* over the cell grid) is a pure function of the two cells and
+/// the speed, so a remembered answer is the very answer a new search gives: results do not
+/// depend on what is remembered, on which thread searched first, or on the limit. The same
+/// pairs come back often (an idle courier's cell to the pickups of several slots, estimates
+/// and then the move along the same path). Behind a mutex because KSubMR's candidate scoring
+/// reads the city from several threads; emptied when it holds [`PathMemo::LIMIT`] paths.
+#[derive(Default)]
+pub(crate) struct PathMemo {
+    paths: std::sync::Mutex<std::collections::HashMap<(CellId, CellId), Option<GridPath>>>,
+}
+
+impl PathMemo {
+    /// Paths kept at most (a few tens of MB on a city of roads).
+    pub const LIMIT: usize = 200_000;
+
+    fn get_or(
+        &self,
+        key: (CellId, CellId),
+        search: impl FnOnce() -> Option<GridPath>,
+    ) -> Option<GridPath> {
+        if let Some(p) = self.lock().get(&key) {
+            return p.clone();
+        }
+        let p = search();
+        let mut m = self.lock();
+        if m.len() >= Self::LIMIT {
+            m.clear();
+        }
+        m.insert(key, p.clone());
+        p
+    }
+
+    fn lock(
+        &self,
+    ) -> std::sync::MutexGuard<'_, std::collections::HashMap<(CellId, CellId), Option<GridPath>>>
+    {
+        self.paths.lock().unwrap_or_else(|e| e.into_inner())
+    }
 }
 
 impl City {
@@ -218,10 +261,13 @@ impl City {
         }
     }
 
-    /// The courier's road path when a road network is loaded.
+    /// The courier's road path when a road network is loaded (remembered, see [`PathMemo`]).
     fn courier_path(&self, from: CellId, to: CellId) -> Option<crate::grid::GridPath> {
-        self.grid
-            .courier_path(from, to, self.cfg.courier_speed_m_per_min)
+        self.grid.courier_roads.as_ref()?;
+        self.road_paths.get_or((from, to), || {
+            self.grid
+                .courier_path(from, to, self.cfg.courier_speed_m_per_min)
+        })
     }
 
     /// A courier's first move toward `to` and its cost in cells (see [`City::path_len`]); `None`

@@ -176,6 +176,7 @@ impl Simulator {
             last_sensed: vec![i64::MIN / 2; n_cells],
             index: AgentIndex::default(),
             mdrp: scenario.mdrp.as_ref().map(|r| MdrpState::new(r, &kept)),
+            road_paths: Default::default(),
         };
         Ok(Simulator {
             city,
