@@ -550,13 +550,25 @@ impl Grid {
         let cost = |c, d, _| Some(roads.move_cost(c, d, ref_m_per_min));
         match &roads.landmarks {
             None => self.astar(a, b, h, cost),
-            Some(l) => {
-                // The landmark bound at `ref`, shaved by 1e-9 against rounding (it scales costs
-                // computed at 1 m/min), and never below the octile bound.
-                let scale = ref_m_per_min * (1.0 - 1e-9);
-                let bound = |n| (l.lower_bound(n, b) * scale).max(self.octile(n, b) * h);
+            Some(_) => {
+                let bound = |n| self.courier_cost_bound(n, b, ref_m_per_min);
                 self.astar_with(a, b, bound, cost)
             }
+        }
+    }
+
+    /// A lower bound on [`Grid::courier_path`]'s cost from `n` to `b` (cells at
+    /// `ref_m_per_min`): the landmark bound, shaved by 1e-9 against rounding (it scales costs
+    /// computed at 1 m/min), never below the octile bound at the fastest road speed; the octile
+    /// bound alone without landmarks; 0 without roads.
+    pub fn courier_cost_bound(&self, n: CellId, b: CellId, ref_m_per_min: f64) -> f64 {
+        let Some(roads) = self.courier_roads.as_ref() else {
+            return 0.0;
+        };
+        let octile = self.octile(n, b) * (ref_m_per_min / f64::from(roads.max_m_per_min));
+        match &roads.landmarks {
+            None => octile,
+            Some(l) => (l.lower_bound(n, b) * ref_m_per_min * (1.0 - 1e-9)).max(octile),
         }
     }
 

@@ -65,6 +65,14 @@ impl AgentIndex {
             if out.len() >= k && lower > out[k - 1].minutes {
                 break;
             }
+            // The k-th best so far: an agent whose lower bound is above it (or above
+            // `max_minutes`) cannot enter the answer, so its search is skipped. Exact: the bound
+            // never exceeds the travel time, and ties at the k-th are searched.
+            let cut = if out.len() >= k {
+                out[k - 1].minutes.min(max_minutes)
+            } else {
+                max_minutes
+            };
             for y in (by - r)..=(by + r) {
                 if y < 0 || y >= self.bh {
                     continue;
@@ -79,6 +87,9 @@ impl AgentIndex {
                                 continue;
                             }
                             let ag = city.agent(a);
+                            if city.travel_min_lower_bound(ag.kind, ag.cell, cell) > cut {
+                                continue;
+                            }
                             let m = city.travel_min(ag.kind, ag.cell, cell);
                             if m <= max_minutes {
                                 out.push(Nearby {
