@@ -128,48 +128,51 @@ pub struct City {
     pub(crate) index: AgentIndex,
     /// Couriers' state under MDRP rules ([`crate::mdrp`]), when the scenario has them.
     pub(crate) mdrp: Option<crate::mdrp::MdrpState>,
-    /// Courier road paths already searched this run (see [`PathMemo`]).
-    pub(crate) road_paths: PathMemo,
+    /// Courier road paths already searched this run (see [`Memo`]).
+    pub(crate) road_paths: Memo<Option<GridPath>>,
+    /// Robot path lengths over open cells already searched this run (see [`Memo`]).
+    pub(crate) rv_lens: Memo<Option<f64>>,
 }
 
-/// The courier road paths a run has searched, by (from, to) at the reference speed. A road
-/// search (`Grid::courier_path`, A* over the cell grid) is a pure function of the two cells and
-/// the speed, so a remembered answer is the very answer a new search gives: results do not
+/// Answers of a pure search by (from, to) cell: the courier road paths (`Grid::courier_path` at
+/// the run's reference speed) and robot path lengths (`Grid::rv_path_len`), both A* over the
+/// cell grid. A remembered answer is the very answer a new search gives, so results do not
 /// depend on what is remembered, on which thread searched first, or on the limit. The same
-/// pairs come back often (an idle courier's cell to the pickups of several slots, estimates
-/// and then the move along the same path). Behind a mutex because KSubMR's candidate scoring
-/// reads the city from several threads; emptied when it holds [`PathMemo::LIMIT`] paths.
-#[derive(Default)]
-pub(crate) struct PathMemo {
-    paths: std::sync::Mutex<std::collections::HashMap<(CellId, CellId), Option<GridPath>>>,
+/// pairs come back often (an idle courier's cell to the pickups of several slots, a robot's
+/// deadline mask over the neighbours it will stand on next). Behind a mutex because KSubMR's
+/// candidate scoring reads the city from several threads; emptied when it holds
+/// [`Memo::LIMIT`] answers.
+pub(crate) struct Memo<V> {
+    answers: std::sync::Mutex<std::collections::HashMap<(CellId, CellId), V>>,
 }
 
-impl PathMemo {
-    /// Paths kept at most (a few tens of MB on a city of roads).
+impl<V> Default for Memo<V> {
+    fn default() -> Self {
+        Memo {
+            answers: Default::default(),
+        }
+    }
+}
+
+impl<V: Clone> Memo<V> {
+    /// Answers kept at most (a few tens of MB on a city of roads).
     pub const LIMIT: usize = 200_000;
 
-    fn get_or(
-        &self,
-        key: (CellId, CellId),
-        search: impl FnOnce() -> Option<GridPath>,
-    ) -> Option<GridPath> {
-        if let Some(p) = self.lock().get(&key) {
-            return p.clone();
+    fn get_or(&self, key: (CellId, CellId), search: impl FnOnce() -> V) -> V {
+        if let Some(v) = self.lock().get(&key) {
+            return v.clone();
         }
-        let p = search();
+        let v = search();
         let mut m = self.lock();
         if m.len() >= Self::LIMIT {
             m.clear();
         }
-        m.insert(key, p.clone());
-        p
+        m.insert(key, v.clone());
+        v
     }
 
-    fn lock(
-        &self,
-    ) -> std::sync::MutexGuard<'_, std::collections::HashMap<(CellId, CellId), Option<GridPath>>>
-    {
-        self.paths.lock().unwrap_or_else(|e| e.into_inner())
+    fn lock(&self) -> std::sync::MutexGuard<'_, std::collections::HashMap<(CellId, CellId), V>> {
+        self.answers.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 
@@ -257,11 +260,17 @@ impl City {
                 Some(p) => p.cost,
                 None => self.grid.open_dist(from, to),
             },
+            // Remembered where it searches (cells closed to robots beyond a street lattice's
+            // blocks, whose closed form is cheaper than a lookup).
+            AgentKind::Robot if self.grid.rv_open.is_some() => self
+                .rv_lens
+                .get_or((from, to), || self.grid.rv_path_len(from, to))
+                .unwrap_or(f64::INFINITY),
             AgentKind::Robot => self.grid.rv_path_len(from, to).unwrap_or(f64::INFINITY),
         }
     }
 
-    /// The courier's road path when a road network is loaded (remembered, see [`PathMemo`]).
+    /// The courier's road path when a road network is loaded (remembered, see [`Memo`]).
     fn courier_path(&self, from: CellId, to: CellId) -> Option<crate::grid::GridPath> {
         self.grid.courier_roads.as_ref()?;
         self.road_paths.get_or((from, to), || {

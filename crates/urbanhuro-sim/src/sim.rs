@@ -177,6 +177,7 @@ impl Simulator {
             index: AgentIndex::default(),
             mdrp: scenario.mdrp.as_ref().map(|r| MdrpState::new(r, &kept)),
             road_paths: Default::default(),
+            rv_lens: Default::default(),
         };
         Ok(Simulator {
             city,
