@@ -342,20 +342,20 @@ impl City {
         }
     }
 
-    /// A lower bound on [`City::travel_min`], cheap where that one searches: on roads the
-    /// landmark bound of the courier search (or the open-grid distance a courier falls back to,
-    /// when smaller), for robots among closed cells the octile distance; elsewhere the travel
-    /// time itself.
-    pub fn travel_min_lower_bound(&self, kind: AgentKind, from: CellId, to: CellId) -> f64 {
+    /// A lower bound on [`City::travel_min`] where that one searches and the bound is cheaper:
+    /// on roads the landmark bound of the courier search (or the open-grid distance a courier
+    /// falls back to, when smaller), for robots among cells closed beyond a street lattice's
+    /// blocks the octile distance; `None` where the travel time is itself cheap.
+    pub fn travel_min_lower_bound(&self, kind: AgentKind, from: CellId, to: CellId) -> Option<f64> {
         let cells = match kind {
             AgentKind::Courier if self.mdrp.is_none() && self.grid.courier_roads.is_some() => self
                 .grid
                 .courier_cost_bound(from, to, self.cfg.courier_speed_m_per_min)
                 .min(self.grid.open_dist(from, to)),
-            AgentKind::Robot if self.grid.has_closed_cells() => self.grid.octile(from, to),
-            _ => return self.travel_min(kind, from, to),
+            AgentKind::Robot if self.grid.rv_open.is_some() => self.grid.octile(from, to),
+            _ => return None,
         };
-        cells / self.speed_cells_per_min(kind)
+        Some(cells / self.speed_cells_per_min(kind))
     }
 
     /// Travel minutes for an agent kind between two cells.

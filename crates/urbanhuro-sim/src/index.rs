@@ -87,7 +87,8 @@ impl AgentIndex {
                                 continue;
                             }
                             let ag = city.agent(a);
-                            if city.travel_min_lower_bound(ag.kind, ag.cell, cell) > cut {
+                            let bound = city.travel_min_lower_bound(ag.kind, ag.cell, cell);
+                            if bound.is_some_and(|b| b > cut) {
                                 continue;
                             }
                             let m = city.travel_min(ag.kind, ag.cell, cell);
