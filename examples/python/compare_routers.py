@@ -33,7 +33,8 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--experiment", default="experiments/tiny.toml")
     p.add_argument("--rvs", type=int, default=20)
-    p.add_argument("--seed", type=int, default=101)
+    # A report seed (1-30); nothing here is tuned on it.
+    p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
 
     env = urbanhuro.RobotFleetEnv(a.experiment, rvs=a.rvs, seed=a.seed, model="urbanhuro")

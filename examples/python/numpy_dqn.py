@@ -2,6 +2,9 @@
 through RobotFleetEnv's array face, then compares its greedy policy with random moves on a
 held-out seed.
 
+Seeds: it trains on seeds 201-210 (kept apart from the project's evaluation seeds 101-110 and
+report seeds 1-30) and reports on seed 1.
+
 One network (49 -> 64 -> 9, ReLU) scores the 9 actions of every robot; each robot that moved in
 a sub-step gives one transition (its state, action, the Eq. 2 reward it earned by the next
 sub-step, its next state and mask). Double-DQN targets from a target network synced every 200
@@ -86,7 +89,7 @@ def main():
     t0 = time.time()
     while time.time() - t0 < args.minutes * 60:
         eps = max(0.05, 1.0 - ep / 20)
-        total, trans, m = episode(env, 1 + ep % 10, lambda o, k: act(net, o, k, eps, rng))
+        total, trans, m = episode(env, 201 + ep % 10, lambda o, k: act(net, o, k, eps, rng))
         buf = (buf + trans)[-cap:]
         losses = []
         for _ in range(len(trans) // 8):
@@ -105,8 +108,8 @@ def main():
         ep += 1
     for name, pol in [("DQN (greedy)", lambda o, k: act(net, o, k, 0.0, rng)),
                       ("random", lambda o, k: (rng.random(k.shape) * k).argmax(axis=1))]:
-        total, _, m = episode(env, 101, pol)
-        print(f"held-out seed 101, {name}: reward {total:.1f}, robot coverage {m['rv_coverage_cells']}")
+        total, _, m = episode(env, 1, pol)
+        print(f"report seed 1, {name}: reward {total:.1f}, robot coverage {m['rv_coverage_cells']}")
 
 
 if __name__ == "__main__":
