@@ -5,7 +5,7 @@ held-out seed.
 Seeds: it trains on seeds 201-210 (kept apart from the project's evaluation seeds 101-110 and
 report seeds 1-30) and reports on seed 1.
 
-One network (49 -> 64 -> 9, ReLU) scores the 9 actions of every robot; each robot that moved in
+One network (N_FEATURES = 71 -> 64 -> 9, ReLU) scores the 9 actions of every robot; each robot that moved in
 a sub-step gives one transition (its state, action, the Eq. 2 reward it earned by the next
 sub-step, its next state and mask). Double-DQN targets from a target network synced every 200
 updates, Huber loss, Adam, epsilon-greedy among the allowed actions.

@@ -70,7 +70,7 @@ pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result
 fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) -> Result<PathBuf> {
     let d = &cfg.policy.dsrqn;
     let out = out.to_path_buf();
-    let scenario = urbanhuro_experiment::runner::build_scenario(cfg, d.seed, d.train_rvs)?;
+    let scenario = urbanhuro_experiment::runner::build_scenario(cfg, d.seed, d.max_fleet())?;
     let target = if bar_on && std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()
     } else {

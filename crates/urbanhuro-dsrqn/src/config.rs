@@ -45,8 +45,24 @@ pub struct DsrqnConfig {
     pub episode_minutes: u32,
     /// Start minutes of the episodes, used in turn (episode `e` starts at entry `e mod len`).
     pub episode_starts: Vec<u32>,
-    /// Robot fleet size during training (`N^rv`).
+    /// Robot fleet size during training (`N^rv`) when `train_fleets` is empty.
     pub train_rvs: usize,
+    /// Fleet sizes of the episodes, used in turn (episode `e` has entry `e mod len` robots); empty:
+    /// every episode has `train_rvs`. The fleet of `n` is the first `n` robots of the scenario,
+    /// as in a sweep.
+    pub train_fleets: Vec<usize>,
+    /// Only the first `learn_rvs` robots of each episode store transitions (0: all): the others
+    /// act with the same policy and exploration, so an episode with 4,000 robots costs the
+    /// gradient steps of one with `learn_rvs`.
+    pub learn_rvs: usize,
+    /// Every this many episodes (0: never), episode `e` with `e mod loose_mask_every =
+    /// loose_mask_every - 1` runs with the robots' deadline mask loosened to
+    /// `sim.rv_mask_margin_min = loose_mask_margin_min`, so that robots can hold orders past their
+    /// deadline and the timeout penalty `r_pen` (Eq. 2) is seen in training (with the normal
+    /// mask it never fires, and -r_P would train the same weights as the full reward).
+    pub loose_mask_every: u32,
+    /// The margin of the loosened episodes, in minutes (negative: plans may end that late).
+    pub loose_mask_margin_min: f64,
     /// Seed of the scenario and of every training random stream.
     pub seed: u64,
     /// Write a full training checkpoint every this many episodes (and after the last one).
@@ -54,11 +70,17 @@ pub struct DsrqnConfig {
     /// Robots holding an order that is already past its deadline take the shortest path (the
     /// mask no longer constrains them); off lets the network route them too.
     pub late_orders_shortest_path: bool,
-    /// Probability of a uniformly random allowed move at inference (0 = greedy, Eq. 9). A small
-    /// value breaks the herding of robots that share one deterministic policy (default 0.05:
-    /// full-day robot coverage 2.49 M cell-hours vs 2.21 M greedy with the shipped checkpoint,
-    /// mean of seeds 1-10 of experiments/dsrqn-eval.toml, 2026-12-13).
+    /// Probability of a uniformly random allowed move at inference (0 = greedy, Eq. 9, the
+    /// default). With state layout 1 a small value (0.05) broke the herding of robots that
+    /// share one deterministic policy (robot coverage 2.49 M cell-hours against 2.21 M greedy,
+    /// 2026-12-13); with layout 2 and the sub-step assignment the greedy policy covers as much or
+    /// more (ceiling share 84.8 % against 84.5 % at 1,000 robots, 90.0 % against 89.0 % at
+    /// 4,000, held-out seeds 101-102, 2026-12-18), so exploration at inference is off.
     pub infer_epsilon: f64,
+    /// The moves of one sub-step are assigned in turn, each robot avoiding the target cells of
+    /// the robots that chose before it (`router::assign_moves`), in training and inference; off,
+    /// every robot takes its own argmax on the same snapshot.
+    pub claim_cells: bool,
 }
 
 impl Default for DsrqnConfig {
@@ -82,10 +104,15 @@ impl Default for DsrqnConfig {
             episode_minutes: 120,
             episode_starts: vec![480, 660, 1020, 180, 840, 1200],
             train_rvs: 500,
+            train_fleets: Vec::new(),
+            learn_rvs: 0,
+            loose_mask_every: 0,
+            loose_mask_margin_min: -10.0,
             seed: 1,
             checkpoint_every: 1,
             late_orders_shortest_path: true,
-            infer_epsilon: 0.05,
+            infer_epsilon: 0.0,
+            claim_cells: true,
         }
     }
 }
@@ -132,10 +159,42 @@ impl DsrqnConfig {
         if self.episode_starts.is_empty() {
             return bad("episode_starts", "needs at least one start minute");
         }
+        if self.train_fleets.contains(&0) {
+            return bad("train_fleets", "every fleet needs at least 1 robot");
+        }
+        if !self.loose_mask_margin_min.is_finite() {
+            return bad(
+                "loose_mask_margin_min",
+                "must be a finite number of minutes",
+            );
+        }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be at least 1");
         }
         Ok(())
+    }
+
+    /// Robots of episode `e`.
+    pub fn fleet_of(&self, e: u32) -> usize {
+        if self.train_fleets.is_empty() {
+            self.train_rvs
+        } else {
+            self.train_fleets[e as usize % self.train_fleets.len()]
+        }
+    }
+
+    /// The most robots of any episode (the scenario must have this many robot starts).
+    pub fn max_fleet(&self) -> usize {
+        self.train_fleets
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(self.train_rvs)
+    }
+
+    /// Whether episode `e` runs with the loosened deadline mask.
+    pub fn loose_mask(&self, e: u32) -> bool {
+        self.loose_mask_every > 0 && e % self.loose_mask_every == self.loose_mask_every - 1
     }
 
     /// Epsilon after `transitions` transitions (linear schedule).

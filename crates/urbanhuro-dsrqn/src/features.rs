@@ -1,56 +1,80 @@
 //! The DSRQN state `s_t^i` of one robot (paper Sec. II, model-spec section 6) as a fixed-length
-//! `f32` vector, plus local coverage features.
+//! `f32` vector, plus local coverage and fleet features.
 //!
-//! Layout ([`N_FEATURES`] = 49 values, every one roughly in `[-2, 2]`):
+//! Layout ([`N_FEATURES`] = 71 values, every one roughly in `[-2, 2]`; layout version 2):
 //!
 //! | index | feature |
 //! |---|---|
 //! | 0, 1 | time of day `t`: sin, cos of the minute of the day |
-//! | 2, 3 | location `g_t^i`: column / (width - 1), row / (height - 1) |
-//! | 4 | availability `avail_t^i` (accepts new orders now) |
-//! | 5 | agent type `type^i` (1 = robot; the network is shared by robots only) |
-//! | 6 | orders held / capacity `c_d` |
-//! | 7..19 | up to `c_d = 2` held orders `O_t^i`, 6 values each: present, picked up, offset (dx, dy) from the location to the order's next stop (pickup, or drop-off once on board) in units of 40 cells, slack to the deadline after the remaining octile travel and service (minutes / 30, clamped to `[-2, 2]`), fee / 10 |
-//! | 19, 20 | last sensed cell `g_t^{i,last}`: offset from the location in units of 10 cells |
-//! | 21 | `neigh_t^i`: sensed neighbours in the past hour / 8 |
-//! | 22, 23 | region properties `prop(g)`: open to robots, sensing weight |
-//! | 24..32 | the 8 neighbours in action order: 1 unsensed and open, 0 sensed and open, -1 closed or outside |
-//! | 32..41 | unsensed fraction of the open cells of the robot's 5x5-cell block and of the 8 blocks around it (action order); 0 outside the grid |
-//! | 41..49 | same for the 8 15x15-cell blocks around the robot's 15x15 block |
+//! | 2 | availability `avail_t^i` (accepts new orders now) |
+//! | 3 | agent type `type^i` (1 = robot; the network is shared by robots only) |
+//! | 4 | orders held / capacity `c_d` |
+//! | 5..17 | up to `c_d = 2` held orders `O_t^i`, 6 values each: present, picked up, offset (dx, dy) from the location to the order's next stop (pickup, or drop-off once on board) in units of 40 cells, slack to the deadline after the remaining octile travel and service (minutes / 30, clamped to `[-2, 2]`), fee / 10 |
+//! | 17 | `neigh_t^i`: sensed neighbours in the past hour / 8 |
+//! | 18, 19 | region properties `prop(g)`: open to robots, sensing weight |
+//! | 20..28 | the 8 neighbours in action order: 1 unsensed and open, 0 sensed and open, -1 closed or outside |
+//! | 28..36 | the 8 neighbours in action order: 1 if another robot stands there now |
+//! | 36..45 | unsensed fraction of the open cells of the robot's 5x5-cell block and of the 8 blocks around it (action order); 0 outside the grid |
+//! | 45..53 | same for the 8 15x15-cell blocks around the robot's 15x15 block |
+//! | 53..61 | same for the 8 45x45-cell blocks around the robot's 45x45 block (a coarse view to +-67 cells) |
+//! | 61 | other robots in the robot's 5x5 block, as a density (see below) |
+//! | 62 | other robots in the robot's 15x15 block |
+//! | 63..71 | robots in the 8 15x15 blocks around it (action order) |
 //!
-//! Block statistics are computed once per slot from [`City::is_unsensed`] and cached by
+//! What changed from layout 1, and why (the fleet herded, see `router.rs`): the absolute
+//! location `g_t^i` (column and row over the grid size) is gone. One shared policy that sees
+//! where it is on the map acts as a flow field: every robot in a region takes the same
+//! direction and the fleet drifts to one edge. The state now says where the robot is only
+//! relative to what matters to it (its orders' stops, unsensed cells and other robots at three
+//! scales). The last-sensed offset `g_t^{i,last} - g_t^i` is gone too: every cell a robot
+//! enters is sensed, so after its first move it is identically zero, and it was non-zero only
+//! in [`Featurizer::features_at`]'s hypothetical states, a value training never showed the
+//! network. The fleet features are new: robot density is `min(n / fair, 4) / 2`, where `n`
+//! counts the robots in the block (the robot itself excluded) and `fair` is the fleet's share
+//! for the block (robots x the block's open cells / all open cells), so the feature means the
+//! same at 500 and at 4,000 robots; it is 0 where a block has no open cell.
+//!
+//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] and cached by
 //! `(city.now, grid size)` ([`BlockCache`]): within a slot they are up to one slot stale, the
-//! neighbour cells (24..32) are always live. A featurization costs a few dozen loads.
+//! neighbour cells (20..28) are always live. Robot positions (28..36, 61..71) are recounted at
+//! every [`Featurizer::prepare`], i.e. every sub-step: they are live. A featurization costs a few
+//! dozen loads.
 //!
-//! [`Featurizer::features_at`] featurizes "the same robot as if it stood in cell `g`" (location,
-//! offsets, neighbours and blocks of `g`; time, orders and availability unchanged): the input of
-//! `V_reg(g | s)`.
+//! [`Featurizer::features_at`] featurizes "the same robot as if it stood in cell `g`" (orders'
+//! offsets and slack, neighbours, blocks and robots around `g`; time and availability unchanged):
+//! the input of `V_reg(g | s)`.
 
 use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState};
 
 /// Length of a state vector.
-pub const N_FEATURES: usize = 49;
+pub const N_FEATURES: usize = 71;
 /// Version of the feature layout, stored in checkpoints: a network trained on another layout is
 /// refused.
-pub const FEATURES_VERSION: u32 = 1;
+pub const FEATURES_VERSION: u32 = 2;
 
 const SMALL: i32 = 5;
 const LARGE: i32 = 15;
+const COARSE: i32 = 45;
+const _: () = assert!(LARGE % SMALL == 0 && COARSE % LARGE == 0);
 const ORDER_SLOTS: usize = 2;
 
-/// Per-block unsensed fractions at two scales, valid for one slot of one grid.
+/// Per-block unsensed fractions at three scales, valid for one slot of one grid.
 #[derive(Default, Clone, Debug)]
 pub struct BlockCache {
     key: Option<(u32, u32, u32)>,
     small: Blocks,
     large: Blocks,
+    coarse: Blocks,
 }
 
+/// One tiling of the grid into `size x size` blocks: open cells and unsensed fraction per block.
 #[derive(Default, Clone, Debug)]
 struct Blocks {
     size: i32,
     bw: i32,
     bh: i32,
+    open: Vec<u32>,
+    unsensed: Vec<u32>,
     frac: Vec<f32>,
 }
 
@@ -61,34 +85,67 @@ impl Blocks {
         self.bw = (g.width as i32 + size - 1) / size;
         self.bh = (g.height as i32 + size - 1) / size;
         let n = (self.bw * self.bh) as usize;
-        let mut open = vec![0u32; n];
-        let mut uns = vec![0u32; n];
+        self.open.clear();
+        self.open.resize(n, 0);
+        self.unsensed.clear();
+        self.unsensed.resize(n, 0);
         for y in 0..g.height as i32 {
             let row = (y / size) * self.bw;
             for x in 0..g.width as i32 {
                 let c = (y as u32) * g.width + x as u32;
                 if g.rv_accessible(c) {
                     let b = (row + x / size) as usize;
-                    open[b] += 1;
-                    uns[b] += city.is_unsensed(c) as u32;
+                    self.open[b] += 1;
+                    self.unsensed[b] += city.is_unsensed(c) as u32;
                 }
             }
         }
+        self.fractions();
+    }
+
+    /// The tiling of blocks `k` times as wide as `fine`'s, summed from `fine`'s counts (the same
+    /// counts as a pass over the cells: `ceil(ceil(w / s) / k) = ceil(w / (s k))`).
+    fn coarsen(&mut self, fine: &Blocks, k: i32) {
+        self.size = fine.size * k;
+        self.bw = (fine.bw + k - 1) / k;
+        self.bh = (fine.bh + k - 1) / k;
+        let n = (self.bw * self.bh) as usize;
+        self.open.clear();
+        self.open.resize(n, 0);
+        self.unsensed.clear();
+        self.unsensed.resize(n, 0);
+        for fy in 0..fine.bh {
+            for fx in 0..fine.bw {
+                let f = (fy * fine.bw + fx) as usize;
+                let b = ((fy / k) * self.bw + fx / k) as usize;
+                self.open[b] += fine.open[f];
+                self.unsensed[b] += fine.unsensed[f];
+            }
+        }
+        self.fractions();
+    }
+
+    fn fractions(&mut self) {
         self.frac.clear();
-        self.frac.extend(
-            open.iter()
-                .zip(&uns)
-                .map(|(&o, &u)| if o == 0 { 0.0 } else { u as f32 / o as f32 }),
-        );
+        self.frac
+            .extend(self.open.iter().zip(&self.unsensed).map(|(&o, &u)| {
+                if o == 0 {
+                    0.0
+                } else {
+                    u as f32 / o as f32
+                }
+            }));
+    }
+
+    /// The block index of `(bx, by)`, `None` outside the grid.
+    #[inline]
+    fn index(&self, bx: i32, by: i32) -> Option<usize> {
+        (bx >= 0 && by >= 0 && bx < self.bw && by < self.bh).then(|| (by * self.bw + bx) as usize)
     }
 
     #[inline]
     fn at(&self, bx: i32, by: i32) -> f32 {
-        if bx < 0 || by < 0 || bx >= self.bw || by >= self.bh {
-            0.0
-        } else {
-            self.frac[(by * self.bw + bx) as usize]
-        }
+        self.index(bx, by).map_or(0.0, |b| self.frac[b])
     }
 }
 
@@ -103,16 +160,79 @@ impl BlockCache {
         let key = (city.now, city.grid.width, city.grid.height);
         if self.key != Some(key) {
             self.small.rebuild(city, SMALL);
-            self.large.rebuild(city, LARGE);
+            self.large.coarsen(&self.small, LARGE / SMALL);
+            self.coarse.coarsen(&self.large, COARSE / LARGE);
             self.key = Some(key);
         }
     }
 }
 
-/// Builds state vectors; owns the block cache.
+/// Where the robots stand now: counts per 5x5 and 15x15 block and the occupied cells.
+#[derive(Default, Clone, Debug)]
+struct Fleet {
+    small: Vec<u32>,
+    large: Vec<u32>,
+    /// Robots per cell (only cells with robots are non-zero; cleared through `cells`).
+    at: Vec<u16>,
+    cells: Vec<CellId>,
+    /// Robots per open cell of the whole grid.
+    per_open: f32,
+}
+
+impl Fleet {
+    fn recount(&mut self, city: &City, blocks: &BlockCache) {
+        for &c in &self.cells {
+            self.at[c as usize] = 0;
+        }
+        self.cells.clear();
+        self.at.resize(city.grid.len(), 0);
+        self.small.clear();
+        self.small.resize(blocks.small.open.len(), 0);
+        self.large.clear();
+        self.large.resize(blocks.large.open.len(), 0);
+        let mut n = 0u32;
+        for a in city.robots() {
+            let c = city.agent(a).cell;
+            let (x, y) = city.grid.xy(c);
+            if let Some(b) = blocks.small.index(x / SMALL, y / SMALL) {
+                self.small[b] += 1;
+            }
+            if let Some(b) = blocks.large.index(x / LARGE, y / LARGE) {
+                self.large[b] += 1;
+            }
+            if self.at[c as usize] == 0 {
+                self.cells.push(c);
+            }
+            self.at[c as usize] = self.at[c as usize].saturating_add(1);
+            n += 1;
+        }
+        let open: u32 = blocks.large.open.iter().sum();
+        self.per_open = if open == 0 {
+            0.0
+        } else {
+            n as f32 / open as f32
+        };
+    }
+
+    /// Density feature of block `b` of `tiling` holding `count` robots, `own` of which is the
+    /// robot being featurized.
+    #[inline]
+    fn density(&self, tiling: &Blocks, b: Option<usize>, counts: &[u32], own: bool) -> f32 {
+        let Some(b) = b else { return 0.0 };
+        let fair = self.per_open * tiling.open[b] as f32;
+        if fair <= 0.0 {
+            return 0.0;
+        }
+        let n = counts[b].saturating_sub(own as u32) as f32;
+        (n / fair).min(4.0) / 2.0
+    }
+}
+
+/// Builds state vectors; owns the block cache and the fleet counts.
 #[derive(Default, Clone, Debug)]
 pub struct Featurizer {
     blocks: BlockCache,
+    fleet: Fleet,
 }
 
 impl Featurizer {
@@ -126,9 +246,11 @@ impl Featurizer {
         self.blocks.reset();
     }
 
-    /// Brings the block cache to the city's current slot (call once before featurizing a batch).
+    /// Brings the block cache to the city's current slot and recounts the robots (call once
+    /// before featurizing a batch).
     pub fn prepare(&mut self, city: &City) {
         self.blocks.refresh(city);
+        self.fleet.recount(city, &self.blocks);
     }
 
     /// The state of robot `a` at its own cell, appended to `out`.
@@ -137,17 +259,16 @@ impl Featurizer {
     }
 
     /// The state of robot `a` as if it stood in `cell`, appended to `out` ([`N_FEATURES`] values).
-    /// Call [`Featurizer::prepare`] for this slot first.
+    /// Call [`Featurizer::prepare`] for this sub-step first.
     pub fn features_at(&self, city: &City, a: AgentIdx, cell: CellId, out: &mut Vec<f32>) {
         let g = &city.grid;
         let ag = city.agent(a);
         let start = out.len();
         let (x, y) = g.xy(cell);
+        let (ox, oy) = g.xy(ag.cell);
         let day = (city.now % 1440) as f32 / 1440.0 * std::f32::consts::TAU;
         out.push(day.sin());
         out.push(day.cos());
-        out.push(x as f32 / (g.width.max(2) - 1) as f32);
-        out.push(y as f32 / (g.height.max(2) - 1) as f32);
         out.push(city.accepts_orders(a) as u8 as f32);
         out.push(1.0);
         let cap = city.capacity(ag.kind).max(1);
@@ -179,30 +300,45 @@ impl Featurizer {
                 }
             }
         }
-        let (lx, ly) = g.xy(ag.last_sensed);
-        out.push(clamp2((lx - x) as f32 / 10.0));
-        out.push(clamp2((ly - y) as f32 / 10.0));
         out.push(city.sensed_neighbours(cell) as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
         out.push(g.weight(cell));
-        for d in Dir::ALL {
-            out.push(match g.neighbour(cell, d) {
+        let fleet = &self.fleet;
+        let mut occupied = [0.0f32; 8];
+        for (i, d) in Dir::ALL.into_iter().enumerate() {
+            let n = g.neighbour(cell, d);
+            out.push(match n {
                 Some(n) if g.rv_accessible(n) => city.is_unsensed(n) as u8 as f32,
                 _ => -1.0,
             });
+            if let Some(n) = n {
+                let others = fleet.at[n as usize].saturating_sub((n == ag.cell) as u16);
+                occupied[i] = (others > 0) as u8 as f32;
+            }
         }
-        let s = &self.blocks.small;
-        let (bx, by) = (x / SMALL, y / SMALL);
-        out.push(s.at(bx, by));
+        out.extend_from_slice(&occupied);
+        let b = &self.blocks;
+        let ring = |t: &Blocks, out: &mut Vec<f32>| {
+            let (bx, by) = (x / t.size, y / t.size);
+            for d in Dir::ALL {
+                let (dx, dy) = d.delta();
+                out.push(t.at(bx + dx, by + dy));
+            }
+        };
+        out.push(b.small.at(x / SMALL, y / SMALL));
+        ring(&b.small, out);
+        ring(&b.large, out);
+        ring(&b.coarse, out);
+        let same =
+            |size: i32, dx: i32, dy: i32| (x / size + dx, y / size + dy) == (ox / size, oy / size);
+        let small_b = b.small.index(x / SMALL, y / SMALL);
+        out.push(fleet.density(&b.small, small_b, &fleet.small, same(SMALL, 0, 0)));
+        let large_b = b.large.index(x / LARGE, y / LARGE);
+        out.push(fleet.density(&b.large, large_b, &fleet.large, same(LARGE, 0, 0)));
         for d in Dir::ALL {
             let (dx, dy) = d.delta();
-            out.push(s.at(bx + dx, by + dy));
-        }
-        let l = &self.blocks.large;
-        let (bx, by) = (x / LARGE, y / LARGE);
-        for d in Dir::ALL {
-            let (dx, dy) = d.delta();
-            out.push(l.at(bx + dx, by + dy));
+            let bi = b.large.index(x / LARGE + dx, y / LARGE + dy);
+            out.push(fleet.density(&b.large, bi, &fleet.large, same(LARGE, dx, dy)));
         }
         debug_assert_eq!(out.len() - start, N_FEATURES);
     }
@@ -211,4 +347,77 @@ impl Featurizer {
 #[inline]
 fn clamp2(v: f32) -> f32 {
     v.clamp(-2.0, 2.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use urbanhuro_sim::{
+        Assignment, DispatchPolicy, Environment, Grid, Mover, RewardConfig, RoutingPolicy,
+        Scenario, SensingValue, SimConfig, Simulator,
+    };
+
+    /// Assigns nothing; moves every robot east (or north-east) while it can.
+    struct Nothing;
+    impl SensingValue for Nothing {}
+    impl DispatchPolicy for Nothing {
+        fn dispatch(&mut self, _: &City, _: &mut dyn SensingValue) -> Vec<Assignment> {
+            Vec::new()
+        }
+    }
+    impl RoutingPolicy for Nothing {
+        fn route(&mut self, _: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+            movers
+                .iter()
+                .map(|m| [Dir::E, Dir::NE].into_iter().find(|d| m.mask[d.index()]))
+                .collect()
+        }
+    }
+
+    /// The 15- and 45-cell tilings summed from the 5-cell one equal a pass over the cells, on a
+    /// grid whose sides are no multiple of the block sizes, after robots sensed some cells.
+    #[test]
+    fn coarse_tilings_summed_from_fine_ones_equal_a_pass_over_the_cells() {
+        let (w, h) = (101u32, 97u32);
+        let sc = Scenario {
+            name: "odd".into(),
+            grid: Grid::open(w, h, 50.0),
+            orders: vec![],
+            couriers: vec![],
+            rv_starts: (0..40).map(|i| (i * 2_473) % (w * h)).collect(),
+            environment: Environment::default(),
+            mdrp: None,
+        };
+        let cfg = SimConfig {
+            duration_min: 20,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(&sc, 40, cfg, RewardConfig::default()).unwrap();
+        let mut model = urbanhuro_sim::Model {
+            name: "east".into(),
+            dispatch: Box::new(Nothing),
+            routing: Box::new(Nothing),
+        };
+        for _ in 0..20 {
+            sim.step(&mut model);
+        }
+        let city = sim.city();
+        let mut small = Blocks::default();
+        small.rebuild(city, SMALL);
+        for (k, size) in [(LARGE / SMALL, LARGE), (COARSE / SMALL, COARSE)] {
+            let mut direct = Blocks::default();
+            direct.rebuild(city, size);
+            let mut summed = Blocks::default();
+            summed.coarsen(&small, k);
+            assert_eq!(
+                (summed.bw, summed.bh, &summed.open, &summed.unsensed),
+                (direct.bw, direct.bh, &direct.open, &direct.unsensed)
+            );
+            assert_eq!(summed.frac, direct.frac);
+        }
+        assert!(
+            small.unsensed.iter().sum::<u32>() < w * h,
+            "nothing was sensed"
+        );
+    }
 }

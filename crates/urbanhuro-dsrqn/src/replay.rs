@@ -238,7 +238,7 @@ mod tests {
     fn million_transitions_fit_in_600_mb() {
         let bytes = ReplayBuffer::bytes_for(1_000_000, crate::features::N_FEATURES);
         assert!(bytes < 600_000_000, "{bytes} bytes");
-        assert_eq!(bytes, 1_000_000 * (8 * 49 + 7));
+        assert_eq!(bytes, 1_000_000 * (8 * crate::features::N_FEATURES + 7));
     }
 
     #[test]

@@ -6,7 +6,24 @@
 //!   ([`Featurizer::features_at`]), the maximum over the moves open from `g` (the robot-open
 //!   neighbours: a hypothetical location has no deadline mask);
 //! - `v_s(o, d) = V_reg(drop-off of o | s_d) - V_reg(current cell of d | s_d)`, all pairs of one
-//!   dispatch call in one forward pass (one row per pair plus one per distinct robot).
+//!   dispatch call in one forward pass (one row per pair plus one per distinct robot): the
+//!   spec's value (`ksubmr.sensing_value = "gross"`);
+//! - the net value in cells (`"net"`, the default): `w - (1 - gamma) max(V_reg(current), 0) n +
+//!   V_reg(drop-off) - V_reg(current)`, with `w` and `n` the unsensed weight and the length in
+//!   cells of the direct route current -> pickup -> drop-off. A Q-value is a discounted sum of
+//!   cells sensed per move, so `(1 - gamma) V_reg(current)` is the cells per move the robot
+//!   senses on its own where it is: the first two terms are the cells the delivery senses beyond
+//!   what the robot would in the same moves, the last the Eq. 10-12 change of its prospects at
+//!   the end, and the whole is in the unit of a courier's net value (cells), so that one
+//!   `ksubmr.lambda` weighs both against `r_d`.
+//!
+//! Moves of one sub-step are assigned in turn, not independently ([`assign_moves`],
+//! `dsrqn.claim_cells`, on by default): the robots of a sub-step are all scored on one snapshot
+//! of the city, so neighbours that see the same unsensed cell all step into it and only the
+//! first senses anything. In descending order of their best allowed Q-value, each robot takes
+//! its best allowed move whose target cell no robot before it claimed in this sub-step (its
+//! best allowed move if all are claimed), and claims that cell. The policy is still Eq. 9's
+//! argmax, over the moves left open by the robots that chose before it.
 //!
 //! A robot holding an order already past its deadline drives the shortest path to its next stop
 //! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining
@@ -25,7 +42,10 @@ pub struct Workspace {
     pub x: Vec<f32>,
     /// Q-values, `rows * 8`.
     pub q: Vec<f32>,
+    /// Target cells claimed in the current sub-step.
+    pub claims: Claims,
     scratch: Scratch,
+    spare: Vec<f32>,
 }
 
 impl Workspace {
@@ -39,13 +59,64 @@ impl Workspace {
         mlp.forward(&self.x, movers.len(), &mut self.scratch, &mut self.q);
     }
 
-    /// `v_s` of each `(robot, order)` pair (see the module docs).
+    /// Q-values of the movers listed in `rows` only (the others' rows are left 0): featurized
+    /// and evaluated in one batch.
+    pub fn q_of_rows(&mut self, mlp: &Mlp, city: &City, movers: &[Mover], rows: &[usize]) {
+        self.feat.prepare(city);
+        self.x.clear();
+        for &i in rows {
+            self.feat.features(city, movers[i].agent, &mut self.x);
+        }
+        let mut q = std::mem::take(&mut self.spare);
+        if !rows.is_empty() {
+            mlp.forward(&self.x, rows.len(), &mut self.scratch, &mut q);
+        }
+        self.q.clear();
+        self.q.resize(movers.len() * N_ACTIONS, 0.0);
+        for (r, &i) in rows.iter().enumerate() {
+            self.q[i * N_ACTIONS..(i + 1) * N_ACTIONS]
+                .copy_from_slice(&q[r * N_ACTIONS..(r + 1) * N_ACTIONS]);
+        }
+        self.spare = q;
+    }
+
+    /// `v_s` of each `(robot, order)` pair (the gross value, see the module docs).
     pub fn sensing_values(
         &mut self,
         mlp: &Mlp,
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
     ) -> Vec<f64> {
+        self.values(mlp, city, pairs)
+            .into_iter()
+            .map(|v| v.0)
+            .collect()
+    }
+
+    /// The net `v_s` of each pair in cells (see the module docs): `routes[i] = (weight, cells)`
+    /// of the pair's direct route.
+    pub fn net_sensing_values(
+        &mut self,
+        mlp: &Mlp,
+        city: &City,
+        pairs: &[(AgentIdx, OrderIdx)],
+        routes: &[(f64, f64)],
+        gamma: f64,
+    ) -> Vec<f64> {
+        self.values(mlp, city, pairs)
+            .into_iter()
+            .zip(routes)
+            .map(|((dv, here), &(w, n))| w - (1.0 - gamma) * here.max(0.0) * n + dv)
+            .collect()
+    }
+
+    /// `(V_reg(drop-off) - V_reg(current), V_reg(current))` of each pair, in one forward pass.
+    fn values(
+        &mut self,
+        mlp: &Mlp,
+        city: &City,
+        pairs: &[(AgentIdx, OrderIdx)],
+    ) -> Vec<(f64, f64)> {
         if pairs.is_empty() {
             return Vec::new();
         }
@@ -78,10 +149,99 @@ impl Workspace {
             .enumerate()
             .map(|(i, &(a, _))| {
                 let k = agents.binary_search(&a).expect("agent listed");
-                v(i) - here[k]
+                (v(i) - here[k], here[k])
             })
             .collect()
     }
+}
+
+/// Target cells claimed in the current sub-step (a generation stamp per cell, so starting a
+/// sub-step costs nothing).
+#[derive(Default, Clone, Debug)]
+pub struct Claims {
+    stamp: Vec<u32>,
+    generation: u32,
+}
+
+impl Claims {
+    /// Starts a sub-step on a grid of `cells` cells: nothing is claimed.
+    pub fn begin(&mut self, cells: usize) {
+        if self.stamp.len() < cells {
+            self.stamp.resize(cells, 0);
+        }
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.stamp.fill(0);
+            self.generation = 1;
+        }
+    }
+
+    fn is_claimed(&self, c: CellId) -> bool {
+        self.stamp[c as usize] == self.generation
+    }
+
+    fn claim(&mut self, c: CellId) {
+        self.stamp[c as usize] = self.generation;
+    }
+}
+
+/// The moves of one sub-step's movers (see the module docs). `fixed[i]` is `Some(choice)` for a
+/// mover whose move is already decided (an exploration move, a late order's shortest path):
+/// those claim their targets first, in mover order. The others choose in descending order of
+/// their best allowed Q-value (ties: lower mover index first), each its best allowed move into a
+/// cell not yet claimed, else its best allowed move; with `claim = false`, each simply takes its
+/// best allowed move (the independent argmax).
+pub fn assign_moves(
+    city: &City,
+    movers: &[Mover],
+    q: &[f32],
+    fixed: &[Option<Option<usize>>],
+    claim: bool,
+    claims: &mut Claims,
+) -> Vec<Option<usize>> {
+    let best = |i: usize| masked_argmax(&q[i * N_ACTIONS..(i + 1) * N_ACTIONS], &movers[i].mask);
+    if !claim {
+        return (0..movers.len())
+            .map(|i| fixed[i].unwrap_or_else(|| best(i)))
+            .collect();
+    }
+    let g = &city.grid;
+    let target = |i: usize, k: usize| {
+        g.neighbour(city.agent(movers[i].agent).cell, Dir::ALL[k])
+            .expect("an allowed move stays on the grid")
+    };
+    claims.begin(g.len());
+    let mut out: Vec<Option<usize>> = vec![None; movers.len()];
+    let mut free: Vec<(f32, usize)> = Vec::with_capacity(movers.len());
+    for (i, f) in fixed.iter().enumerate() {
+        match f {
+            Some(choice) => {
+                out[i] = *choice;
+                if let Some(k) = *choice {
+                    claims.claim(target(i, k));
+                }
+            }
+            None => {
+                if let Some(k) = best(i) {
+                    free.push((q[i * N_ACTIONS + k], i));
+                }
+            }
+        }
+    }
+    free.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for &(_, i) in &free {
+        let qi = &q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+        let mut open = movers[i].mask;
+        for (k, ok) in open.iter_mut().enumerate() {
+            *ok = *ok && !claims.is_claimed(target(i, k));
+        }
+        let k = masked_argmax(qi, &open).or_else(|| best(i));
+        if let Some(k) = k {
+            claims.claim(target(i, k));
+        }
+        out[i] = k;
+    }
+    out
 }
 
 /// The moves from `g` into robot-open cells.
@@ -131,6 +291,9 @@ pub struct Dsrqn {
     mlp: Mlp,
     ws: Workspace,
     late_orders_shortest_path: bool,
+    claim_cells: bool,
+    gamma: f64,
+    no_feedback: bool,
     epsilon: f64,
     rng: rand_chacha::ChaCha8Rng,
 }
@@ -144,6 +307,9 @@ impl Dsrqn {
             mlp,
             ws: Workspace::default(),
             late_orders_shortest_path,
+            claim_cells: true,
+            gamma: crate::DsrqnConfig::default().gamma,
+            no_feedback: false,
             epsilon: 0.0,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
         }
@@ -179,6 +345,8 @@ impl Dsrqn {
         }
         let mut d = Dsrqn::new(mlp, cfg.late_orders_shortest_path);
         d.set_epsilon(cfg.infer_epsilon, cfg.seed);
+        d.claim_cells = cfg.claim_cells;
+        d.gamma = cfg.gamma;
         Ok(d)
     }
 
@@ -190,6 +358,13 @@ impl Dsrqn {
         self.rng.set_stream(11);
     }
 
+    /// Feeds no sensing value back to the dispatch (`v_s = 0` for every robot pair): the
+    /// `urbanhuro-no-feedback` model, which shows what the hybrid feedback buys.
+    pub fn without_feedback(mut self) -> Dsrqn {
+        self.no_feedback = true;
+        self
+    }
+
     /// The network.
     pub fn mlp(&self) -> &Mlp {
         &self.mlp
@@ -198,20 +373,35 @@ impl Dsrqn {
 
 impl SensingValue for Dsrqn {
     fn rv_sensing_values(&mut self, city: &City, pairs: &[(AgentIdx, OrderIdx)]) -> Vec<f64> {
+        if self.no_feedback {
+            return vec![0.0; pairs.len()];
+        }
         self.ws.sensing_values(&self.mlp, city, pairs)
+    }
+
+    fn rv_net_sensing_values(
+        &mut self,
+        city: &City,
+        pairs: &[(AgentIdx, OrderIdx)],
+        routes: &[(f64, f64)],
+        _per_cell: f64,
+    ) -> Vec<f64> {
+        if self.no_feedback {
+            return vec![0.0; pairs.len()];
+        }
+        self.ws
+            .net_sensing_values(&self.mlp, city, pairs, routes, self.gamma)
     }
 }
 
 impl RoutingPolicy for Dsrqn {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        self.ws.q_of_movers(&self.mlp, city, movers);
-        movers
+        let fixed: Vec<Option<Option<usize>>> = movers
             .iter()
-            .enumerate()
-            .map(|(i, m)| {
+            .map(|m| {
                 if self.late_orders_shortest_path {
                     if let Some(step) = late_order_step(city, m) {
-                        return step;
+                        return Some(step.map(Dir::index));
                     }
                 }
                 if self.epsilon > 0.0 {
@@ -220,15 +410,26 @@ impl RoutingPolicy for Dsrqn {
                     let pick: u32 = self.rng.random();
                     let n = m.mask.iter().filter(|&&b| b).count() as u32;
                     if u < self.epsilon && n > 0 {
-                        return (0..8)
-                            .filter(|&j| m.mask[j])
-                            .nth((pick % n) as usize)
-                            .map(|j| Dir::ALL[j]);
+                        return Some((0..8).filter(|&j| m.mask[j]).nth((pick % n) as usize));
                     }
                 }
-                masked_argmax(&self.ws.q[i * N_ACTIONS..(i + 1) * N_ACTIONS], &m.mask)
-                    .map(|k| Dir::ALL[k])
+                // With no allowed move, the argmax needs no forward pass.
+                (!m.mask.iter().any(|&b| b)).then_some(None)
             })
-            .collect()
+            .collect();
+        let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
+        self.ws.q_of_rows(&self.mlp, city, movers, &rows);
+        let ws = &mut self.ws;
+        assign_moves(
+            city,
+            movers,
+            &ws.q,
+            &fixed,
+            self.claim_cells,
+            &mut ws.claims,
+        )
+        .into_iter()
+        .map(|k| k.map(|k| Dir::ALL[k]))
+        .collect()
     }
 }

@@ -1,13 +1,18 @@
 //! DSRQN training, CleanRL-style: the whole algorithm top to bottom in this file.
 //!
 //! 1. Episodes are windows of simulated time (`episode_minutes`, starting in turn at
-//!    `episode_starts`), each on a fresh [`Simulator`] of the scenario with `train_rvs` robots and
-//!    a fresh dispatch policy from the caller's factory (KSubMR for `urbanhuro train`), so robots
-//!    learn with deliveries. The dispatch layer asks the learner for `v_s` with the current
+//!    `episode_starts`), each on a fresh [`Simulator`] of the scenario with the episode's fleet
+//!    (`train_fleets` in turn, else `train_rvs` robots) and a fresh dispatch policy from the
+//!    caller's factory (KSubMR for `urbanhuro train`), so robots learn with deliveries and at
+//!    every fleet size they will be run at. Every `loose_mask_every`-th episode loosens the
+//!    robots' deadline mask (`loose_mask_margin_min`), so robots can be late and `r_pen` is
+//!    learned. The dispatch layer asks the learner for `v_s` with the current
 //!    network, as in inference.
 //! 2. Acting: every sub-step, all movers are featurized and evaluated in one batch with the
 //!    hand-written forward of the online weights; each robot takes a uniformly random allowed move
-//!    with probability epsilon (linear schedule over transitions), else the masked argmax.
+//!    with probability epsilon (linear schedule over transitions), else the masked argmax over
+//!    the cells not claimed by robots before it in this sub-step ([`assign_moves`], as in
+//!    inference). Only the first `learn_rvs` robots store transitions.
 //!    Robots holding an order past its deadline drive the shortest path (as in inference) and
 //!    store no transition for that move.
 //! 3. Transitions: a robot's `(s, a)` stays open while it collects `r_reg + r_nbr` of every
@@ -45,7 +50,7 @@ use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
-use crate::router::{late_order_step, Workspace};
+use crate::router::{assign_moves, late_order_step, Workspace};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
@@ -336,11 +341,13 @@ impl Learner {
             return vec![None; movers.len()];
         }
         let eps = self.cfg.epsilon(self.transitions);
-        let mut out = Vec::with_capacity(movers.len());
+        let mut fixed: Vec<Option<Option<usize>>> = Vec::with_capacity(movers.len());
+        // Moves that open a transition: not a late order's shortest path.
+        let mut store: Vec<bool> = Vec::with_capacity(movers.len());
         for (i, m) in movers.iter().enumerate() {
             let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
             let k = self.slot_of(m.agent);
-            if let Some(o) = self.open[k].take() {
+            if let Some(o) = self.open.get_mut(k).and_then(Option::take) {
                 let r = o.r as f32;
                 self.replay.push(&o.s, o.a, r, s, &m.mask, false);
                 self.transitions += 1;
@@ -353,21 +360,37 @@ impl Learner {
             let pick: u32 = self.rng_explore.random();
             if self.cfg.late_orders_shortest_path {
                 if let Some(step) = late_order_step(city, m) {
-                    out.push(step);
+                    fixed.push(Some(step.map(Dir::index)));
+                    store.push(false);
                     continue;
                 }
             }
+            store.push(true);
             let n_ok = m.mask.iter().filter(|&&b| b).count() as u32;
-            let q = &self.ws.q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
-            let a = if n_ok == 0 {
-                None
+            fixed.push(if n_ok == 0 {
+                Some(None)
             } else if u < eps {
                 let want = pick % n_ok;
-                (0..8).filter(|&j| m.mask[j]).nth(want as usize)
+                Some((0..8).filter(|&j| m.mask[j]).nth(want as usize))
             } else {
-                crate::network::masked_argmax(q, &m.mask)
-            };
-            if let Some(a) = a {
+                None
+            });
+        }
+        let ws = &mut self.ws;
+        let chosen = assign_moves(
+            city,
+            movers,
+            &ws.q,
+            &fixed,
+            self.cfg.claim_cells,
+            &mut ws.claims,
+        );
+        let mut out = Vec::with_capacity(movers.len());
+        for (i, m) in movers.iter().enumerate() {
+            let a = chosen[i];
+            let k = self.slot_of(m.agent);
+            if let (Some(a), true, true) = (a, store[i], k < self.open.len()) {
+                let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
                 self.open[k] = Some(Open {
                     s: s.to_vec(),
                     a: a as u8,
@@ -397,7 +420,7 @@ impl Learner {
                 return;
             }
             let k = self.slot_of(fb.agent);
-            if let Some(o) = self.open[k].as_mut() {
+            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
                 o.r += r;
             }
         }
@@ -413,7 +436,7 @@ impl Learner {
                 continue;
             }
             let k = self.slot_of(a);
-            if let Some(o) = self.open[k].as_mut() {
+            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
                 o.r -= p;
             }
         }
@@ -549,13 +572,40 @@ struct TrainRouter(Arc<Mutex<Learner>>);
 
 impl SensingValue for TrainRouter {
     fn rv_sensing_values(&mut self, city: &City, pairs: &[(AgentIdx, OrderIdx)]) -> Vec<f64> {
-        let mut l = self.0.lock().expect("learner lock");
-        let l = &mut *l;
-        let v = l.ws.sensing_values(&l.online, city, pairs);
+        let v = {
+            let mut l = self.0.lock().expect("learner lock");
+            let l = &mut *l;
+            l.ws.sensing_values(&l.online, city, pairs)
+        };
+        self.checked(v)
+    }
+
+    fn rv_net_sensing_values(
+        &mut self,
+        city: &City,
+        pairs: &[(AgentIdx, OrderIdx)],
+        routes: &[(f64, f64)],
+        _per_cell: f64,
+    ) -> Vec<f64> {
+        let v = {
+            let mut l = self.0.lock().expect("learner lock");
+            let l = &mut *l;
+            let gamma = l.cfg.gamma;
+            l.ws.net_sensing_values(&l.online, city, pairs, routes, gamma)
+        };
+        self.checked(v)
+    }
+}
+
+impl TrainRouter {
+    fn checked(&self, v: Vec<f64>) -> Vec<f64> {
         if v.iter().all(|x| x.is_finite()) {
             v
         } else {
-            l.non_finite("network output");
+            self.0
+                .lock()
+                .expect("learner lock")
+                .non_finite("network output");
             vec![0.0; v.len()]
         }
     }
@@ -614,7 +664,7 @@ fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
     }
 }
 
-/// Trains DSRQN on `scenario` (which must have at least `cfg.train_rvs` robot starts) with the
+/// Trains DSRQN on `scenario` (which must have at least `cfg.max_fleet()` robot starts) with the
 /// dispatch policies `make_dispatch(episode_seed)` builds. See the module docs.
 pub fn train(
     cfg: &DsrqnConfig,
@@ -647,18 +697,25 @@ pub fn train(
     let mut l = Learner::resume(cfg.clone(), training_device(), state);
     let ep0 = l.episode;
     l.n_couriers = scenario.couriers.len();
-    l.open = vec![None; cfg.train_rvs];
+    let learners = match cfg.learn_rvs {
+        0 => cfg.max_fleet(),
+        n => n.min(cfg.max_fleet()),
+    };
+    l.open = vec![None; learners];
     let learner = Arc::new(Mutex::new(l));
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
         let start = cfg.episode_starts[e as usize % cfg.episode_starts.len()];
-        let sc = SimConfig {
+        let mut sc = SimConfig {
             start_minute: start,
             duration_min: cfg.episode_minutes,
             ..sim_cfg.clone()
         };
+        if cfg.loose_mask(e) {
+            sc.rv_mask_margin_min = cfg.loose_mask_margin_min;
+        }
         let mut sim =
-            Simulator::new(scenario, cfg.train_rvs, sc, reward_cfg.clone()).map_err(|err| {
+            Simulator::new(scenario, cfg.fleet_of(e), sc, reward_cfg.clone()).map_err(|err| {
                 TrainError::Sim {
                     episode: e,
                     message: err.to_string(),

@@ -306,3 +306,77 @@ fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
         );
     }
 }
+
+/// Each pending order to the nearest available robot (couriers get nothing).
+struct RobotsOnly;
+impl DispatchPolicy for RobotsOnly {
+    fn dispatch(&mut self, city: &City, _value: &mut dyn SensingValue) -> Vec<Assignment> {
+        let mut used = std::collections::BTreeMap::new();
+        let mut out = Vec::new();
+        for &o in city.pending() {
+            let p = city.order(o).spec.pickup;
+            for nb in city.nearest_available_of(urbanhuro_sim::AgentKind::Robot, p, 4, 60.0) {
+                let n = used.entry(nb.agent).or_insert(0u32);
+                if *n < city.spare_capacity(nb.agent) {
+                    *n += 1;
+                    out.push(Assignment {
+                        order: o,
+                        agent: nb.agent,
+                    });
+                    break;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// With the robots' deadline mask loosened in training (`loose_mask_every`), robots hold orders
+/// past their deadline and `r_pen` reaches the learner, so turning the penalty off (the -r_P
+/// ablation) trains other weights. Episodes alternate fleets of 20 and 10 robots, of which the
+/// first 10 learn.
+#[test]
+fn loosened_mask_episodes_make_the_penalty_a_real_ablation() {
+    let sc = scenario();
+    let cfg = DsrqnConfig {
+        loose_mask_every: 1,
+        loose_mask_margin_min: -30.0,
+        train_fleets: vec![20, 10],
+        learn_rvs: 10,
+        episode_minutes: 90,
+        ..tiny_cfg(2)
+    };
+    let train_with = |penalty: bool| {
+        let dir = tempfile::tempdir().unwrap();
+        train(
+            &cfg,
+            &sc,
+            &SimConfig::default(),
+            &RewardConfig {
+                penalty,
+                ..Default::default()
+            },
+            &|_| Box::new(RobotsOnly),
+            &TrainOptions {
+                out_dir: dir.path().to_path_buf(),
+                resume: false,
+            },
+            &mut NoObserver,
+        )
+        .expect("training runs")
+    };
+    let with = train_with(true);
+    let without = train_with(false);
+    assert!(
+        with.curve
+            .iter()
+            .any(|r| r.overdue > 0 && r.rv_delivered > 0),
+        "no robot delivered or no order went late: {:?}",
+        with.curve
+    );
+    assert_eq!(with.curve.len(), 2);
+    assert!(
+        with.online != without.online,
+        "the penalty never reached the learner"
+    );
+}

@@ -389,13 +389,14 @@ pub fn display_name(model: &str) -> String {
         "urbanhuro-no-regional" => "UrbanHuRo(-r_R)".into(),
         "urbanhuro-no-neighbor" => "UrbanHuRo(-r_N)".into(),
         "urbanhuro-no-penalty" => "UrbanHuRo(-r_P)".into(),
+        "urbanhuro-no-feedback" => "UrbanHuRo(no feedback)".into(),
         other => other.into(),
     }
 }
 
 /// Paper table order; unknown names sort after, alphabetically.
 pub(crate) fn model_rank(model: &str) -> (usize, String) {
-    const ORDER: [&str; 9] = [
+    const ORDER: [&str; 10] = [
         "highs",
         "fastd",
         "jointds",
@@ -405,6 +406,7 @@ pub(crate) fn model_rank(model: &str) -> (usize, String) {
         "urbanhuro-no-regional",
         "urbanhuro-no-neighbor",
         "urbanhuro-no-penalty",
+        "urbanhuro-no-feedback",
     ];
     (
         ORDER

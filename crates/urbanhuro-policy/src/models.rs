@@ -108,6 +108,10 @@ pub enum ModelKind {
     UrbanhuroNoNeighbor,
     /// Ablation -r_P (Fig. 5): UrbanHuRo with a DSRQN trained without the timeout penalty.
     UrbanhuroNoPenalty,
+    /// Ablation of the hybrid feedback: UrbanHuRo's checkpoint and dispatch, but DSRQN feeds no
+    /// sensing value back (`v_s = 0` for every robot pair; couriers' `v_s` is computed by the
+    /// dispatch itself and stays).
+    UrbanhuroNoFeedback,
 }
 
 impl ModelKind {
@@ -127,6 +131,7 @@ impl ModelKind {
         ModelKind::UrbanhuroNoRegional,
         ModelKind::UrbanhuroNoNeighbor,
         ModelKind::UrbanhuroNoPenalty,
+        ModelKind::UrbanhuroNoFeedback,
         ModelKind::KsubmrRandomWalk,
         ModelKind::KsubmrTsmtc,
         ModelKind::KsubmrShortest,
@@ -147,6 +152,7 @@ impl ModelKind {
             ModelKind::UrbanhuroNoRegional => "urbanhuro-no-regional",
             ModelKind::UrbanhuroNoNeighbor => "urbanhuro-no-neighbor",
             ModelKind::UrbanhuroNoPenalty => "urbanhuro-no-penalty",
+            ModelKind::UrbanhuroNoFeedback => "urbanhuro-no-feedback",
         }
     }
 
@@ -219,7 +225,8 @@ pub fn build_with_solver(
         ModelKind::Urbanhuro
         | ModelKind::UrbanhuroNoRegional
         | ModelKind::UrbanhuroNoNeighbor
-        | ModelKind::UrbanhuroNoPenalty => {
+        | ModelKind::UrbanhuroNoPenalty
+        | ModelKind::UrbanhuroNoFeedback => {
             let a = &cfg.dsrqn_ablations;
             let checkpoint = match kind {
                 ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
@@ -233,6 +240,11 @@ pub fn build_with_solver(
                     message,
                 },
             )?;
+            let router = if kind == ModelKind::UrbanhuroNoFeedback {
+                router.without_feedback()
+            } else {
+                router
+            };
             Model {
                 name: kind.name().into(),
                 dispatch: ksubmr(),

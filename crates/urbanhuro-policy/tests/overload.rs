@@ -1,6 +1,7 @@
 //! KSubMR when agents are scarce: the rescue of orders already past their deadline
 //! (`ksubmr.rescue`) and, under MDRP rules, bundles of one restaurant (`ksubmr.bundle_fill`).
 
+use urbanhuro_policy::ksubmr::config::SensingValueKind;
 use urbanhuro_policy::ksubmr::{Ksubmr, KsubmrConfig, Rescue};
 use urbanhuro_policy::routers::shortest::ShortestPath;
 use urbanhuro_sim::*;
@@ -142,16 +143,113 @@ fn orders_of_one_restaurant_are_bundled_under_mdrp_rules() {
         duration_min: 3,
         ..Default::default()
     };
-    let with = assigned_at(&sc, sim_cfg.clone(), KsubmrConfig::default(), 0);
+    // The spec's (gross) sensing values: the redundancy penalty on two nearby assignments of
+    // large sensing value keeps the second order out of the courier's bundle unless the bundle
+    // fill adds it.
+    let gross = |bundle_fill: bool| KsubmrConfig {
+        sensing_value: SensingValueKind::Gross,
+        bundle_fill,
+        ..Default::default()
+    };
+    let with = assigned_at(&sc, sim_cfg.clone(), gross(true), 0);
     assert_eq!(with, vec![(0, 0), (1, 0)]);
-    let without = assigned_at(
-        &sc,
-        sim_cfg,
-        KsubmrConfig {
-            bundle_fill: false,
-            ..Default::default()
-        },
-        0,
-    );
+    let without = assigned_at(&sc, sim_cfg.clone(), gross(false), 0);
     assert_eq!(without.len(), 1, "{without:?}");
+    // The net values (the default) do not pay for a second route, so the bundle forms anyway.
+    let net = assigned_at(&sc, sim_cfg, KsubmrConfig::default(), 0);
+    assert_eq!(net, vec![(0, 0), (1, 0)]);
+}
+
+/// Records the `v_s` of every pair KSubMR's `build_instance` makes in the first slot with
+/// pending orders, as (agent, v_s).
+struct Probe {
+    cfg: KsubmrConfig,
+    pairs: std::sync::Arc<std::sync::Mutex<Vec<(u32, f64)>>>,
+}
+
+impl DispatchPolicy for Probe {
+    fn dispatch(&mut self, city: &City, v: &mut dyn SensingValue) -> Vec<Assignment> {
+        let mut pairs = self.pairs.lock().unwrap();
+        if pairs.is_empty() && !city.pending().is_empty() {
+            let ci = urbanhuro_policy::ksubmr::candidates::build_instance(city, v, &self.cfg);
+            pairs.extend(
+                ci.inst
+                    .pairs
+                    .iter()
+                    .map(|p| (ci.agents[p.agent as usize], p.v_s)),
+            );
+        }
+        Vec::new()
+    }
+}
+
+/// The `v_s` of each candidate (agent, value) of the one order of a 200 x 1 street, all cells
+/// unsensed: couriers at x = 95 (near, agent 0) and x = 60 (far, agent 1), the order from
+/// x = 100 to x = 110, due in two hours.
+fn street_values(cfg: KsubmrConfig) -> Vec<(u32, f64)> {
+    let courier = |id: u64, start: u32| CourierSpec {
+        id,
+        on: 0,
+        off: 600,
+        start,
+    };
+    let sc = Scenario {
+        name: "street".into(),
+        grid: Grid::open(200, 1, 50.0),
+        orders: vec![order(0, 0, 100, 110, 120)],
+        couriers: vec![courier(0, 95), courier(1, 60)],
+        rv_starts: vec![],
+        environment: Environment::default(),
+        mdrp: None,
+    };
+    let sim_cfg = SimConfig {
+        duration_min: 2,
+        ..Default::default()
+    };
+    let mut sim = Simulator::new(&sc, 0, sim_cfg, RewardConfig::default()).unwrap();
+    let pairs = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let mut model = Model {
+        name: "probe".into(),
+        dispatch: Box::new(Probe {
+            cfg,
+            pairs: pairs.clone(),
+        }),
+        routing: Box::new(ShortestPath),
+    };
+    sim.step(&mut model);
+    let mut out = pairs.lock().unwrap().clone();
+    out.sort_by_key(|p| p.0);
+    out
+}
+
+/// The spec's value pays a farther courier for its longer route (the far courier's route
+/// crosses 50 unsensed cells, the near one's 15); the net value (the default) counts only
+/// sensing beyond what a route of that length senses on average, never below 0, and sensing
+/// may spend only slack beyond `sensing_slack_min`.
+#[test]
+fn the_net_sensing_value_does_not_pay_for_a_longer_route() {
+    let gross = street_values(KsubmrConfig {
+        sensing_value: SensingValueKind::Gross,
+        sensing_slack_min: 0.0,
+        ..Default::default()
+    });
+    assert_eq!(gross, vec![(0, 15.0), (1, 50.0)]);
+    let net = street_values(KsubmrConfig {
+        sensing_slack_min: 0.0,
+        ..Default::default()
+    });
+    assert_eq!(net.len(), 2);
+    assert!(net.iter().all(|&(_, v)| v == 0.0), "{net:?}");
+    // Both routes are all unsensed, so each is worth what an average route of its length is.
+    // With slack scaling (the default) the values can only shrink.
+    let scaled = street_values(KsubmrConfig {
+        sensing_value: SensingValueKind::Gross,
+        sensing_slack_min: 1_000.0,
+        ..Default::default()
+    });
+    assert!(scaled[0].1 > 0.0 && scaled[0].1 < 15.0 && scaled[1].1 < 50.0);
+    assert!(
+        scaled[1].1 / 50.0 < scaled[0].1 / 15.0,
+        "the far courier has less slack"
+    );
 }

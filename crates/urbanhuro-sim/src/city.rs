@@ -563,15 +563,22 @@ impl City {
     /// roads when loaded), each cell once per leg (the direct sensing value of a courier's route,
     /// model-spec section 5).
     pub fn unsensed_weight_on_route(&self, from: CellId, via: CellId, to: CellId) -> f64 {
-        let mut w = 0.0;
+        self.route_sensing(from, via, to).0
+    }
+
+    /// The unsensed weight on the courier route `from -> via -> to` (as
+    /// [`City::unsensed_weight_on_route`]) and the number of cells the route enters.
+    pub fn route_sensing(&self, from: CellId, via: CellId, to: CellId) -> (f64, f64) {
+        let (mut w, mut n) = (0.0, 0.0);
         let mut add = |c: CellId| {
+            n += 1.0;
             if self.is_unsensed(c) {
                 w += self.grid.weight(c) as f64;
             }
         };
         self.for_each_courier_route_cell(from, via, |c, _| add(c));
         self.for_each_courier_route_cell(via, to, |c, _| add(c));
-        w
+        (w, n)
     }
 
     /// The `k` available agents (spare capacity > 0) nearest to `cell` by travel time, ascending

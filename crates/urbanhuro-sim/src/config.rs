@@ -41,7 +41,9 @@ pub struct SimConfig {
     /// spec): a move is deadline-safe only if every held order would still be delivered this many
     /// minutes before its deadline. The plan walk is exact to the cell, but a robot's next stop
     /// can be a few sub-steps off a straight line and drop-offs land in whole slots, so a plan
-    /// with zero margin was late by under a minute now and then. 0 gives the spec's plain mask.
+    /// with zero margin was late by under a minute now and then. 0 gives the spec's plain mask;
+    /// a negative margin lets robots plan to be that many minutes late (DSRQN training loosens
+    /// the mask so in some episodes, `dsrqn.loose_mask_every`).
     pub rv_mask_margin_min: f64,
     /// Overdue penalty of the courier income metric (paper Sec. IV-A.3: "total revenue from
     /// assigned orders minus overdue penalties", size not given): subtracted from the couriers'
@@ -162,9 +164,9 @@ impl SimConfig {
             "must be at least 1",
         )?;
         check(
-            self.rv_mask_margin_min.is_finite() && self.rv_mask_margin_min >= 0.0,
+            self.rv_mask_margin_min.is_finite(),
             "sim.rv_mask_margin_min",
-            "must be a finite number of minutes >= 0",
+            "must be a finite number of minutes",
         )?;
         check(
             self.overdue_penalty.is_finite() && self.overdue_penalty >= 0.0,

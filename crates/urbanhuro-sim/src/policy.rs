@@ -57,6 +57,24 @@ pub trait SensingValue {
             })
             .collect()
     }
+
+    /// KSubMR's net sensing value of giving each order to each robot, in cells newly sensed
+    /// beyond what the robot's time would sense otherwise (`ksubmr.sensing_value = "net"`).
+    /// `routes[i] = (weight, cells)` is the unsensed weight and the length in cells of pair `i`'s
+    /// direct route (current cell -> pickup -> drop-off, [`City::route_sensing`]); `per_cell` is
+    /// the slot's unsensed weight per route cell over all candidate routes. The default, for
+    /// routers with no value function, is `weight - per_cell * cells`: the route's sensing beyond
+    /// that of an average route of its length.
+    fn rv_net_sensing_values(
+        &mut self,
+        _city: &City,
+        pairs: &[(AgentIdx, OrderIdx)],
+        routes: &[(f64, f64)],
+        per_cell: f64,
+    ) -> Vec<f64> {
+        debug_assert_eq!(pairs.len(), routes.len());
+        routes.iter().map(|&(w, n)| w - per_cell * n).collect()
+    }
 }
 
 /// The lower layer `F_s`: moves robots, one sub-step at a time.

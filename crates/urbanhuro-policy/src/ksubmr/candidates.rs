@@ -28,7 +28,7 @@
 //!
 //! Agents are renumbered densely for the instance; `agents[i]` maps instance agent `i` back.
 
-use super::config::KsubmrConfig;
+use super::config::{KsubmrConfig, SensingValueKind};
 use super::instance::{InstOrder, Instance, Pair};
 use rayon::prelude::*;
 use urbanhuro_sim::{AgentIdx, AgentKind, Assignment, City, OrderIdx, SensingValue};
@@ -114,7 +114,7 @@ pub fn build_instance_without(
         .enumerate()
         .flat_map(|(i, ns)| ns.iter().map(move |&a| (i as u32, a)))
         .collect();
-    let mut pairs: Vec<Pair> = flat
+    let scored = flat
         .par_iter()
         .map(|&(i, a)| {
             let o = orders[i as usize];
@@ -128,28 +128,50 @@ pub fn build_instance_without(
             if cfg.plan_slack.covers(ag.kind == AgentKind::Robot) {
                 slack = slack.min(city.plan_slack_with(a, &[o]));
             }
-            let v_s = match ag.kind {
-                AgentKind::Courier => {
-                    let from = if ag.orders.is_empty() { ag.cell } else { end };
-                    let spec = &city.order(o).spec;
-                    city.unsensed_weight_on_route(from, spec.pickup, spec.dropoff)
-                }
-                AgentKind::Robot => 0.0,
+            let spec = &city.order(o).spec;
+            let from = match ag.kind {
+                AgentKind::Courier if !ag.orders.is_empty() => end,
+                _ => ag.cell,
             };
+            let route = city.route_sensing(from, spec.pickup, spec.dropoff);
             (
                 Pair {
                     order: i,
                     agent: la,
                     r_d,
-                    v_s,
+                    v_s: route.0,
                 },
                 slack,
+                route,
             )
         })
-        .collect::<Vec<(Pair, f64)>>()
-        .chunk_by(|a, b| a.0.order == b.0.order)
-        .flat_map(|group| guard(group, cfg.deadline_guard_min))
-        .collect();
+        .collect::<Vec<(Pair, f64, (f64, f64))>>();
+    // The slot's unsensed weight per route cell, over every candidate route (the net value's
+    // baseline).
+    let (w_all, n_all) = scored
+        .iter()
+        .fold((0.0, 0.0), |(w, n), s| (w + s.2 .0, n + s.2 .1));
+    let per_cell = if n_all > 0.0 { w_all / n_all } else { 0.0 };
+    let net = cfg.sensing_value == SensingValueKind::Net;
+    let mut routes: Vec<(f64, f64)> = Vec::new();
+    let mut slacks: Vec<f64> = Vec::new();
+    let mut pairs: Vec<Pair> = Vec::with_capacity(scored.len());
+    for group in scored.chunk_by(|a, b| a.0.order == b.0.order) {
+        let kept: Vec<(Pair, f64)> = group.iter().map(|s| (s.0, s.1)).collect();
+        for p in guard(&kept, cfg.deadline_guard_min) {
+            let (_, slack, route) = *group
+                .iter()
+                .find(|s| s.0.agent == p.agent)
+                .expect("a kept pair is one of its group");
+            let mut p = p;
+            if net {
+                p.v_s = route.0 - per_cell * route.1;
+            }
+            pairs.push(p);
+            routes.push(route);
+            slacks.push(slack);
+        }
+    }
     let robot_pairs: Vec<usize> = (0..pairs.len())
         .filter(|&p| city.agent(agents[pairs[p].agent as usize]).kind == AgentKind::Robot)
         .collect();
@@ -163,9 +185,24 @@ pub fn build_instance_without(
                 )
             })
             .collect();
-        let vals = value.rv_sensing_values(city, &query);
+        let vals = if net {
+            let rr: Vec<(f64, f64)> = robot_pairs.iter().map(|&p| routes[p]).collect();
+            value.rv_net_sensing_values(city, &query, &rr, per_cell)
+        } else {
+            value.rv_sensing_values(city, &query)
+        };
         for (&p, v) in robot_pairs.iter().zip(vals) {
             pairs[p].v_s = if v.is_finite() { v } else { 0.0 };
+        }
+    }
+    for (p, &slack) in pairs.iter_mut().zip(&slacks) {
+        if net {
+            // A delivery never scores below its r_d: the threshold greedy only takes positive
+            // gains, and an order whose every candidate had a negative sum would starve.
+            p.v_s = p.v_s.max(0.0);
+        }
+        if cfg.sensing_slack_min > 0.0 {
+            p.v_s *= (slack / cfg.sensing_slack_min).clamp(0.0, 1.0);
         }
     }
     let inst_orders = orders

@@ -46,6 +46,24 @@ impl Rescue {
     }
 }
 
+/// How KSubMR measures the sensing value `v_s` of a pair (`ksubmr.sensing_value`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensingValueKind {
+    /// Model-spec section 5 as written: a courier's `v_s` is the unsensed weight on its route (a
+    /// count of cells, tens on a long route), a robot's the routing layer's
+    /// [`urbanhuro_sim::SensingValue::rv_sensing_values`] (DSRQN: `V_reg(drop-off) -
+    /// V_reg(current)`, a Q-value difference of order 1).
+    Gross,
+    /// One unit for both, cells newly sensed beyond what the agent's time would sense
+    /// otherwise: a courier's route weight minus the slot's unsensed weight per route cell times
+    /// its route's length (so a longer route is not worth more by being longer), a robot's from
+    /// [`urbanhuro_sim::SensingValue::rv_net_sensing_values`] (DSRQN: the route weight, minus the
+    /// cells the robot would sense on its own in the same moves, plus `V_reg(drop-off) -
+    /// V_reg(current)`).
+    Net,
+}
+
 /// Which candidates the deadline guard judges by their whole plan (`plan_slack`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -105,6 +123,12 @@ pub struct KsubmrConfig {
     pub cutoff_sigmas: f64,
     /// `lambda` of Eq. (5), weight of the sensing value `v_s` against `r_d` (spec: 1).
     pub lambda: f64,
+    /// How `v_s` is measured ([`SensingValueKind`]; default `net`, a deviation from the spec's
+    /// `gross`, see DESIGN.md "One unit for the sensing value").
+    pub sensing_value: SensingValueKind,
+    /// A pair's `v_s` is scaled by `min(1, slack / sensing_slack_min)` (0 below no slack, 0 =
+    /// off): sensing may spend only the slack a candidate has beyond this many minutes.
+    pub sensing_slack_min: f64,
     /// Use the redundancy penalty `rho(S)` (Eq. 13-14); off = the modular objective
     /// `sum r_d + lambda * sum v_s`.
     pub redundancy: bool,
@@ -157,6 +181,8 @@ impl Default for KsubmrConfig {
             kernel: KernelShape::Gaussian,
             cutoff_sigmas: 4.0,
             lambda: 1.0,
+            sensing_value: SensingValueKind::Net,
+            sensing_slack_min: 30.0,
             redundancy: true,
             candidates: 12,
             max_candidate_minutes: 30.0,
@@ -208,6 +234,11 @@ impl KsubmrConfig {
             self.lambda.is_finite() && self.lambda >= 0.0,
             "lambda",
             "must be a finite number >= 0",
+        )?;
+        check(
+            self.sensing_slack_min.is_finite() && self.sensing_slack_min >= 0.0,
+            "sensing_slack_min",
+            "must be a finite number of minutes >= 0",
         )?;
         check(
             self.max_candidate_minutes > 0.0,
