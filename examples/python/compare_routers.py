@@ -1,9 +1,8 @@
 """A user's Python robot router against DSRQN and TSMTC on one day, all under KSubMR dispatch.
 
-The Python router here sends each robot to the allowed neighbour its features rate least
-recently sensed (features 19-20 of DSRQN's state are the offset of the robot's last sensed cell;
-this router simply avoids stepping back towards it) and otherwise moves at random. Replace
-`python_router` with your own.
+The Python router here sends each robot to an allowed neighbour that is unsensed (features
+20-27 of DSRQN's state: 1 for an unsensed open neighbour, in action order), else to a random
+allowed neighbour. Replace `python_router` with your own.
 
     pip install ./crates/urbanhuro-py
     python examples/python/compare_routers.py [--experiment experiments/tiny.toml] [--rvs 20]
@@ -16,13 +15,12 @@ import numpy as np
 import urbanhuro
 
 # Dir order of the actions: N, NE, E, SE, S, SW, W, NW, stay.
-DELTAS = np.array([(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], float)
 
 
 def python_router(obs, mask, rng):
-    """One action per robot: away from the last sensed cell, among the allowed moves."""
-    back = obs[:, 19:21]  # offset of the last sensed cell
-    score = -(DELTAS @ back.T).T + 0.1 * rng.random((len(obs), 8))  # away from it, ties random
+    """One action per robot: an unsensed allowed neighbour if there is one, else any allowed."""
+    unsensed = obs[:, 20:28] == 1.0  # the 8 neighbours in action order
+    score = unsensed + 0.1 * rng.random((len(obs), 8))  # unsensed first, ties random
     score = np.where(mask[:, :8] == 1, score, -np.inf)
     actions = score.argmax(axis=1)
     actions[~np.isfinite(score.max(axis=1))] = urbanhuro.STAY

@@ -21,8 +21,8 @@
 //! | 62 | other robots in the robot's 15x15 block |
 //! | 63..71 | robots in the 8 15x15 blocks around it (action order) |
 //!
-//! What changed from layout 1, and why (the fleet herded, see `router.rs`): the absolute
-//! location `g_t^i` (column and row over the grid size) is gone. One shared policy that sees
+//! What changed from layout 1, and why (the fleet herded; DESIGN.md, "Robots that coordinate"):
+//! the absolute location `g_t^i` (column and row over the grid size) is gone. One shared policy that sees
 //! where it is on the map acts as a flow field: every robot in a region takes the same
 //! direction and the fleet drifts to one edge. The state now says where the robot is only
 //! relative to what matters to it (its orders' stops, unsensed cells and other robots at three

@@ -1,19 +1,23 @@
 //! `[scenario.mdrplib] rules = "urbanhuro"` is the grid simulator as it was before the MDRP rules
 //! existed: the six models on `0o100t100s1p100` with 50 robots give the event-log hashes that
-//! commit d729146 (the last without MDRP rules) gave. Skips without `../shared/data` outside CI.
+//! commit d729146 (the last without MDRP rules) gave, except UrbanHuRo's, whose model changed by
+//! design since (DSRQN state layout 2 and the net sensing value, 2026-12-18): its hash is the one
+//! this build gives, so that any later change of the grid path still shows. Skips without
+//! `../shared/data` outside CI.
 
 use std::path::Path;
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 
-/// `event_hash` of `experiments/mdrplib.toml` at d729146, in the file's model order.
+/// `event_hash` of `experiments/mdrplib.toml` at d729146 (UrbanHuRo: after the 2026-12-18 model
+/// change), in the file's model order.
 const BEFORE: &[(&str, &str)] = &[
     ("highs", "fd5eab6629c992d3"),
     ("fastd", "82f3aa8c1049a9f8"),
     ("jointds", "08115a584ecaba64"),
     ("lstalloc", "832f094cf0638595"),
     ("ajrp", "5035045183da2080"),
-    ("urbanhuro", "d9c9d7429e0cbf58"),
+    ("urbanhuro", "ff39c8c61686faf3"),
 ];
 
 #[test]
