@@ -43,15 +43,23 @@ pub struct CityInstance {
     pub agents: Vec<AgentIdx>,
 }
 
-/// Applies the deadline guard to one order's candidates (each with its expected slack).
-fn guard(group: &[(Pair, f64)], guard_min: f64) -> Vec<Pair> {
+/// One candidate pair with its expected slack and its direct route's (unsensed weight, cells).
+#[derive(Clone, Copy)]
+struct Scored {
+    pair: Pair,
+    slack: f64,
+    route: (f64, f64),
+}
+
+/// Applies the deadline guard to one order's candidates.
+fn guard(group: &[Scored], guard_min: f64) -> Vec<Scored> {
     if guard_min < 0.0 {
-        return group.iter().map(|(p, _)| *p).collect();
+        return group.to_vec();
     }
-    let safe: Vec<Pair> = group
+    let safe: Vec<Scored> = group
         .iter()
-        .filter(|(_, slack)| *slack >= guard_min)
-        .map(|(p, _)| *p)
+        .filter(|c| c.slack >= guard_min)
+        .copied()
         .collect();
     if !safe.is_empty() {
         return safe;
@@ -61,8 +69,8 @@ fn guard(group: &[(Pair, f64)], guard_min: f64) -> Vec<Pair> {
     let best = group
         .iter()
         .enumerate()
-        .max_by(|(i, a), (j, b)| a.1.total_cmp(&b.1).then(j.cmp(i)))
-        .map(|(_, (p, _))| *p);
+        .max_by(|(i, a), (j, b)| a.slack.total_cmp(&b.slack).then(j.cmp(i)))
+        .map(|(_, c)| *c);
     best.into_iter().collect()
 }
 
@@ -134,8 +142,8 @@ pub fn build_instance_without(
                 _ => ag.cell,
             };
             let route = city.route_sensing(from, spec.pickup, spec.dropoff);
-            (
-                Pair {
+            Scored {
+                pair: Pair {
                     order: i,
                     agent: la,
                     r_d,
@@ -143,33 +151,28 @@ pub fn build_instance_without(
                 },
                 slack,
                 route,
-            )
+            }
         })
-        .collect::<Vec<(Pair, f64, (f64, f64))>>();
+        .collect::<Vec<Scored>>();
     // The slot's unsensed weight per route cell, over every candidate route (the net value's
     // baseline).
     let (w_all, n_all) = scored
         .iter()
-        .fold((0.0, 0.0), |(w, n), s| (w + s.2 .0, n + s.2 .1));
+        .fold((0.0, 0.0), |(w, n), s| (w + s.route.0, n + s.route.1));
     let per_cell = if n_all > 0.0 { w_all / n_all } else { 0.0 };
     let net = cfg.sensing_value == SensingValueKind::Net;
     let mut routes: Vec<(f64, f64)> = Vec::new();
     let mut slacks: Vec<f64> = Vec::new();
     let mut pairs: Vec<Pair> = Vec::with_capacity(scored.len());
-    for group in scored.chunk_by(|a, b| a.0.order == b.0.order) {
-        let kept: Vec<(Pair, f64)> = group.iter().map(|s| (s.0, s.1)).collect();
-        for p in guard(&kept, cfg.deadline_guard_min) {
-            let (_, slack, route) = *group
-                .iter()
-                .find(|s| s.0.agent == p.agent)
-                .expect("a kept pair is one of its group");
-            let mut p = p;
+    for group in scored.chunk_by(|a, b| a.pair.order == b.pair.order) {
+        for c in guard(group, cfg.deadline_guard_min) {
+            let mut p = c.pair;
             if net {
-                p.v_s = route.0 - per_cell * route.1;
+                p.v_s = c.route.0 - per_cell * c.route.1;
             }
             pairs.push(p);
-            routes.push(route);
-            slacks.push(slack);
+            routes.push(c.route);
+            slacks.push(c.slack);
         }
     }
     let robot_pairs: Vec<usize> = (0..pairs.len())
