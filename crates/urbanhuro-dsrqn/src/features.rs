@@ -52,6 +52,10 @@ pub const N_FEATURES: usize = 71;
 /// refused.
 pub const FEATURES_VERSION: u32 = 2;
 
+/// Batches of at least this many states are featurized on several threads
+/// ([`Featurizer::features_of`]).
+pub const PAR_MIN_STATES: usize = 256;
+
 const SMALL: i32 = 5;
 const LARGE: i32 = 15;
 const COARSE: i32 = 45;
@@ -62,6 +66,10 @@ const ORDER_SLOTS: usize = 2;
 #[derive(Default, Clone, Debug)]
 pub struct BlockCache {
     key: Option<(u32, u32, u32)>,
+    /// The grid's robot-open cells with their 5x5 block, for the grid of size `open_key`
+    /// (the open cells do not change within an episode; [`BlockCache::reset`] forgets them).
+    open_key: Option<(u32, u32)>,
+    open_cells: Vec<(CellId, u32)>,
     small: Blocks,
     large: Blocks,
     coarse: Blocks,
@@ -79,7 +87,16 @@ struct Blocks {
 }
 
 impl Blocks {
+    /// The tiling of `size x size` blocks of the whole grid, from a pass over the cells.
+    #[cfg(test)]
     fn rebuild(&mut self, city: &City, size: i32) {
+        let open = open_cells(city, size);
+        self.count(city, size, &open);
+    }
+
+    /// The tiling of `size x size` blocks from the grid's open cells `open` (each with its
+    /// block index at this size, from [`open_cells`]).
+    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)]) {
         let g = &city.grid;
         self.size = size;
         self.bw = (g.width as i32 + size - 1) / size;
@@ -89,16 +106,9 @@ impl Blocks {
         self.open.resize(n, 0);
         self.unsensed.clear();
         self.unsensed.resize(n, 0);
-        for y in 0..g.height as i32 {
-            let row = (y / size) * self.bw;
-            for x in 0..g.width as i32 {
-                let c = (y as u32) * g.width + x as u32;
-                if g.rv_accessible(c) {
-                    let b = (row + x / size) as usize;
-                    self.open[b] += 1;
-                    self.unsensed[b] += city.is_unsensed(c) as u32;
-                }
-            }
+        for &(c, b) in open {
+            self.open[b as usize] += 1;
+            self.unsensed[b as usize] += city.is_unsensed(c) as u32;
         }
         self.fractions();
     }
@@ -149,17 +159,43 @@ impl Blocks {
     }
 }
 
+/// The robot-open cells of the grid, in cell order, each with its index in the tiling of
+/// `size x size` blocks.
+fn open_cells(city: &City, size: i32) -> Vec<(CellId, u32)> {
+    let g = &city.grid;
+    let bw = (g.width as i32 + size - 1) / size;
+    let mut out = Vec::new();
+    for y in 0..g.height as i32 {
+        let row = (y / size) * bw;
+        for x in 0..g.width as i32 {
+            let c = (y as u32) * g.width + x as u32;
+            if g.rv_accessible(c) {
+                out.push((c, (row + x / size) as u32));
+            }
+        }
+    }
+    out
+}
+
 impl BlockCache {
     /// Forgets the cached slot (call when the city changes, e.g. a new episode).
     pub fn reset(&mut self) {
         self.key = None;
+        self.open_key = None;
     }
 
-    /// Recomputes the block statistics if `city` is at another slot or grid than the cache.
+    /// Recomputes the block statistics if `city` is at another slot or grid than the cache:
+    /// one pass over the grid's open cells (listed once per grid).
     pub fn refresh(&mut self, city: &City) {
-        let key = (city.now, city.grid.width, city.grid.height);
+        let size = (city.grid.width, city.grid.height);
+        if self.open_key != Some(size) {
+            self.open_cells = open_cells(city, SMALL);
+            self.open_key = Some(size);
+            self.key = None;
+        }
+        let key = (city.now, size.0, size.1);
         if self.key != Some(key) {
-            self.small.rebuild(city, SMALL);
+            self.small.count(city, SMALL, &self.open_cells);
             self.large.coarsen(&self.small, LARGE / SMALL);
             self.coarse.coarsen(&self.large, COARSE / LARGE);
             self.key = Some(key);
@@ -256,6 +292,32 @@ impl Featurizer {
     /// The state of robot `a` at its own cell, appended to `out`.
     pub fn features(&self, city: &City, a: AgentIdx, out: &mut Vec<f32>) {
         self.features_at(city, a, city.agent(a).cell, out)
+    }
+
+    /// The states of the `(robot, cell)` pairs `at` ([`Featurizer::features_at`] of each),
+    /// appended to `out` in order. Batches of at least [`PAR_MIN_STATES`] run on rayon's pool;
+    /// every row is the same whatever the split.
+    pub fn features_of(&self, city: &City, at: &[(AgentIdx, CellId)], out: &mut Vec<f32>) {
+        use rayon::prelude::*;
+        let start = out.len();
+        out.resize(start + at.len() * N_FEATURES, 0.0);
+        let rows = &mut out[start..];
+        let one = |buf: &mut Vec<f32>, (row, &(a, c)): (&mut [f32], &(AgentIdx, CellId))| {
+            buf.clear();
+            self.features_at(city, a, c, buf);
+            row.copy_from_slice(buf);
+        };
+        if at.len() >= PAR_MIN_STATES && rayon::current_num_threads() > 1 {
+            rows.par_chunks_mut(N_FEATURES)
+                .zip(at)
+                .with_min_len(PAR_MIN_STATES / 2)
+                .for_each_init(|| Vec::with_capacity(N_FEATURES), one);
+        } else {
+            let mut buf = Vec::with_capacity(N_FEATURES);
+            rows.chunks_mut(N_FEATURES)
+                .zip(at)
+                .for_each(|r| one(&mut buf, r));
+        }
     }
 
     /// The state of robot `a` as if it stood in `cell`, appended to `out` ([`N_FEATURES`] values).

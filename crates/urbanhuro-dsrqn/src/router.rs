@@ -53,9 +53,11 @@ impl Workspace {
     pub fn q_of_movers(&mut self, mlp: &Mlp, city: &City, movers: &[Mover]) {
         self.feat.prepare(city);
         self.x.clear();
-        for m in movers {
-            self.feat.features(city, m.agent, &mut self.x);
-        }
+        let at: Vec<(AgentIdx, CellId)> = movers
+            .iter()
+            .map(|m| (m.agent, city.agent(m.agent).cell))
+            .collect();
+        self.feat.features_of(city, &at, &mut self.x);
         mlp.forward(&self.x, movers.len(), &mut self.scratch, &mut self.q);
     }
 
@@ -64,9 +66,11 @@ impl Workspace {
     pub fn q_of_rows(&mut self, mlp: &Mlp, city: &City, movers: &[Mover], rows: &[usize]) {
         self.feat.prepare(city);
         self.x.clear();
-        for &i in rows {
-            self.feat.features(city, movers[i].agent, &mut self.x);
-        }
+        let at: Vec<(AgentIdx, CellId)> = rows
+            .iter()
+            .map(|&i| (movers[i].agent, city.agent(movers[i].agent).cell))
+            .collect();
+        self.feat.features_of(city, &at, &mut self.x);
         let mut q = std::mem::take(&mut self.spare);
         if !rows.is_empty() {
             mlp.forward(&self.x, rows.len(), &mut self.scratch, &mut q);
@@ -122,21 +126,17 @@ impl Workspace {
         }
         self.feat.prepare(city);
         self.x.clear();
-        let mut cells: Vec<CellId> = Vec::with_capacity(2 * pairs.len());
-        for &(a, o) in pairs {
-            let g = city.order(o).spec.dropoff;
-            self.feat.features_at(city, a, g, &mut self.x);
-            cells.push(g);
-        }
-        // One "current cell" row per distinct robot, in first-seen order.
+        let mut at: Vec<(AgentIdx, CellId)> = pairs
+            .iter()
+            .map(|&(a, o)| (a, city.order(o).spec.dropoff))
+            .collect();
+        // One "current cell" row per distinct robot, in agent order.
         let mut agents: Vec<AgentIdx> = pairs.iter().map(|p| p.0).collect();
         agents.sort_unstable();
         agents.dedup();
-        for &a in &agents {
-            let g = city.agent(a).cell;
-            self.feat.features(city, a, &mut self.x);
-            cells.push(g);
-        }
+        at.extend(agents.iter().map(|&a| (a, city.agent(a).cell)));
+        self.feat.features_of(city, &at, &mut self.x);
+        let cells: Vec<CellId> = at.iter().map(|p| p.1).collect();
         let rows = cells.len();
         mlp.forward(&self.x, rows, &mut self.scratch, &mut self.q);
         let v = |r: usize| {
@@ -212,7 +212,13 @@ pub fn assign_moves(
     };
     claims.begin(g.len());
     let mut out: Vec<Option<usize>> = vec![None; movers.len()];
-    let mut free: Vec<(f32, usize)> = Vec::with_capacity(movers.len());
+    // Sort keys: descending best Q-value (in `f32::total_cmp`'s order), then ascending index.
+    let key = |q: f32, i: usize| {
+        let b = q.to_bits() as i32;
+        let ordered = (b ^ (((b >> 31) as u32) >> 1) as i32) as u32 ^ 0x8000_0000;
+        ((!ordered as u64) << 32) | i as u64
+    };
+    let mut free: Vec<u64> = Vec::with_capacity(movers.len());
     for (i, f) in fixed.iter().enumerate() {
         match f {
             Some(choice) => {
@@ -223,13 +229,13 @@ pub fn assign_moves(
             }
             None => {
                 if let Some(k) = best(i) {
-                    free.push((q[i * N_ACTIONS + k], i));
+                    free.push(key(q[i * N_ACTIONS + k], i));
                 }
             }
         }
     }
-    free.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    for &(_, i) in &free {
+    free.sort_unstable();
+    for i in free.into_iter().map(|k| k as u32 as usize) {
         let qi = &q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
         let mut open = movers[i].mask;
         for (k, ok) in open.iter_mut().enumerate() {
