@@ -228,7 +228,8 @@ pub fn assign_moves(
                 }
             }
             None => {
-                if let Some(k) = best(i) {
+                out[i] = best(i);
+                if let Some(k) = out[i] {
                     free.push(key(q[i * N_ACTIONS + k], i));
                 }
             }
@@ -236,16 +237,20 @@ pub fn assign_moves(
     }
     free.sort_unstable();
     for i in free.into_iter().map(|k| k as u32 as usize) {
-        let qi = &q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
-        let mut open = movers[i].mask;
-        for (k, ok) in open.iter_mut().enumerate() {
-            *ok = *ok && !claims.is_claimed(target(i, k));
-        }
-        let k = masked_argmax(qi, &open).or_else(|| best(i));
-        if let Some(k) = k {
-            claims.claim(target(i, k));
-        }
-        out[i] = k;
+        let first = out[i].expect("listed with a best move");
+        // The best allowed move is the best unclaimed one when its own target is free (the
+        // first maximum of a subset holding it); otherwise scan the unclaimed moves.
+        let k = if !claims.is_claimed(target(i, first)) {
+            first
+        } else {
+            let mut open = movers[i].mask;
+            for (k, ok) in open.iter_mut().enumerate() {
+                *ok = *ok && !claims.is_claimed(target(i, k));
+            }
+            masked_argmax(&q[i * N_ACTIONS..(i + 1) * N_ACTIONS], &open).unwrap_or(first)
+        };
+        claims.claim(target(i, k));
+        out[i] = Some(k);
     }
     out
 }
