@@ -94,13 +94,7 @@ pub fn decode(bytes: &[u8], specs: &[RunSpec]) -> Result<RunRecord, String> {
 }
 
 fn file_of(spec: &RunSpec) -> String {
-    format!(
-        "{:04}-{}-rvs{}-seed{}.rec",
-        spec.id,
-        spec.model.name(),
-        spec.rvs,
-        spec.seed
-    )
+    format!("{:04}-{}.rec", spec.id, spec.label())
 }
 
 /// The finished runs of one sweep's output directory.

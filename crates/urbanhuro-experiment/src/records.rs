@@ -161,8 +161,7 @@ fn write_trajectories(dir: &Path, records: &[RunRecord]) -> std::io::Result<()> 
         if let Some(bytes) = &r.trajectory {
             let d = dir.join(TRAJECTORIES_DIR);
             std::fs::create_dir_all(&d)?;
-            let name =
-                crate::trajectory::file_name(r.spec.model.name(), r.spec.rvs as u64, r.spec.seed);
+            let name = crate::trajectory::file_name(&r.spec.label());
             std::fs::write(d.join(name), bytes)?;
         }
     }
@@ -171,12 +170,7 @@ fn write_trajectories(dir: &Path, records: &[RunRecord]) -> std::io::Result<()> 
 
 /// The solution directory of one run under MDRP rules, relative to the sweep's directory.
 pub fn mdrp_solution_dir(r: &RunRecord) -> std::path::PathBuf {
-    Path::new(MDRP_DIR).join(format!(
-        "{}-rvs{}-seed{}",
-        r.spec.model.name(),
-        r.spec.rvs,
-        r.spec.seed
-    ))
+    Path::new(MDRP_DIR).join(r.spec.label().to_string())
 }
 
 fn write_mdrp(dir: &Path, records: &[RunRecord]) -> std::io::Result<()> {

@@ -15,7 +15,7 @@
 //! (1, 5, 15 or 60 minutes per second) sets the speed and `&play` starts playing.
 
 use crate::records::{display_name, model_rank, Records, TRAJECTORIES_DIR};
-use crate::trajectory::{file_name, Trajectory};
+use crate::trajectory::{file_name, RunLabel, Trajectory};
 use base64::Engine;
 use std::path::{Path, PathBuf};
 
@@ -57,8 +57,8 @@ pub struct ReplayError {
     pub message: String,
 }
 
-/// The (model, rvs, seed) of each trajectory file in `dir/trajectories/`.
-fn available(dir: &Path) -> Result<Vec<(String, u64, u64)>, ReplayError> {
+/// The run of each trajectory file in `dir/trajectories/`.
+fn available(dir: &Path) -> Result<Vec<RunLabel>, ReplayError> {
     let tdir = dir.join(TRAJECTORIES_DIR);
     let err = |message: String| ReplayError {
         path: tdir.clone(),
@@ -76,11 +76,7 @@ fn available(dir: &Path) -> Result<Vec<(String, u64, u64)>, ReplayError> {
         let Some(stem) = name.strip_suffix(".uhtr") else {
             continue;
         };
-        let parsed = stem.rsplit_once("-seed").and_then(|(rest, seed)| {
-            let (model, rvs) = rest.rsplit_once("-rvs")?;
-            Some((model.to_string(), rvs.parse().ok()?, seed.parse().ok()?))
-        });
-        match parsed {
+        match RunLabel::parse(stem) {
             Some(p) => out.push(p),
             None => return Err(err(format!("`{name}` is not named MODEL-rvsN-seedS.uhtr"))),
         }
@@ -88,14 +84,14 @@ fn available(dir: &Path) -> Result<Vec<(String, u64, u64)>, ReplayError> {
     if out.is_empty() {
         return Err(err("no trajectory files".into()));
     }
-    out.sort_by_key(|a| (model_rank(&a.0), a.1, a.2));
+    out.sort_by_key(|a| (model_rank(&a.model), a.rvs, a.seed));
     Ok(out)
 }
 
 /// Resolves a selection against the files present.
 fn choose(
     dir: &Path,
-    have: &[(String, u64, u64)],
+    have: &[RunLabel],
     sel: &ReplaySelection,
 ) -> Result<(Vec<String>, u64, u64), ReplayError> {
     let err = |message: String| ReplayError {
@@ -104,25 +100,20 @@ fn choose(
     };
     let rvs = sel
         .rvs
-        .unwrap_or_else(|| have.iter().map(|h| h.1).min().expect("not empty"));
+        .unwrap_or_else(|| have.iter().map(|h| h.rvs).min().expect("not empty"));
     let seed = sel.seed.unwrap_or_else(|| {
         have.iter()
-            .filter(|h| h.1 == rvs)
-            .map(|h| h.2)
+            .filter(|h| h.rvs == rvs)
+            .map(|h| h.seed)
             .min()
             .unwrap_or(0)
     });
     let at: Vec<&String> = have
         .iter()
-        .filter(|h| h.1 == rvs && h.2 == seed)
-        .map(|h| &h.0)
+        .filter(|h| h.rvs == rvs && h.seed == seed)
+        .map(|h| &h.model)
         .collect();
-    let listing = || {
-        have.iter()
-            .map(|h| file_name(&h.0, h.1, h.2))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
+    let listing = || have.iter().map(file_name).collect::<Vec<_>>().join(", ");
     if at.is_empty() {
         return Err(err(format!(
             "no trajectory for {rvs} RVs and seed {seed}; present: {}",
@@ -183,7 +174,12 @@ pub fn write_replay(
     let mut elements = String::new();
     let mut runs = Vec::new();
     for (i, m) in models.iter().enumerate() {
-        let path = run_dir.join(TRAJECTORIES_DIR).join(file_name(m, rvs, seed));
+        let label = RunLabel {
+            model: m.clone(),
+            rvs,
+            seed,
+        };
+        let path = run_dir.join(TRAJECTORIES_DIR).join(file_name(&label));
         let bytes = std::fs::read(&path).map_err(|e| ReplayError {
             path: path.clone(),
             message: e.to_string(),

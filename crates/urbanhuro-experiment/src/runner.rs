@@ -29,6 +29,17 @@ pub struct RunSpec {
     pub seed: u64,
 }
 
+impl RunSpec {
+    /// The run's model, fleet size and seed: its name in per-run file names.
+    pub fn label(&self) -> RunLabel {
+        RunLabel {
+            model: self.model.name().to_string(),
+            rvs: self.rvs as u64,
+            seed: self.seed,
+        }
+    }
+}
+
 /// A finished run.
 #[derive(Clone, Debug)]
 pub struct RunRecord {
@@ -151,14 +162,10 @@ pub fn run_one_with(
         .city()
         .mdrp()
         .map(|st| SolutionRecorder::new(&st.rules, &sim.city().orders, &scenario.couriers));
-    let mut trajectory = cfg.record.trajectories.then(|| {
-        let label = RunLabel {
-            model: spec.model.name().to_string(),
-            rvs: spec.rvs as u64,
-            seed: spec.seed,
-        };
-        TrajectoryRecorder::new(&sim, &label)
-    });
+    let mut trajectory = cfg
+        .record
+        .trajectories
+        .then(|| TrajectoryRecorder::new(&sim, &spec.label()));
     let outcome = run_to_end(&mut sim, &mut model, |sim, _| {
         if let Some(s) = &mut solution {
             s.observe(sim.events());

@@ -84,7 +84,8 @@ impl OrderEventKind {
     }
 }
 
-/// What identifies a run in its trajectory file.
+/// What identifies a run in its trajectory file, and its name in every per-run file name
+/// (`Display`: `MODEL-rvsN-seedS`; trajectories, MDRP solutions, partial records).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunLabel {
     /// Model name.
@@ -93,6 +94,25 @@ pub struct RunLabel {
     pub rvs: u64,
     /// Seed.
     pub seed: u64,
+}
+
+impl RunLabel {
+    /// Reads a `MODEL-rvsN-seedS` name (the model may contain dashes), `None` if it is not one.
+    pub fn parse(name: &str) -> Option<RunLabel> {
+        let (rest, seed) = name.rsplit_once("-seed")?;
+        let (model, rvs) = rest.rsplit_once("-rvs")?;
+        Some(RunLabel {
+            model: model.to_string(),
+            rvs: rvs.parse().ok()?,
+            seed: seed.parse().ok()?,
+        })
+    }
+}
+
+impl std::fmt::Display for RunLabel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}-rvs{}-seed{}", self.model, self.rvs, self.seed)
+    }
 }
 
 /// Records a run slot by slot; [`TrajectoryRecorder::finish`] gives the file's bytes.
@@ -497,6 +517,6 @@ impl Trajectory {
 }
 
 /// The file name of a run's trajectory inside `trajectories/`.
-pub fn file_name(model: &str, rvs: u64, seed: u64) -> String {
-    format!("{model}-rvs{rvs}-seed{seed}.uhtr")
+pub fn file_name(label: &RunLabel) -> String {
+    format!("{label}.uhtr")
 }
