@@ -13,11 +13,8 @@
 //!   routers and the world run in process 0. The records are again the in-process ones (the
 //!   distributed rounds are bit-identical), except `wall_s`.
 
-use anyhow::Result;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use urbanhuro_experiment::runner::{RunObserver, RunRecord, RunSpec};
-use urbanhuro_experiment::ExperimentConfig;
 
 /// What runs one task of a farm ([`farm`]): its payload in, its result out.
 pub type Task = std::sync::Arc<dyn Fn(Vec<u8>) -> Result<Vec<u8>, String> + Send + Sync>;
@@ -250,98 +247,78 @@ mod imp {
     }
 }
 
+/// The same entry points in a build without the `distributed` feature: each refuses with how to
+/// rebuild, except [`farm`] without cluster flags, which runs the tasks in this process.
 #[cfg(not(feature = "distributed"))]
-const NO_FEATURE: &str = "this `urbanhuro` was built without the `distributed` feature; rebuild \
-     with `cargo build --release -p urbanhuro-cli --features distributed`";
+mod imp {
+    use super::{ClusterArgs, Task};
+    use anyhow::{anyhow, bail, Result};
+    use urbanhuro_experiment::runner::{RunObserver, RunRecord, RunSpec};
+    use urbanhuro_experiment::ExperimentConfig;
 
-/// Serves dispatch rounds until process 0 is done (`--process` above 0).
-pub fn serve(args: &ClusterArgs) -> Result<()> {
-    #[cfg(feature = "distributed")]
-    return imp::serve(args);
-    #[cfg(not(feature = "distributed"))]
-    {
-        let _ = args;
-        anyhow::bail!(NO_FEATURE)
+    const NO_FEATURE: &str = "this `urbanhuro` was built without the `distributed` feature; \
+         rebuild with `cargo build --release -p urbanhuro-cli --features distributed`";
+
+    pub fn serve(_: &ClusterArgs) -> Result<()> {
+        bail!(NO_FEATURE)
     }
-}
 
-/// Process 0 of `--distribute slots`: the sweep of `specs` with distributed KSubMR dispatch.
-pub fn sweep(
-    cfg: &ExperimentConfig,
-    specs: &[RunSpec],
-    jobs: usize,
-    observer: &dyn RunObserver,
-    args: &ClusterArgs,
-) -> Result<Vec<RunRecord>> {
-    #[cfg(feature = "distributed")]
-    return imp::sweep(cfg, specs, jobs, observer, args);
-    #[cfg(not(feature = "distributed"))]
-    {
-        let _ = (cfg, specs, jobs, observer, args);
-        anyhow::bail!(NO_FEATURE)
+    pub fn sweep(
+        _: &ExperimentConfig,
+        _: &[RunSpec],
+        _: usize,
+        _: &dyn RunObserver,
+        _: &ClusterArgs,
+    ) -> Result<Vec<RunRecord>> {
+        bail!(NO_FEATURE)
     }
-}
 
-/// Process 0 of `--distribute runs`: `specs` spread over the cluster.
-pub fn sweep_runs(
-    cfg: &ExperimentConfig,
-    specs: &[RunSpec],
-    jobs: usize,
-    args: &ClusterArgs,
-    on_record: &mut dyn FnMut(&RunRecord) -> Result<()>,
-) -> Result<Vec<RunRecord>> {
-    #[cfg(feature = "distributed")]
-    return imp::sweep_runs(cfg, specs, jobs, args, on_record);
-    #[cfg(not(feature = "distributed"))]
-    {
-        let _ = (cfg, specs, jobs, args, on_record);
-        anyhow::bail!(NO_FEATURE)
+    pub fn sweep_runs(
+        _: &ExperimentConfig,
+        _: &[RunSpec],
+        _: usize,
+        _: &ClusterArgs,
+        _: &mut dyn FnMut(&RunRecord) -> Result<()>,
+    ) -> Result<Vec<RunRecord>> {
+        bail!(NO_FEATURE)
     }
-}
 
-/// Every other process of `--distribute runs`: runs its share of process 0's sweep.
-pub fn serve_runs(args: &ClusterArgs, jobs: usize) -> Result<()> {
-    #[cfg(feature = "distributed")]
-    return imp::serve_runs(args, jobs);
-    #[cfg(not(feature = "distributed"))]
-    {
-        let _ = (args, jobs);
-        anyhow::bail!(NO_FEATURE)
+    pub fn serve_runs(_: &ClusterArgs, _: usize) -> Result<()> {
+        bail!(NO_FEATURE)
+    }
+
+    pub fn farm(
+        args: &ClusterArgs,
+        _: usize,
+        tasks: Vec<Vec<u8>>,
+        task: Task,
+        on_result: &mut dyn FnMut(usize, Vec<u8>) -> Result<(), String>,
+    ) -> Result<()> {
+        if args.is_set() {
+            bail!(NO_FEATURE)
+        }
+        for (i, t) in tasks.into_iter().enumerate() {
+            let r = task(t).map_err(|e| anyhow!("task {i}: {e}"))?;
+            on_result(i, r).map_err(|e| anyhow!(e))?;
+        }
+        Ok(())
+    }
+
+    pub fn serve_farm(_: &ClusterArgs, _: usize, _: Task) -> Result<()> {
+        bail!(NO_FEATURE)
     }
 }
 
 /// Process 0 of a farm of `tasks` (`urbanhuro train --seeds`): over the cluster the flags
 /// describe, or in this process alone when none is given.
-pub fn farm(
-    args: &ClusterArgs,
-    jobs: usize,
-    tasks: Vec<Vec<u8>>,
-    task: Task,
-    on_result: &mut dyn FnMut(usize, Vec<u8>) -> Result<(), String>,
-) -> Result<()> {
-    #[cfg(feature = "distributed")]
-    return imp::farm(args, jobs, tasks, task, on_result);
-    #[cfg(not(feature = "distributed"))]
-    {
-        if args.is_set() {
-            anyhow::bail!(NO_FEATURE)
-        }
-        let _ = jobs;
-        for (i, t) in tasks.into_iter().enumerate() {
-            let r = task(t).map_err(|e| anyhow::anyhow!("task {i}: {e}"))?;
-            on_result(i, r).map_err(|e| anyhow::anyhow!(e))?;
-        }
-        Ok(())
-    }
-}
-
+pub use imp::farm;
+/// Serves dispatch rounds until process 0 is done (`--process` above 0).
+pub use imp::serve;
 /// Every other process of a farm.
-pub fn serve_farm(args: &ClusterArgs, jobs: usize, task: Task) -> Result<()> {
-    #[cfg(feature = "distributed")]
-    return imp::serve_farm(args, jobs, task);
-    #[cfg(not(feature = "distributed"))]
-    {
-        let _ = (args, jobs, task);
-        anyhow::bail!(NO_FEATURE)
-    }
-}
+pub use imp::serve_farm;
+/// Every other process of `--distribute runs`: runs its share of process 0's sweep.
+pub use imp::serve_runs;
+/// Process 0 of `--distribute slots`: the sweep of `specs` with distributed KSubMR dispatch.
+pub use imp::sweep;
+/// Process 0 of `--distribute runs`: `specs` spread over the cluster.
+pub use imp::sweep_runs;
