@@ -185,6 +185,9 @@ pub struct LoadedOrders {
     pub reference_date: Option<CivilDate>,
     /// Accepted orders, sorted by `(created, id)`, ids unique.
     pub orders: Vec<OrderSpec>,
+    /// The 1-based line of each order in its file (parallel to `orders`), so that a later stage
+    /// (road snapping) can name the line of an order it rejects.
+    pub order_lines: Vec<u64>,
     /// Accepted courier shifts in file order, when a couriers file was given.
     pub couriers: Option<Vec<CourierSpec>>,
     /// Whether the source gives ready times (a CSV `ready` column, MDRPLIB); without them the
@@ -290,7 +293,7 @@ pub fn load_orders_csv_bytes(
     };
 
     let has_ready_times = raw_orders.iter().any(|r| r.ready.is_some());
-    let orders = accept_orders(raw_orders, &place, &resolve, &mut orders_report);
+    let (orders, order_lines) = accept_orders(raw_orders, &place, &resolve, &mut orders_report);
     let couriers = couriers_part
         .as_mut()
         .map(|(raw, report)| accept_couriers(std::mem::take(raw), &place, &resolve, report));
@@ -303,6 +306,7 @@ pub fn load_orders_csv_bytes(
         projection,
         reference_date: ref_day.map(CivilDate::from_days_since_epoch),
         orders,
+        order_lines,
         couriers,
         has_ready_times,
         orders_report,
@@ -668,9 +672,9 @@ fn accept_orders(
     place: &Placer<'_>,
     resolve: &dyn Fn(RawTime) -> Option<u32>,
     report: &mut LoadReport,
-) -> Vec<OrderSpec> {
+) -> (Vec<OrderSpec>, Vec<u64>) {
     let mut seen = HashSet::with_capacity(raw.len());
-    let mut out: Vec<OrderSpec> = Vec::with_capacity(raw.len());
+    let mut out: Vec<(OrderSpec, u64)> = Vec::with_capacity(raw.len());
     let mut max_key: Option<(u32, u64)> = None;
     for r in raw {
         let verdict = (|| {
@@ -729,13 +733,13 @@ fn accept_orders(
                     Some(m) if key < m => report.repair_at(rules::UNSORTED_TIMES, r.line),
                     _ => max_key = Some(key),
                 }
-                out.push(o);
+                out.push((o, r.line));
             }
         }
     }
-    out.sort_by_key(|o| (o.created, o.id));
+    out.sort_by_key(|o| (o.0.created, o.0.id));
     report.rows_accepted = out.len() as u64;
-    out
+    out.into_iter().unzip()
 }
 
 fn accept_couriers(

@@ -452,7 +452,7 @@ fn accept(
             RawTime::Minute(_) => None,
         })
         .min();
-    let mut orders: Vec<OrderSpec> = Vec::with_capacity(kept.len());
+    let mut orders: Vec<(OrderSpec, u64)> = Vec::with_capacity(kept.len());
     let mut max_key: Option<(u32, u64)> = None;
     for r in kept {
         let (created, hour_of_create) = match r.created {
@@ -505,18 +505,22 @@ fn accept(
             Some(m) if key < m => report.repair_at(rules::UNSORTED_TIMES, r.line),
             _ => max_key = Some(key),
         }
-        orders.push(OrderSpec {
-            id: r.id,
-            created,
-            pickup,
-            dropoff,
-            deadline,
-            fee,
-            ready: created,
-        });
+        orders.push((
+            OrderSpec {
+                id: r.id,
+                created,
+                pickup,
+                dropoff,
+                deadline,
+                fee,
+                ready: created,
+            },
+            r.line,
+        ));
     }
-    orders.sort_by_key(|o| (o.created, o.id));
+    orders.sort_by_key(|o| (o.0.created, o.0.id));
     report.rows_accepted = orders.len() as u64;
+    let (orders, order_lines) = orders.into_iter().unzip();
     LoadedOrders {
         grid,
         bbox,
@@ -524,6 +528,7 @@ fn accept(
         projection: Some(projection),
         reference_date: ref_day.map(CivilDate::from_days_since_epoch),
         orders,
+        order_lines,
         couriers: None,
         has_ready_times: false,
         orders_report: report,

@@ -384,7 +384,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
         bbox,
         projection: None,
     };
-    let (orders, mdrp_orders) = accept_orders(
+    let (orders, order_lines, mdrp_orders) = accept_orders(
         &raw_orders,
         &place,
         &restaurant_points,
@@ -416,6 +416,7 @@ pub fn load_mdrplib(dir: &Path, opts: &MdrpOptions) -> Result<LoadedMdrp, LoadEr
             projection: None,
             reference_date: None,
             orders,
+            order_lines,
             couriers: Some(couriers),
             has_ready_times: true,
             orders_report: orep,
@@ -589,14 +590,14 @@ fn accept_orders(
     parameters: &MdrpParameters,
     opts: &MdrpOptions,
     orep: &mut LoadReport,
-) -> (Vec<OrderSpec>, Vec<MdrpOrder>) {
+) -> (Vec<OrderSpec>, Vec<u64>, Vec<MdrpOrder>) {
     let dist = |o: &RawO| (o.pickup.0 - o.drop.0).hypot(o.pickup.1 - o.drop.1);
     let mean_d = if raw_orders.is_empty() {
         0.0
     } else {
         raw_orders.iter().map(dist).sum::<f64>() / raw_orders.len() as f64
     };
-    let mut orders: Vec<(OrderSpec, MdrpOrder)> = Vec::with_capacity(raw_orders.len());
+    let mut orders: Vec<(OrderSpec, u64, MdrpOrder)> = Vec::with_capacity(raw_orders.len());
     let restaurant_index: HashMap<&str, u32> = restaurant_points
         .iter()
         .enumerate()
@@ -645,13 +646,17 @@ fn accept_orders(
             x: o.drop.0,
             y: o.drop.1,
         };
-        orders.push((spec, mdrp));
+        orders.push((spec, o.line, mdrp));
     }
     orders.sort_by_key(|o| (o.0.created, o.0.id));
-    let (orders, mdrp_orders): (Vec<OrderSpec>, Vec<MdrpOrder>) = orders.into_iter().unzip();
     orep.rows_accepted = orders.len() as u64;
-
-    (orders, mdrp_orders)
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
+    for (spec, line, mdrp) in orders {
+        out.0.push(spec);
+        out.1.push(line);
+        out.2.push(mdrp);
+    }
+    out
 }
 
 /// Accepts the couriers: start cells and repairs.

@@ -338,7 +338,7 @@ fn osm(data: &[u8]) -> Result<RoadNetwork, LoadError> {
                 environment: Default::default(),
                 mdrp: None,
             };
-            if let Ok(rep) = snap_scenario(&mut s, &cells.open, None, 500.0, file) {
+            if let Ok(rep) = snap_scenario(&mut s, &cells.open, None, 500.0, file, None) {
                 check_report(&rep);
             }
         }

@@ -81,6 +81,10 @@ pub struct DsrqnConfig {
     /// the robots that chose before it (`router::assign_moves`), in training and inference; off,
     /// every robot takes its own argmax on the same snapshot.
     pub claim_cells: bool,
+    /// Double DQN targets (van Hasselt et al., 2016): the online network picks the next move
+    /// (masked argmax), the target network values it, instead of the target network's own
+    /// masked max (the paper's DQN target, the default).
+    pub double_dqn: bool,
 }
 
 impl Default for DsrqnConfig {
@@ -113,6 +117,7 @@ impl Default for DsrqnConfig {
             late_orders_shortest_path: true,
             infer_epsilon: 0.0,
             claim_cells: true,
+            double_dqn: false,
         }
     }
 }

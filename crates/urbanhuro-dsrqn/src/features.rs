@@ -436,6 +436,52 @@ mod tests {
         }
     }
 
+    /// A batch featurized on the pool ([`Featurizer::features_of`], above [`PAR_MIN_STATES`]
+    /// rows) is the rows of [`Featurizer::features_at`] one by one, in order.
+    #[test]
+    fn batched_states_are_the_states_one_by_one() {
+        let (w, h) = (60u32, 50u32);
+        let n = PAR_MIN_STATES + 44;
+        let sc = Scenario {
+            name: "batch".into(),
+            grid: Grid::open(w, h, 50.0),
+            orders: vec![],
+            couriers: vec![],
+            rv_starts: (0..n as u32).map(|i| (i * 7_919) % (w * h)).collect(),
+            environment: Environment::default(),
+            mdrp: None,
+        };
+        let cfg = SimConfig {
+            duration_min: 5,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(&sc, n, cfg, RewardConfig::default()).unwrap();
+        let mut model = urbanhuro_sim::Model {
+            name: "east".into(),
+            dispatch: Box::new(Nothing),
+            routing: Box::new(Nothing),
+        };
+        for _ in 0..3 {
+            sim.step(&mut model);
+        }
+        let city = sim.city();
+        let mut f = Featurizer::new();
+        f.prepare(city);
+        let at: Vec<(AgentIdx, CellId)> = city
+            .robots()
+            .enumerate()
+            .map(|(i, a)| (a, (i as u32 * 31) % (w * h)))
+            .collect();
+        assert!(at.len() >= PAR_MIN_STATES);
+        let mut batched = vec![9.0];
+        f.features_of(city, &at, &mut batched);
+        let mut one_by_one = vec![9.0];
+        for &(a, c) in &at {
+            f.features_at(city, a, c, &mut one_by_one);
+        }
+        assert_eq!(batched, one_by_one);
+    }
+
     /// The 15- and 45-cell tilings summed from the 5-cell one equal a pass over the cells, on a
     /// grid whose sides are no multiple of the block sizes, after robots sensed some cells.
     #[test]

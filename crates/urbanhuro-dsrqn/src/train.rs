@@ -48,7 +48,7 @@ use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
-use crate::network::{masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
+use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::router::{assign_moves, late_order_step, Workspace};
 use burn::optim::GradientsParams;
@@ -271,6 +271,9 @@ pub(crate) struct Learner {
     pub(crate) batch: Batch,
     tq: Vec<f32>,
     tscratch: Scratch,
+    /// The online network's Q-values of the next states (double DQN only).
+    oq: Vec<f32>,
+    oscratch: Scratch,
     error: Option<TrainError>,
     pub(crate) loss_sum: f64,
     loss_n: u64,
@@ -304,6 +307,8 @@ impl Learner {
             batch: Batch::default(),
             tq: Vec::new(),
             tscratch: Scratch::default(),
+            oq: Vec::new(),
+            oscratch: Scratch::default(),
             error: None,
             loss_sum: 0.0,
             loss_n: 0,
@@ -494,21 +499,29 @@ impl Learner {
         );
         // Targets from the target network (no gradient, hand-written forward) on a pool thread
         // while burn runs the online forward on this one; both only read the batch, so the
-        // result is the same as one after the other.
-        let (target, batch) = (&self.target, &self.batch);
+        // result is the same as one after the other. Double DQN: the online weights (the same
+        // hand-written forward) choose the next move, the target weights value it.
+        let (target, online, batch) = (&self.target, &self.online, &self.batch);
         let (tscratch, tq) = (&mut self.tscratch, &mut self.tq);
+        let (oscratch, oq) = (&mut self.oscratch, &mut self.oq);
+        let double = self.cfg.double_dqn;
         let mut y: Vec<f32> = Vec::with_capacity(b);
         let q = rayon::in_place_scope(|s| {
             s.spawn(|_| {
                 target.forward_serial(&batch.next, b, tscratch, tq);
+                if double {
+                    online.forward_serial(&batch.next, b, oscratch, oq);
+                }
                 y.extend((0..b).map(|i| {
+                    let row = i * N_ACTIONS..(i + 1) * N_ACTIONS;
                     let next = if batch.done[i] {
-                        0.0
+                        None
+                    } else if double {
+                        masked_argmax(&oq[row.clone()], &batch.mask[i]).map(|k| tq[row][k])
                     } else {
-                        masked_max(&tq[i * N_ACTIONS..(i + 1) * N_ACTIONS], &batch.mask[i])
-                            .unwrap_or(0.0)
+                        masked_max(&tq[row], &batch.mask[i])
                     };
-                    batch.reward[i] + gamma * next
+                    batch.reward[i] + gamma * next.unwrap_or(0.0)
                 }));
             });
             net.forward(x)

@@ -218,7 +218,15 @@ fn synthesize_fleet(s: &mut Scenario, supply: &CourierSupply, seed: u64, notes: 
     ));
 }
 
-fn orders_scenario(l: LoadedOrders, name: String) -> Scenario {
+/// The scenario of a loaded orders file, keeping the file and each order's line in it in
+/// `source` for the road snapping's report.
+fn orders_scenario(
+    mut l: LoadedOrders,
+    name: String,
+    file: &std::path::Path,
+    source: &mut Option<(std::path::PathBuf, Vec<u64>)>,
+) -> Scenario {
+    *source = Some((file.to_path_buf(), std::mem::take(&mut l.order_lines)));
     l.into_scenario(name)
 }
 
@@ -237,6 +245,8 @@ pub fn build_scenario_with_report(
     let mut own_starts = false;
     // Whether the source gives ready times of its own.
     let mut has_ready = false;
+    // The orders' file and each order's line in it, when the orders come from a file.
+    let mut order_source = None;
     let missing = |k: &str| {
         fail(format!(
             "`scenario.kind = \"{k}\"` needs a `[scenario.{k}]` section"
@@ -263,7 +273,12 @@ pub fn build_scenario_with_report(
             inputs.reports.extend(l.reports().into_iter().cloned());
             let has_couriers = l.couriers.is_some();
             has_ready = l.has_ready_times;
-            let mut s = orders_scenario(l, format!("csv({})", c.orders.display()));
+            let mut s = orders_scenario(
+                l,
+                format!("csv({})", c.orders.display()),
+                &c.orders,
+                &mut order_source,
+            );
             if !has_couriers {
                 synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
             }
@@ -291,7 +306,12 @@ pub fn build_scenario_with_report(
                     .push(format!("minute 0 of the orders is midnight of {d}"));
             }
             inputs.reports.push(l.orders_report.clone());
-            let mut s = orders_scenario(l, format!("eleme({})", c.orders.display()));
+            let mut s = orders_scenario(
+                l,
+                format!("eleme({})", c.orders.display()),
+                &c.orders,
+                &mut order_source,
+            );
             synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
             s
         }
@@ -317,7 +337,12 @@ pub fn build_scenario_with_report(
                 inputs.sim_overrides.merge(&l.overrides);
             }
             has_ready = l.loaded.has_ready_times;
-            let mut s = orders_scenario(l.loaded, format!("mdrplib({})", c.instance.display()));
+            let mut s = orders_scenario(
+                l.loaded,
+                format!("mdrplib({})", c.instance.display()),
+                &c.instance.join("orders.txt"),
+                &mut order_source,
+            );
             if c.rules == MdrpRuleSet::Mdrp {
                 inputs.notes.push(format!(
                     "MDRP rules: couriers travel ceil(euclidean / {} m/min) between the                      instance's points, one bundle of one restaurant at a time{}",
@@ -401,6 +426,9 @@ pub fn build_scenario_with_report(
             outside.as_deref(),
             sc.road_options.max_snap_m,
             path,
+            order_source
+                .as_ref()
+                .map(|(f, lines)| (f.as_path(), lines.as_slice())),
         )
         .map_err(|e| fail(e.to_string()))?;
         inputs.notes.push(format!(
@@ -611,6 +639,14 @@ mod tests {
             Some(&10),
             "{snap:?}"
         );
+        // Rejected while snapping, the orders keep their lines in the orders file (the far
+        // orders are every second data row, from line 3).
+        assert!(snap.file.contains("o.csv (snapped to "), "{}", snap.file);
+        assert_eq!(
+            snap.example_lines.get("rejected.off_road_network"),
+            Some(&vec![3, 5, 7, 9, 11]),
+            "{snap:?}"
+        );
         assert!(!b.scenario.grid.rv_accessible(corner));
     }
 
@@ -676,7 +712,7 @@ mod tests {
         b.inputs.write(out.path()).unwrap();
         let md = std::fs::read_to_string(out.path().join("load_report.md")).unwrap();
         assert!(
-            md.contains("snapping") && md.contains("### Weather"),
+            md.contains("(snapped to ") && md.contains("### Weather"),
             "{md}"
         );
         assert!(out.path().join("weather.csv").is_file());

@@ -4,7 +4,7 @@
 
 use super::{centre_of, graph, rules, RoadNetwork};
 use crate::place::{bounds, Equirectangular, MetreBox};
-use crate::report::{LoadError, LoadErrorKind, LoadReport};
+use crate::report::{LoadError, LoadErrorKind, LoadReport, RuleKind};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::cmp::Reverse;
@@ -284,13 +284,17 @@ pub fn nearest_open(grid: &Grid, open: &[bool]) -> Vec<Option<(CellId, f64)>> {
 /// (intersected with any mask it has), and snaps pickups, drop-offs and courier starts to the
 /// nearest open road cell (see the module doc); a point on a cell outside the extract stays where
 /// it is and its order is kept (`note.outside_extract`). Returns the snap report (rows = orders
-/// then couriers; file = `roads_file (snapping)`).
+/// then couriers; file = `roads_file (snapping)`). With `orders_source = (file, lines)` (the
+/// orders' file and each order's line in it, parallel to `s.orders`), the report's file is
+/// `file (snapped to roads_file)` and every order rule keeps the order's line there, as the
+/// loader's own rules do.
 pub fn snap_scenario(
     s: &mut Scenario,
     open: &[bool],
     outside: Option<&[bool]>,
     max_snap_m: f64,
     roads_file: &Path,
+    orders_source: Option<(&Path, &[u64])>,
 ) -> Result<LoadReport, LoadError> {
     let n = s.grid.len();
     let at = |v: &[bool], c: usize| v.get(c).copied().unwrap_or(false);
@@ -312,9 +316,36 @@ pub fn snap_scenario(
         ));
     }
     let near = nearest_open(&s.grid, &road);
+    let file = match orders_source {
+        Some((orders_file, _)) => format!(
+            "{} (snapped to {})",
+            orders_file.display(),
+            roads_file.display()
+        ),
+        None => format!("{} (snapping)", roads_file.display()),
+    };
     let mut report = LoadReport {
-        file: format!("{} (snapping)", roads_file.display()),
+        file,
         ..LoadReport::default()
+    };
+    if let Some((_, lines)) = orders_source {
+        if lines.len() != s.orders.len() {
+            return Err(LoadError::new(
+                LoadErrorKind::Config,
+                roads_file,
+                format!(
+                    "{} order lines for {} orders (a loader bug)",
+                    lines.len(),
+                    s.orders.len()
+                ),
+            ));
+        }
+    }
+    let line_of = |i: usize| orders_source.map(|(_, l)| l[i]);
+    let count = |report: &mut LoadReport, kind: RuleKind, rule: &str, line: Option<u64>| match line
+    {
+        Some(l) => report.add_at(kind, rule, l),
+        None => report.add(kind, rule, 1),
     };
     let max_cells = if max_snap_m.is_finite() {
         max_snap_m / s.grid.cell_m
@@ -330,25 +361,41 @@ pub fn snap_scenario(
         }
     };
     let mut orders = Vec::with_capacity(s.orders.len());
-    for mut o in std::mem::take(&mut s.orders) {
+    for (i, mut o) in std::mem::take(&mut s.orders).into_iter().enumerate() {
         report.rows_read += 1;
+        let line = line_of(i);
         let (Some((p, dp)), Some((d, dd))) = (snap(o.pickup), snap(o.dropoff)) else {
-            report.reject(rules::OFF_ROAD_NETWORK);
+            count(
+                &mut report,
+                RuleKind::Rejected,
+                rules::OFF_ROAD_NETWORK,
+                line,
+            );
             continue;
         };
         if dp > max_cells + 1e-9 || dd > max_cells + 1e-9 {
-            report.reject(rules::OFF_ROAD_NETWORK);
+            count(
+                &mut report,
+                RuleKind::Rejected,
+                rules::OFF_ROAD_NETWORK,
+                line,
+            );
             continue;
         }
         if out(o.pickup) || out(o.dropoff) {
-            report.note(rules::OUTSIDE_EXTRACT);
+            count(&mut report, RuleKind::Note, rules::OUTSIDE_EXTRACT, line);
         }
         if p != o.pickup {
-            report.repair(rules::SNAPPED_PICKUP);
+            count(&mut report, RuleKind::Repaired, rules::SNAPPED_PICKUP, line);
             o.pickup = p;
         }
         if d != o.dropoff {
-            report.repair(rules::SNAPPED_DROPOFF);
+            count(
+                &mut report,
+                RuleKind::Repaired,
+                rules::SNAPPED_DROPOFF,
+                line,
+            );
             o.dropoff = d;
         }
         orders.push(o);

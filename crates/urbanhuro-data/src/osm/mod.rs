@@ -61,7 +61,10 @@
 //!   islands robots could not leave); these cells are the robots' accessible cells (`rv_open`).
 //! * [`snap_scenario`] moves each pickup, drop-off and courier start to the nearest road cell
 //!   (octile distance over the grid); an order whose pickup or drop-off is farther than
-//!   `max_snap_m` from every road cell is rejected (the extract does not cover it). With the cells
+//!   `max_snap_m` from every road cell is rejected (the extract does not cover it). Given the
+//!   orders' file and each order's line in it (`LoadedOrders::order_lines`), the snap report is
+//!   that file's (`FILE (snapped to ROADS)`) and every rejection, repair and note keeps the
+//!   order's line, as the loader's own rules do. With the cells
 //!   outside the extract's box given ([`RoadNetwork::cells_outside`], the experiment's
 //!   `outside = "open_grid"`), a point there is not snapped and its order is kept
 //!   (`note.outside_extract`), robots may use those cells, and [`open_outside`] gives courier

@@ -140,7 +140,7 @@ fn cells_and_snapping() {
         environment: Environment::default(),
         mdrp: None,
     };
-    let rep = snap_scenario(&mut s, &rc.open, None, 150.0, Path::new("r.osm")).unwrap();
+    let rep = snap_scenario(&mut s, &rc.open, None, 150.0, Path::new("r.osm"), None).unwrap();
     rep.check().unwrap();
     assert_eq!(rep.rows_read, 3);
     assert_eq!(rep.rejected(rules::OFF_ROAD_NETWORK), 1);
@@ -157,7 +157,7 @@ fn cells_and_snapping() {
     assert_eq!(rc2.count(), 0);
     s.grid = g2;
     s.grid.rv_open = None;
-    assert!(snap_scenario(&mut s, &rc2.open, None, 200.0, Path::new("r.osm")).is_err());
+    assert!(snap_scenario(&mut s, &rc2.open, None, 200.0, Path::new("r.osm"), None).is_err());
 }
 
 #[test]

@@ -84,3 +84,55 @@ fn huber_surrogate_matches_the_tensor_loss() {
         }
     }
 }
+
+/// Double DQN targets: the online weights choose the next move, the target weights value it.
+/// The step's loss equals the Huber loss against those targets computed here, and differs from
+/// the plain DQN step's on the same batch (the two networks disagree on some argmax).
+#[test]
+fn double_dqn_targets_value_the_online_argmax_with_the_target_weights() {
+    let loss_of = |double: bool| {
+        let mut l = random_learner(512);
+        l.cfg.double_dqn = double;
+        l.target = Mlp::init(l.arch.clone(), &mut stream(7, 0));
+        let (loss, _, _) = l.loss_gradients().expect("finite loss");
+        (loss, l)
+    };
+    let (plain, _) = loss_of(false);
+    let (double, l) = loss_of(true);
+    let b = l.cfg.batch_size;
+    let batch = &l.batch;
+    let (mut tq, mut oq, mut q) = (Vec::new(), Vec::new(), Vec::new());
+    l.target
+        .forward_serial(&batch.next, b, &mut Scratch::default(), &mut tq);
+    l.online
+        .forward_serial(&batch.next, b, &mut Scratch::default(), &mut oq);
+    l.online
+        .forward_serial(&batch.state, b, &mut Scratch::default(), &mut q);
+    let mut disagree = 0;
+    let mut expect = 0.0f64;
+    for i in 0..b {
+        let row = i * N_ACTIONS..(i + 1) * N_ACTIONS;
+        let next = if batch.done[i] {
+            0.0
+        } else {
+            let k = masked_argmax(&oq[row.clone()], &batch.mask[i]);
+            disagree += (k != masked_argmax(&tq[row.clone()], &batch.mask[i])) as usize;
+            k.map_or(0.0, |k| tq[row.clone()][k])
+        };
+        let y = batch.reward[i] + l.cfg.gamma as f32 * next;
+        let d = (q[i * N_ACTIONS + batch.action[i] as usize] - y).abs() as f64;
+        let delta = l.cfg.huber_delta;
+        expect += if d <= delta {
+            0.5 * d * d
+        } else {
+            delta * (d - 0.5 * delta)
+        };
+    }
+    let expect = expect / b as f64;
+    assert!(disagree > 0, "the networks agree on every argmax");
+    assert!(
+        (double - expect).abs() <= 1e-4 * expect.max(1.0),
+        "{double} vs {expect}"
+    );
+    assert!((double - plain).abs() > 1e-6, "{double} equals {plain}");
+}
