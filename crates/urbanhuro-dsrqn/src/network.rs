@@ -160,8 +160,9 @@ impl Mlp {
 /// Batches of at least this many rows run on several threads (see [`Mlp::forward`]).
 pub const PAR_MIN_ROWS: usize = 512;
 
-/// Rows of one register tile of the AVX-512 kernel.
-const ROW_BLOCK: usize = 8;
+/// Parallel splits fall at multiples of this many rows: whole register tiles of both SIMD
+/// kernels (8 rows for AVX-512, 6 for AVX2).
+const ROW_BLOCK: usize = 24;
 
 /// Reusable hidden-layer buffers of [`Mlp::forward`].
 #[derive(Default, Clone, Debug)]
@@ -177,7 +178,7 @@ pub struct Scratch {
 pub enum SimdKernel {
     /// Portable code (the same arithmetic, whatever the compiler makes of it).
     Generic,
-    /// The portable code compiled for AVX2+FMA (4 rows x 16 outputs).
+    /// AVX2+FMA intrinsics (6 rows x 16 outputs in 12 registers).
     Avx2,
     /// AVX-512F intrinsics (8 rows x 32 outputs in 16 registers).
     Avx512,
@@ -238,16 +239,18 @@ pub fn dense(
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU supports the features the functions are compiled for (checked above),
         // and the slice lengths were checked.
-        SimdKernel::Avx512 => unsafe { avx512::dense(x, n, k, w, b, m, relu, out) },
+        SimdKernel::Avx512 => unsafe { simd::dense_avx512(x, n, k, w, b, m, relu, out) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        SimdKernel::Avx2 => unsafe { dense_avx2(x, n, k, w, b, m, relu, out) },
+        SimdKernel::Avx2 => unsafe { simd::dense_avx2(x, n, k, w, b, m, relu, out) },
         _ => dense_generic(x, n, k, w, b, m, relu, out),
     }
 }
 
+/// The SIMD kernels: one generic body ([`simd::rows`], [`simd::tile`]) over a register type,
+/// compiled once per instruction set by the two `#[target_feature]` entry points.
 #[cfg(target_arch = "x86_64")]
-mod avx512 {
+mod simd {
     use std::arch::x86_64::*;
 
     /// A SIMD register of `f32` lanes and the operations the kernel does on it. One generic
@@ -327,7 +330,7 @@ mod avx512 {
     /// tiles for the last rows; other widths fall back to the portable code.
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn dense(
+    pub(super) unsafe fn dense_avx512(
         x: &[f32],
         n: usize,
         k: usize,
@@ -338,21 +341,45 @@ mod avx512 {
         out: &mut [f32],
     ) {
         if m.is_multiple_of(32) {
-            rows::<__m512, 2>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 8, 2>(x, n, k, w, b, m, relu, out)
         } else if m.is_multiple_of(16) {
-            rows::<__m512, 1>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 8, 1>(x, n, k, w, b, m, relu, out)
         } else if m.is_multiple_of(8) {
-            rows::<__m256, 1>(x, n, k, w, b, m, relu, out)
+            rows::<__m256, 8, 1>(x, n, k, w, b, m, relu, out)
         } else {
             super::dense_generic(x, n, k, w, b, m, relu, out)
         }
     }
 
-    /// Rows in tiles of 8, outputs in tiles of `V` registers of `L`.
-    #[inline]
-    #[target_feature(enable = "avx512f,avx2,fma")]
+    /// AVX2 `dense`: tiles of 6 rows x 16 outputs (12 of the 16 registers accumulate, 2 hold
+    /// weights, 1 the broadcast input) where `m` is a multiple of 16, 8 x 8 where it is a
+    /// multiple of 8 only; other widths fall back to the portable code.
+    #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn rows<L: Lanes, const V: usize>(
+    pub(super) unsafe fn dense_avx2(
+        x: &[f32],
+        n: usize,
+        k: usize,
+        w: &[f32],
+        b: &[f32],
+        m: usize,
+        relu: bool,
+        out: &mut [f32],
+    ) {
+        if m.is_multiple_of(16) {
+            rows::<__m256, 6, 2>(x, n, k, w, b, m, relu, out)
+        } else if m.is_multiple_of(8) {
+            rows::<__m256, 8, 1>(x, n, k, w, b, m, relu, out)
+        } else {
+            super::dense_generic(x, n, k, w, b, m, relu, out)
+        }
+    }
+
+    /// Rows in tiles of `R` (at most 8), outputs in tiles of `V` registers of `L`; inlined into
+    /// each `#[target_feature]` entry point.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows<L: Lanes, const R: usize, const V: usize>(
         x: &[f32],
         n: usize,
         k: usize,
@@ -365,7 +392,7 @@ mod avx512 {
         let (xp, wp, bp, op) = (x.as_ptr(), w.as_ptr(), b.as_ptr(), out.as_mut_ptr());
         let mut r0 = 0;
         while r0 < n {
-            let rows = (n - r0).min(8);
+            let rows = (n - r0).min(R);
             let mut j0 = 0;
             while j0 < m {
                 let (xr, orow) = (xp.add(r0 * k), op.add(r0 * m + j0));
@@ -382,7 +409,7 @@ mod avx512 {
                 }
                 j0 += L::WIDTH * V;
             }
-            r0 += 8;
+            r0 += R;
         }
     }
 
@@ -417,22 +444,6 @@ mod avx512 {
             }
         }
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn dense_avx2(
-    x: &[f32],
-    n: usize,
-    k: usize,
-    w: &[f32],
-    b: &[f32],
-    m: usize,
-    relu: bool,
-    out: &mut [f32],
-) {
-    dense_generic(x, n, k, w, b, m, relu, out)
 }
 
 #[inline(always)]

@@ -364,7 +364,8 @@ pub fn snap_scenario(
     for (i, mut o) in std::mem::take(&mut s.orders).into_iter().enumerate() {
         report.rows_read += 1;
         let line = line_of(i);
-        let (Some((p, dp)), Some((d, dd))) = (snap(o.pickup), snap(o.dropoff)) else {
+        let near = |c: CellId| snap(c).filter(|&(_, dist)| dist <= max_cells + 1e-9);
+        let (Some((p, _)), Some((d, _))) = (near(o.pickup), near(o.dropoff)) else {
             count(
                 &mut report,
                 RuleKind::Rejected,
@@ -373,15 +374,6 @@ pub fn snap_scenario(
             );
             continue;
         };
-        if dp > max_cells + 1e-9 || dd > max_cells + 1e-9 {
-            count(
-                &mut report,
-                RuleKind::Rejected,
-                rules::OFF_ROAD_NETWORK,
-                line,
-            );
-            continue;
-        }
         if out(o.pickup) || out(o.dropoff) {
             count(&mut report, RuleKind::Note, rules::OUTSIDE_EXTRACT, line);
         }
