@@ -269,6 +269,8 @@ impl Fleet {
 pub struct Featurizer {
     blocks: BlockCache,
     fleet: Fleet,
+    /// The minute of the last [`Featurizer::prepare`] and its time-of-day features.
+    time: Option<(u32, [f32; 2])>,
 }
 
 impl Featurizer {
@@ -287,6 +289,16 @@ impl Featurizer {
     pub fn prepare(&mut self, city: &City) {
         self.blocks.refresh(city);
         self.fleet.recount(city, &self.blocks);
+        self.time = Some((city.now, time_of_day(city.now)));
+    }
+
+    /// Features 0 and 1 at minute `now` (computed once per slot in [`Featurizer::prepare`]).
+    #[inline]
+    fn time_of_day(&self, now: u32) -> [f32; 2] {
+        match self.time {
+            Some((t, v)) if t == now => v,
+            _ => time_of_day(now),
+        }
     }
 
     /// The state of robot `a` at its own cell, appended to `out`.
@@ -328,9 +340,7 @@ impl Featurizer {
         let start = out.len();
         let (x, y) = g.xy(cell);
         let (ox, oy) = g.xy(ag.cell);
-        let day = (city.now % 1440) as f32 / 1440.0 * std::f32::consts::TAU;
-        out.push(day.sin());
-        out.push(day.cos());
+        out.extend_from_slice(&self.time_of_day(city.now));
         out.push(city.accepts_orders(a) as u8 as f32);
         out.push(1.0);
         let cap = city.capacity(ag.kind).max(1);
@@ -380,30 +390,39 @@ impl Featurizer {
         }
         out.extend_from_slice(&occupied);
         let b = &self.blocks;
-        let ring = |t: &Blocks, out: &mut Vec<f32>| {
-            let (bx, by) = (x / t.size, y / t.size);
+        // Block coordinates at the three scales (divisions by constants: no integer divide).
+        let (sx, sy) = (x / SMALL, y / SMALL);
+        let (lx, ly) = (x / LARGE, y / LARGE);
+        let own_small = (sx, sy) == (ox / SMALL, oy / SMALL);
+        let own_large = (ox / LARGE, oy / LARGE);
+        let ring = |t: &Blocks, (bx, by): (i32, i32), out: &mut Vec<f32>| {
             for d in Dir::ALL {
                 let (dx, dy) = d.delta();
                 out.push(t.at(bx + dx, by + dy));
             }
         };
-        out.push(b.small.at(x / SMALL, y / SMALL));
-        ring(&b.small, out);
-        ring(&b.large, out);
-        ring(&b.coarse, out);
-        let same =
-            |size: i32, dx: i32, dy: i32| (x / size + dx, y / size + dy) == (ox / size, oy / size);
-        let small_b = b.small.index(x / SMALL, y / SMALL);
-        out.push(fleet.density(&b.small, small_b, &fleet.small, same(SMALL, 0, 0)));
-        let large_b = b.large.index(x / LARGE, y / LARGE);
-        out.push(fleet.density(&b.large, large_b, &fleet.large, same(LARGE, 0, 0)));
+        out.push(b.small.at(sx, sy));
+        ring(&b.small, (sx, sy), out);
+        ring(&b.large, (lx, ly), out);
+        ring(&b.coarse, (x / COARSE, y / COARSE), out);
+        let small_b = b.small.index(sx, sy);
+        out.push(fleet.density(&b.small, small_b, &fleet.small, own_small));
+        let large_b = b.large.index(lx, ly);
+        out.push(fleet.density(&b.large, large_b, &fleet.large, (lx, ly) == own_large));
         for d in Dir::ALL {
             let (dx, dy) = d.delta();
-            let bi = b.large.index(x / LARGE + dx, y / LARGE + dy);
-            out.push(fleet.density(&b.large, bi, &fleet.large, same(LARGE, dx, dy)));
+            let (bx, by) = (lx + dx, ly + dy);
+            let bi = b.large.index(bx, by);
+            out.push(fleet.density(&b.large, bi, &fleet.large, (bx, by) == own_large));
         }
         debug_assert_eq!(out.len() - start, N_FEATURES);
     }
+}
+
+/// The sine and cosine of the minute of the day (features 0 and 1).
+fn time_of_day(now: u32) -> [f32; 2] {
+    let day = (now % 1440) as f32 / 1440.0 * std::f32::consts::TAU;
+    [day.sin(), day.cos()]
 }
 
 #[inline]

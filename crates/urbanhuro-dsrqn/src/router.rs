@@ -206,9 +206,14 @@ pub fn assign_moves(
             .collect();
     }
     let g = &city.grid;
+    let width = g.width as i64;
+    let cells: Vec<CellId> = movers.iter().map(|m| city.agent(m.agent).cell).collect();
+    // The target of an allowed move (it stays on the grid), by cell arithmetic: no division.
     let target = |i: usize, k: usize| {
-        g.neighbour(city.agent(movers[i].agent).cell, Dir::ALL[k])
-            .expect("an allowed move stays on the grid")
+        let (dx, dy) = Dir::ALL[k].delta();
+        let t = (cells[i] as i64 + dx as i64 + dy as i64 * width) as CellId;
+        debug_assert_eq!(Some(t), g.neighbour(cells[i], Dir::ALL[k]));
+        t
     };
     claims.begin(g.len());
     let mut out: Vec<Option<usize>> = vec![None; movers.len()];
