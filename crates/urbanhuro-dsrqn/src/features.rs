@@ -372,18 +372,25 @@ impl Featurizer {
                 }
             }
         }
-        out.push(city.sensed_neighbours(cell) as f32 / 8.0);
+        // `neigh_t^i` as `City::sensed_neighbours` counts it, from the neighbours found once.
+        let near = g.neighbours(cell);
+        let sensed = near
+            .iter()
+            .flatten()
+            .filter(|&&n| !city.is_unsensed(n))
+            .count();
+        out.push(sensed as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
         out.push(g.weight(cell));
         let fleet = &self.fleet;
+        let open = g.rv_neighbours(cell);
         let mut occupied = [0.0f32; 8];
-        for (i, d) in Dir::ALL.into_iter().enumerate() {
-            let n = g.neighbour(cell, d);
-            out.push(match n {
-                Some(n) if g.rv_accessible(n) => city.is_unsensed(n) as u8 as f32,
-                _ => -1.0,
+        for i in 0..8 {
+            out.push(match open[i] {
+                Some(n) => city.is_unsensed(n) as u8 as f32,
+                None => -1.0,
             });
-            if let Some(n) = n {
+            if let Some(n) = near[i] {
                 let others = fleet.at[n as usize].saturating_sub((n == ag.cell) as u16);
                 occupied[i] = (others > 0) as u8 as f32;
             }

@@ -552,9 +552,10 @@ impl City {
 
     /// Number of the 8 neighbours of `c` sensed within the memory (the paper's `neigh_t^i`).
     pub fn sensed_neighbours(&self, c: CellId) -> u32 {
-        Dir::ALL
-            .iter()
-            .filter_map(|&d| self.grid.neighbour(c, d))
+        self.grid
+            .neighbours(c)
+            .into_iter()
+            .flatten()
             .filter(|&n| !self.is_unsensed(n))
             .count() as u32
     }

@@ -325,6 +325,22 @@ impl Grid {
         }
     }
 
+    /// The 8 neighbours of `c` by [`Dir::index`], each as [`Grid::neighbour`] gives it, with the
+    /// cell's coordinates computed once.
+    #[inline]
+    pub fn neighbours(&self, c: CellId) -> [Option<CellId>; 8] {
+        let (x, y) = self.xy(c);
+        let straight_only = self.streets.is_some();
+        std::array::from_fn(|i| {
+            let (dx, dy) = Dir::ALL[i].delta();
+            if straight_only && dx != 0 && dy != 0 {
+                None
+            } else {
+                self.cell(x + dx, y + dy)
+            }
+        })
+    }
+
     /// The neighbours of `c` a robot may enter, by [`Dir::index`]: the same cells as
     /// [`Grid::neighbour`] filtered by [`Grid::rv_accessible`], with the cell's coordinates and
     /// lattice offsets computed once (the robot move mask asks this for every robot in every
@@ -738,6 +754,11 @@ mod tests {
                 for d in Dir::ALL {
                     let want = g.neighbour(c, d).filter(|&n| g.rv_accessible(n));
                     assert_eq!(g.rv_neighbours(c)[d.index()], want, "cell {c} {d:?}");
+                    assert_eq!(
+                        g.neighbours(c)[d.index()],
+                        g.neighbour(c, d),
+                        "cell {c} {d:?}"
+                    );
                 }
             }
         }
