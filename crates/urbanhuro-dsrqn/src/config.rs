@@ -12,7 +12,10 @@ pub struct DsrqnConfig {
     /// checkpoint). Relative paths are taken from the working directory, then from the
     /// workspace root. Default: the shipped `models/dsrqn-default.ckpt`.
     pub checkpoint: Option<PathBuf>,
-    /// Width of the two hidden layers (anchors: `[state -> 128 -> 128 -> 8]`).
+    /// Width of the two hidden layers (`[state -> 64 -> 64 -> 8]`; the paper gives no size).
+    /// 64 since 2026-12-18: a third of 128's multiply-adds, and on the held-out seeds 101-110
+    /// the best of training seeds 1-2 covered 1.29 M robot cell-hours a run against 128's 1.31 M
+    /// (plain DQN target), while a day at 4,000 robots ran in 14.5 s instead of 22.4 s.
     pub hidden: usize,
     /// Replay buffer capacity in transitions (paper: 10^6).
     pub replay_capacity: usize,
@@ -83,7 +86,10 @@ pub struct DsrqnConfig {
     pub claim_cells: bool,
     /// Double DQN targets (van Hasselt et al., 2016): the online network picks the next move
     /// (masked argmax), the target network values it, instead of the target network's own
-    /// masked max (the paper's DQN target, the default).
+    /// masked max (the paper's DQN target, `false`). On by default: at hidden width 64, over
+    /// training seeds 1-3 on the held-out seeds 101-110 (500 and 2,000 robots), robot coverage
+    /// 1.40 / 1.21 / 1.27 M cell-hours a run against 1.19 / 1.29 / 1.12 M with the plain target
+    /// (2026-12-18).
     pub double_dqn: bool,
 }
 
@@ -91,7 +97,7 @@ impl Default for DsrqnConfig {
     fn default() -> Self {
         DsrqnConfig {
             checkpoint: Some(PathBuf::from("models/dsrqn-default.ckpt")),
-            hidden: 128,
+            hidden: 64,
             replay_capacity: 1_000_000,
             batch_size: 128,
             lr: 5e-4,
@@ -117,7 +123,7 @@ impl Default for DsrqnConfig {
             late_orders_shortest_path: true,
             infer_epsilon: 0.0,
             claim_cells: true,
-            double_dqn: false,
+            double_dqn: true,
         }
     }
 }

@@ -1,5 +1,6 @@
 //! The Q-network `Q(s, a; theta)` shared by all robots (paper Eq. 9-10): an MLP
-//! `[N_FEATURES -> 128 -> 128 -> 8]` with ReLU, one output per move of `A^s`.
+//! `[N_FEATURES -> hidden -> hidden -> 8]` with ReLU (`dsrqn.hidden`, 64 by default), one
+//! output per move of `A^s`.
 //!
 //! Two implementations of the same function:
 //!
@@ -11,9 +12,9 @@
 //!   hand-written forward is several times faster at batch 4,096 (burn's forward allocates a fresh
 //!   tensor per operation), which is why inference uses it. Its results are bit-identical on
 //!   every machine and with any number of threads: each output is a fixed-order sum of
-//!   `f32::mul_add` (exactly rounded FMA) over its own input row, computed with AVX-512
-//!   intrinsics, or the portable code compiled for AVX2+FMA, or the portable code, whichever the
-//!   CPU runs ([`SimdKernel`]); batches of [`PAR_MIN_ROWS`] rows or more are split by rows over
+//!   `f32::mul_add` (exactly rounded FMA) over its own input row, computed with AVX-512 or
+//!   AVX2+FMA intrinsics (one kernel body over both register widths), or the portable code,
+//!   whichever the CPU runs ([`SimdKernel`]); batches of [`PAR_MIN_ROWS`] rows or more are split by rows over
 //!   rayon's pool.
 //!
 //! Weights are created by [`Mlp::init`] from a ChaCha8 stream (uniform in `+-1/sqrt(fan_in)`,
