@@ -462,23 +462,20 @@ mod tests {
         }
     }
 
-    /// A batch featurized on the pool ([`Featurizer::features_of`], above [`PAR_MIN_STATES`]
-    /// rows) is the rows of [`Featurizer::features_at`] one by one, in order.
-    #[test]
-    fn batched_states_are_the_states_one_by_one() {
-        let (w, h) = (60u32, 50u32);
-        let n = PAR_MIN_STATES + 44;
+    /// `n` robots on an open `w x h` grid (robot `i` starting in cell `i * stride` mod the
+    /// grid), no orders, after `minutes` slots of [`Nothing`]'s east-bound moves.
+    fn east_bound(w: u32, h: u32, n: usize, stride: u32, minutes: u32) -> Simulator {
         let sc = Scenario {
-            name: "batch".into(),
+            name: "east".into(),
             grid: Grid::open(w, h, 50.0),
             orders: vec![],
             couriers: vec![],
-            rv_starts: (0..n as u32).map(|i| (i * 7_919) % (w * h)).collect(),
+            rv_starts: (0..n as u32).map(|i| (i * stride) % (w * h)).collect(),
             environment: Environment::default(),
             mdrp: None,
         };
         let cfg = SimConfig {
-            duration_min: 5,
+            duration_min: minutes,
             ..Default::default()
         };
         let mut sim = Simulator::new(&sc, n, cfg, RewardConfig::default()).unwrap();
@@ -487,9 +484,18 @@ mod tests {
             dispatch: Box::new(Nothing),
             routing: Box::new(Nothing),
         };
-        for _ in 0..3 {
+        for _ in 0..minutes {
             sim.step(&mut model);
         }
+        sim
+    }
+
+    /// A batch featurized on the pool ([`Featurizer::features_of`], above [`PAR_MIN_STATES`]
+    /// rows) is the rows of [`Featurizer::features_at`] one by one, in order.
+    #[test]
+    fn batched_states_are_the_states_one_by_one() {
+        let (w, h) = (60u32, 50u32);
+        let sim = east_bound(w, h, PAR_MIN_STATES + 44, 7_919, 3);
         let city = sim.city();
         let mut f = Featurizer::new();
         f.prepare(city);
@@ -513,28 +519,7 @@ mod tests {
     #[test]
     fn coarse_tilings_summed_from_fine_ones_equal_a_pass_over_the_cells() {
         let (w, h) = (101u32, 97u32);
-        let sc = Scenario {
-            name: "odd".into(),
-            grid: Grid::open(w, h, 50.0),
-            orders: vec![],
-            couriers: vec![],
-            rv_starts: (0..40).map(|i| (i * 2_473) % (w * h)).collect(),
-            environment: Environment::default(),
-            mdrp: None,
-        };
-        let cfg = SimConfig {
-            duration_min: 20,
-            ..Default::default()
-        };
-        let mut sim = Simulator::new(&sc, 40, cfg, RewardConfig::default()).unwrap();
-        let mut model = urbanhuro_sim::Model {
-            name: "east".into(),
-            dispatch: Box::new(Nothing),
-            routing: Box::new(Nothing),
-        };
-        for _ in 0..20 {
-            sim.step(&mut model);
-        }
+        let sim = east_bound(w, h, 40, 2_473, 20);
         let city = sim.city();
         let mut small = Blocks::default();
         small.rebuild(city, SMALL);

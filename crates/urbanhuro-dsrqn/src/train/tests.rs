@@ -11,8 +11,10 @@ use burn::tensor::Int;
 #[test]
 fn huber_surrogate_matches_the_tensor_loss() {
     let mut l = random_learner(512);
-    // Make some errors exceed delta so that both branches of the loss are used.
+    // Make some errors exceed delta so that both branches of the loss are used; plain DQN
+    // targets, which the reference below computes.
     l.cfg.huber_delta = 0.3;
+    l.cfg.double_dqn = false;
     l.target = Mlp::init(l.arch.clone(), &mut stream(7, 0));
     let (loss, net, mut gp) = l.loss_gradients().expect("finite loss");
     // The reference, on the batch the step sampled.
