@@ -11,7 +11,8 @@
 use anyhow::Result;
 use urbanhuro_policy::ksubmr::KsubmrConfig;
 
-/// What to measure.
+/// What to measure (read only by the `distributed` build).
+#[cfg_attr(not(feature = "distributed"), allow(dead_code))]
 pub struct DistBench {
     pub orders: usize,
     pub agents: usize,
