@@ -217,6 +217,19 @@ impl SimdKernel {
     }
 }
 
+/// One call of a dense layer: `n` rows of `k` inputs `x`, weights `w` (`k x m`), biases `b`,
+/// ReLU or not; every kernel below takes it with the output slice.
+#[derive(Clone, Copy)]
+struct Layer<'a> {
+    x: &'a [f32],
+    n: usize,
+    k: usize,
+    w: &'a [f32],
+    b: &'a [f32],
+    m: usize,
+    relu: bool,
+}
+
 /// `out[r][j] = act(b[j] + sum_k x[r][k] * w[k][j])` with `kernel` (which must be
 /// [`SimdKernel::available`]).
 #[allow(clippy::too_many_arguments)]
@@ -236,15 +249,24 @@ pub fn dense(
         kernel.available(),
         "kernel {kernel:?} not supported by this CPU"
     );
+    let l = &Layer {
+        x,
+        n,
+        k,
+        w,
+        b,
+        m,
+        relu,
+    };
     match kernel {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU supports the features the functions are compiled for (checked above),
         // and the slice lengths were checked.
-        SimdKernel::Avx512 => unsafe { simd::dense_avx512(x, n, k, w, b, m, relu, out) },
+        SimdKernel::Avx512 => unsafe { simd::dense_avx512(l, out) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        SimdKernel::Avx2 => unsafe { simd::dense_avx2(x, n, k, w, b, m, relu, out) },
-        _ => dense_generic(x, n, k, w, b, m, relu, out),
+        SimdKernel::Avx2 => unsafe { simd::dense_avx2(l, out) },
+        _ => dense_generic(l, out),
     }
 }
 
@@ -252,6 +274,7 @@ pub fn dense(
 /// compiled once per instruction set by the two `#[target_feature]` entry points.
 #[cfg(target_arch = "x86_64")]
 mod simd {
+    use super::Layer;
     use std::arch::x86_64::*;
 
     /// A SIMD register of `f32` lanes and the operations the kernel does on it. One generic
@@ -331,24 +354,16 @@ mod simd {
     /// tiles for the last rows; other widths fall back to the portable code.
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn dense_avx512(
-        x: &[f32],
-        n: usize,
-        k: usize,
-        w: &[f32],
-        b: &[f32],
-        m: usize,
-        relu: bool,
-        out: &mut [f32],
-    ) {
+    pub(super) unsafe fn dense_avx512(l: &Layer, out: &mut [f32]) {
+        let m = l.m;
         if m.is_multiple_of(32) {
-            rows::<__m512, 8, 2>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 8, 2>(l, out)
         } else if m.is_multiple_of(16) {
-            rows::<__m512, 8, 1>(x, n, k, w, b, m, relu, out)
+            rows::<__m512, 8, 1>(l, out)
         } else if m.is_multiple_of(8) {
-            rows::<__m256, 8, 1>(x, n, k, w, b, m, relu, out)
+            rows::<__m256, 8, 1>(l, out)
         } else {
-            super::dense_generic(x, n, k, w, b, m, relu, out)
+            super::dense_generic(l, out)
         }
     }
 
@@ -357,22 +372,14 @@ mod simd {
     /// multiple of 8 only; other widths fall back to the portable code.
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn dense_avx2(
-        x: &[f32],
-        n: usize,
-        k: usize,
-        w: &[f32],
-        b: &[f32],
-        m: usize,
-        relu: bool,
-        out: &mut [f32],
-    ) {
+    pub(super) unsafe fn dense_avx2(l: &Layer, out: &mut [f32]) {
+        let m = l.m;
         if m.is_multiple_of(16) {
-            rows::<__m256, 6, 2>(x, n, k, w, b, m, relu, out)
+            rows::<__m256, 6, 2>(l, out)
         } else if m.is_multiple_of(8) {
-            rows::<__m256, 8, 1>(x, n, k, w, b, m, relu, out)
+            rows::<__m256, 8, 1>(l, out)
         } else {
-            super::dense_generic(x, n, k, w, b, m, relu, out)
+            super::dense_generic(l, out)
         }
     }
 
@@ -380,16 +387,16 @@ mod simd {
     /// each `#[target_feature]` entry point.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn rows<L: Lanes, const R: usize, const V: usize>(
-        x: &[f32],
-        n: usize,
-        k: usize,
-        w: &[f32],
-        b: &[f32],
-        m: usize,
-        relu: bool,
-        out: &mut [f32],
-    ) {
+    unsafe fn rows<L: Lanes, const R: usize, const V: usize>(l: &Layer, out: &mut [f32]) {
+        let Layer {
+            x,
+            n,
+            k,
+            w,
+            b,
+            m,
+            relu,
+        } = *l;
         let (xp, wp, bp, op) = (x.as_ptr(), w.as_ptr(), b.as_ptr(), out.as_mut_ptr());
         let mut r0 = 0;
         while r0 < n {
@@ -449,37 +456,29 @@ mod simd {
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn dense_generic(
-    x: &[f32],
-    n: usize,
-    k: usize,
-    w: &[f32],
-    b: &[f32],
-    m: usize,
-    relu: bool,
-    out: &mut [f32],
-) {
+fn dense_generic(l: &Layer, out: &mut [f32]) {
+    let m = l.m;
     if m.is_multiple_of(16) {
-        dense_lanes::<16>(x, n, k, w, b, m, relu, out)
+        dense_lanes::<16>(l, out)
     } else if m.is_multiple_of(8) {
-        dense_lanes::<8>(x, n, k, w, b, m, relu, out)
+        dense_lanes::<8>(l, out)
     } else {
-        dense_lanes::<1>(x, n, k, w, b, m, relu, out)
+        dense_lanes::<1>(l, out)
     }
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn dense_lanes<const L: usize>(
-    x: &[f32],
-    n: usize,
-    k: usize,
-    w: &[f32],
-    b: &[f32],
-    m: usize,
-    relu: bool,
-    out: &mut [f32],
-) {
+fn dense_lanes<const L: usize>(l: &Layer, out: &mut [f32]) {
+    let Layer {
+        x,
+        n,
+        k,
+        w,
+        b,
+        m,
+        relu,
+    } = *l;
     const R: usize = 4;
     let mut r0 = 0;
     while r0 < n {
