@@ -372,14 +372,9 @@ impl Featurizer {
                 }
             }
         }
-        // `neigh_t^i` as `City::sensed_neighbours` counts it, from the neighbours found once.
+        // `neigh_t^i` (`City::sensed_neighbours`) from the neighbours found once.
         let near = g.neighbours(cell);
-        let sensed = near
-            .iter()
-            .flatten()
-            .filter(|&&n| !city.is_unsensed(n))
-            .count();
-        out.push(sensed as f32 / 8.0);
+        out.push(city.sensed_among(&near) as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
         out.push(g.weight(cell));
         let fleet = &self.fleet;

@@ -51,26 +51,14 @@ pub struct Workspace {
 impl Workspace {
     /// Featurizes every mover at its own cell into `self.x` and computes their Q-values.
     pub fn q_of_movers(&mut self, mlp: &Mlp, city: &City, movers: &[Mover]) {
-        self.feat.prepare(city);
-        self.x.clear();
-        let at: Vec<(AgentIdx, CellId)> = movers
-            .iter()
-            .map(|m| (m.agent, city.agent(m.agent).cell))
-            .collect();
-        self.feat.features_of(city, &at, &mut self.x);
+        self.states_here(city, movers.iter().map(|m| m.agent));
         mlp.forward(&self.x, movers.len(), &mut self.scratch, &mut self.q);
     }
 
     /// Q-values of the movers listed in `rows` only (the others' rows are left 0): featurized
     /// and evaluated in one batch.
     pub fn q_of_rows(&mut self, mlp: &Mlp, city: &City, movers: &[Mover], rows: &[usize]) {
-        self.feat.prepare(city);
-        self.x.clear();
-        let at: Vec<(AgentIdx, CellId)> = rows
-            .iter()
-            .map(|&i| (movers[i].agent, city.agent(movers[i].agent).cell))
-            .collect();
-        self.feat.features_of(city, &at, &mut self.x);
+        self.states_here(city, rows.iter().map(|&i| movers[i].agent));
         let mut q = std::mem::take(&mut self.spare);
         if !rows.is_empty() {
             mlp.forward(&self.x, rows.len(), &mut self.scratch, &mut q);
@@ -82,6 +70,15 @@ impl Workspace {
                 .copy_from_slice(&q[r * N_ACTIONS..(r + 1) * N_ACTIONS]);
         }
         self.spare = q;
+    }
+
+    /// The states of `robots`, each at its own cell, into `self.x` (after preparing the
+    /// featurizer for this sub-step).
+    fn states_here(&mut self, city: &City, robots: impl Iterator<Item = AgentIdx>) {
+        self.feat.prepare(city);
+        self.x.clear();
+        let at: Vec<(AgentIdx, CellId)> = robots.map(|a| (a, city.agent(a).cell)).collect();
+        self.feat.features_of(city, &at, &mut self.x);
     }
 
     /// `v_s` of each `(robot, order)` pair (the gross value, see the module docs).
@@ -136,11 +133,9 @@ impl Workspace {
         agents.dedup();
         at.extend(agents.iter().map(|&a| (a, city.agent(a).cell)));
         self.feat.features_of(city, &at, &mut self.x);
-        let cells: Vec<CellId> = at.iter().map(|p| p.1).collect();
-        let rows = cells.len();
-        mlp.forward(&self.x, rows, &mut self.scratch, &mut self.q);
+        mlp.forward(&self.x, at.len(), &mut self.scratch, &mut self.q);
         let v = |r: usize| {
-            let mask = open_moves(city, cells[r]);
+            let mask = open_moves(city, at[r].1);
             masked_max(&self.q[r * N_ACTIONS..(r + 1) * N_ACTIONS], &mask).unwrap_or(0.0) as f64
         };
         let here: Vec<f64> = (0..agents.len()).map(|i| v(pairs.len() + i)).collect();
@@ -262,11 +257,7 @@ pub fn assign_moves(
 
 /// The moves from `g` into robot-open cells.
 pub fn open_moves(city: &City, g: CellId) -> [bool; 8] {
-    std::array::from_fn(|i| {
-        city.grid
-            .neighbour(g, Dir::ALL[i])
-            .is_some_and(|n| city.grid.rv_accessible(n))
-    })
+    city.grid.rv_neighbours(g).map(|n| n.is_some())
 }
 
 /// The shortest-path step of a robot holding an order already past its deadline, if any.

@@ -552,11 +552,15 @@ impl City {
 
     /// Number of the 8 neighbours of `c` sensed within the memory (the paper's `neigh_t^i`).
     pub fn sensed_neighbours(&self, c: CellId) -> u32 {
-        self.grid
-            .neighbours(c)
-            .into_iter()
+        self.sensed_among(&self.grid.neighbours(c))
+    }
+
+    /// How many of the cells `near` (a cell's [`Grid::neighbours`]) were sensed within the
+    /// memory: [`City::sensed_neighbours`] for a caller that already has the neighbours.
+    pub fn sensed_among(&self, near: &[Option<CellId>; 8]) -> u32 {
+        near.iter()
             .flatten()
-            .filter(|&n| !self.is_unsensed(n))
+            .filter(|&&n| !self.is_unsensed(n))
             .count() as u32
     }
 
