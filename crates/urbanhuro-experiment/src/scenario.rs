@@ -218,15 +218,15 @@ fn synthesize_fleet(s: &mut Scenario, supply: &CourierSupply, seed: u64, notes: 
     ));
 }
 
-/// The scenario of a loaded orders file, keeping the file and each order's line in it in
-/// `source` for the road snapping's report.
+/// The scenario of a loaded orders file, keeping the file (as its load report names it) and
+/// each order's line in it in `source` for the road snapping's report.
 fn orders_scenario(
     mut l: LoadedOrders,
     name: String,
-    file: &std::path::Path,
     source: &mut Option<(std::path::PathBuf, Vec<u64>)>,
 ) -> Scenario {
-    *source = Some((file.to_path_buf(), std::mem::take(&mut l.order_lines)));
+    let file = std::path::PathBuf::from(&l.orders_report.file);
+    *source = Some((file, std::mem::take(&mut l.order_lines)));
     l.into_scenario(name)
 }
 
@@ -273,12 +273,8 @@ pub fn build_scenario_with_report(
             inputs.reports.extend(l.reports().into_iter().cloned());
             let has_couriers = l.couriers.is_some();
             has_ready = l.has_ready_times;
-            let mut s = orders_scenario(
-                l,
-                format!("csv({})", c.orders.display()),
-                &c.orders,
-                &mut order_source,
-            );
+            let mut s =
+                orders_scenario(l, format!("csv({})", c.orders.display()), &mut order_source);
             if !has_couriers {
                 synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
             }
@@ -309,7 +305,6 @@ pub fn build_scenario_with_report(
             let mut s = orders_scenario(
                 l,
                 format!("eleme({})", c.orders.display()),
-                &c.orders,
                 &mut order_source,
             );
             synthesize_fleet(&mut s, &sc.couriers, seed, &mut inputs.notes);
@@ -340,7 +335,6 @@ pub fn build_scenario_with_report(
             let mut s = orders_scenario(
                 l.loaded,
                 format!("mdrplib({})", c.instance.display()),
-                &c.instance.join("orders.txt"),
                 &mut order_source,
             );
             if c.rules == MdrpRuleSet::Mdrp {
