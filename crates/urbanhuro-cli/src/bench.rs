@@ -66,9 +66,9 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 41)]
         reps: usize,
     },
-    /// Courier road routing: the grid A* (`Grid::courier_path`) against plain Dijkstra on the
-    /// same cell-move graph for random cell pairs (times per query, and that they agree), and a
-    /// FastD day of the file with road routing and with `courier_routing = "grid"`, side by side.
+    /// Courier road routing: the route table (`RouteTable`, when the scenario has one) and the
+    /// grid A* with landmark bounds against plain Dijkstra on the same cell-move graph for random
+    /// cell pairs (times per query, and that they agree), and a FastD day of the file with road routing and with `courier_routing = "grid"`, side by side.
     Roads {
         /// An experiment file with `roads` (default: the Ele.me sample with the shared extract).
         #[arg(default_value = "experiments/eleme.toml")]
@@ -283,26 +283,41 @@ fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
     let queries: Vec<_> = (0..pairs)
         .map(|_| (r.random_range(0..cells), r.random_range(0..cells)))
         .collect();
+    // The same queries three ways: the route table the scenario built (when it has one), the
+    // A* with landmark bounds on the same moves without the table, plain Dijkstra.
     let t = Instant::now();
-    let astar: Vec<Option<f64>> = queries
-        .iter()
-        .map(|&(a, b)| grid.courier_path(a, b, reference).map(|p| p.cost))
-        .collect();
-    let astar_s = t.elapsed().as_secs_f64();
+    let table_roads = roads.clone().with_table(grid);
+    let table_build_s = t.elapsed().as_secs_f64();
+    let mut astar_grid = grid.clone();
+    let mut plain = roads.clone();
+    plain.table = None;
+    astar_grid.courier_roads = Some(urbanhuro_data::osm::with_landmarks(plain, grid));
+    let time_queries = |g: &urbanhuro_sim::Grid| {
+        let t = Instant::now();
+        let costs: Vec<Option<f64>> = queries
+            .iter()
+            .map(|&(a, b)| g.courier_path(a, b, reference).map(|p| p.cost))
+            .collect();
+        (costs, t.elapsed().as_secs_f64())
+    };
+    let (table, table_s) = time_queries(grid);
+    let (astar, astar_s) = time_queries(&astar_grid);
     let t = Instant::now();
     let graph = urbanhuro_data::osm::CourierMoveGraph::new(grid, roads, reference);
     let graph_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let dijkstra: Vec<Option<f64>> = queries.iter().map(|&(a, b)| graph.cost(a, b)).collect();
     let dijkstra_s = t.elapsed().as_secs_f64();
-    let disagree = astar
-        .iter()
-        .zip(&dijkstra)
-        .filter(|(a, d)| match (a, d) {
-            (Some(a), Some(d)) => (a - d).abs() > 1e-9 * d.max(1.0),
-            (a, d) => a.is_some() != d.is_some(),
-        })
-        .count();
+    let disagree = |found: &[Option<f64>]| {
+        found
+            .iter()
+            .zip(&dijkstra)
+            .filter(|(a, d)| match (a, d) {
+                (Some(a), Some(d)) => (a - d).abs() > 1e-9 * d.max(1.0),
+                (a, d) => a.is_some() != d.is_some(),
+            })
+            .count()
+    };
     // The day with road routing runs on the scenario built above (its couriers have roads, so
     // the file routes them on the roads); the day on the open grid needs its own scenario.
     let day = |c: &ExperimentConfig, sc: &urbanhuro_sim::Scenario| -> Result<(f64, u64)> {
@@ -321,10 +336,15 @@ fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
         "cells": grid.len(),
         "road_moves": roads.road_moves(),
         "pairs": pairs,
+        "route_table": roads.table.is_some(),
+        "route_table_core_cells": table_roads.table.as_ref().map(|t| t.core_cells()),
+        "route_table_build_s": table_build_s,
+        "table_us_per_query": per_us(table_s),
         "astar_us_per_query": per_us(astar_s),
         "dijkstra_us_per_query": per_us(dijkstra_s),
         "dijkstra_graph_build_s": graph_s,
-        "disagreements": disagree,
+        "table_disagreements": disagree(&table),
+        "astar_disagreements": disagree(&astar),
         "day_model": spec.model.name(),
         "day_rvs": spec.rvs,
         "day_orders": scenario.orders.len(),

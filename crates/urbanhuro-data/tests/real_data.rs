@@ -252,3 +252,71 @@ fn courier_astar_matches_dijkstra_on_the_extract() {
         assert_eq!(end, b);
     }
 }
+
+/// The route tables (`urbanhuro_sim::RouteTable`) on the shared extract inside a wider open grid
+/// (the partial-extract case of `outside = "open_grid"`): courier costs equal petgraph's
+/// Dijkstra on the same cell-move graph and the A* without the table, robot path lengths the
+/// robot A*, for random cell pairs, and every path's moves lead from one cell to the other.
+#[test]
+fn route_tables_match_dijkstra_on_the_extract_in_a_wider_grid() {
+    use rand::{Rng, SeedableRng};
+    use urbanhuro_sim::{CellId, Grid};
+    let Some(d) = data_dir() else { return };
+    let net = osm::load_osm(&d.join("roads/shanghai_central.osm")).unwrap();
+    let proj = net.centre_projection();
+    let (s, w, n, e) = net.bounds.unwrap();
+    let ((x0, y0), (x1, y1)) = (proj.project(s, w), proj.project(n, e));
+    // 1.5 km of open grid on every side of the extract.
+    let margin = 1500.0;
+    let mut grid = Grid::covering(x1 - x0 + 2.0 * margin, y1 - y0 + 2.0 * margin, 50.0);
+    grid.origin_x = x0 - margin;
+    grid.origin_y = y0 - margin;
+    let to_metres = |lat, lon| proj.project(lat, lon);
+    let outside = net.cells_outside(&grid, &to_metres);
+    let mut open = net.road_cells(&grid, &to_metres).open;
+    for (o, &out) in open.iter_mut().zip(&outside) {
+        *o |= out;
+    }
+    grid.rv_open = Some(open);
+    let roads = osm::open_outside(net.courier_roads(&grid, &to_metres), &grid, &outside, 240.0);
+    let reference = 250.0;
+    let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
+    let tabled = roads.clone().with_table(&grid);
+    let table = tabled
+        .table
+        .clone()
+        .expect("a uniform outside and a small core");
+    assert!(table.core_cells() < grid.len() / 2);
+    let mut plain = grid.clone();
+    plain.courier_roads = Some(roads);
+    grid.courier_roads = Some(tabled);
+    grid.build_rv_table();
+    assert!(grid.rv_table.is_some());
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let follow = |grid: &Grid, a: CellId, moves: &[urbanhuro_sim::Dir]| {
+        moves.iter().fold(a, |c, &m| grid.neighbour(c, m).unwrap())
+    };
+    for _ in 0..300 {
+        let a = r.random_range(0..grid.len() as CellId);
+        let b = r.random_range(0..grid.len() as CellId);
+        let path = grid.courier_path(a, b, reference).unwrap();
+        let dist = reference_graph.cost(a, b).unwrap();
+        let astar = plain.courier_path(a, b, reference).unwrap().cost;
+        for (name, v) in [("Dijkstra", dist), ("A*", astar)] {
+            assert!(
+                (path.cost - v).abs() <= 1e-9 * v.max(1.0),
+                "{a} -> {b}: table {} vs {name} {v}",
+                path.cost
+            );
+        }
+        assert_eq!(follow(&grid, a, &path.moves), b);
+        let (rt, ra) = (grid.rv_path_len(a, b), plain.rv_path_len(a, b));
+        match (rt, ra) {
+            (Some(t), Some(s)) => assert!((t - s).abs() <= 1e-9 * s.max(1.0), "{a} -> {b}"),
+            (t, s) => assert_eq!(t.is_some(), s.is_some(), "{a} -> {b}"),
+        }
+        if let Some(dir) = grid.rv_next_step(a, b) {
+            assert!(grid.rv_accessible(grid.neighbour(a, dir).unwrap()));
+        }
+    }
+}

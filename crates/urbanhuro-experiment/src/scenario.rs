@@ -445,7 +445,22 @@ pub fn build_scenario_with_report(
                     let open_speed = calibrated.unwrap_or(cfg.sim.courier_speed_m_per_min);
                     roads = osm::open_outside(roads, &scenario.grid, out, open_speed as f32);
                 }
-                let roads = osm::with_landmarks(roads, &scenario.grid);
+                let roads = roads.with_table(&scenario.grid);
+                inputs.notes.push(match &roads.table {
+                    Some(t) => format!(
+                        "courier routes by table: {} core cells (the road extract's box and a \
+                         ring), staircases outside",
+                        t.core_cells()
+                    ),
+                    None => "courier routes by A* (no uniform outside, or a core over the \
+                             table's limit)"
+                        .into(),
+                });
+                let roads = if roads.table.is_none() {
+                    osm::with_landmarks(roads, &scenario.grid)
+                } else {
+                    roads
+                };
                 inputs.notes.push(format!(
                     "couriers routed on the road graph: {} cell moves on roads, fastest {:.0} \
                      m/min, off-road moves {:.1} m/min",
@@ -465,6 +480,11 @@ pub fn build_scenario_with_report(
             }
             CourierRouting::Grid => {}
         }
+        scenario.grid.build_rv_table();
+        inputs.notes.push(match &scenario.grid.rv_table {
+            Some(t) => format!("robot routes by table: {} core cells", t.core_cells()),
+            None => "robot routes by A*".into(),
+        });
     }
 
     // Weather.

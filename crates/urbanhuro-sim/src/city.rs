@@ -256,12 +256,20 @@ impl City {
         match kind {
             // MDRP couriers travel in straight lines.
             AgentKind::Courier if self.mdrp.is_some() => self.grid.euclid(from, to),
+            AgentKind::Courier if self.grid.courier_routes_tabled() => self
+                .grid
+                .courier_cost(from, to, self.cfg.courier_speed_m_per_min)
+                .unwrap_or_else(|| self.grid.open_dist(from, to)),
             AgentKind::Courier => match self.courier_path(from, to) {
                 Some(p) => p.cost,
                 None => self.grid.open_dist(from, to),
             },
-            // Remembered where it searches (cells closed to robots beyond a street lattice's
-            // blocks, whose closed form is cheaper than a lookup).
+            // By the route table where there is one, else remembered where it searches (cells
+            // closed to robots beyond a street lattice's blocks, whose closed form is cheaper
+            // than a lookup).
+            AgentKind::Robot if self.grid.rv_table.is_some() => {
+                self.grid.rv_path_len(from, to).unwrap_or(f64::INFINITY)
+            }
             AgentKind::Robot if self.grid.rv_open.is_some() => self
                 .rv_lens
                 .get_or((from, to), || self.grid.rv_path_len(from, to))
@@ -272,6 +280,11 @@ impl City {
 
     /// The courier's road path when a road network is loaded (remembered, see [`Memo`]).
     fn courier_path(&self, from: CellId, to: CellId) -> Option<crate::grid::GridPath> {
+        if self.grid.courier_routes_tabled() {
+            return self
+                .grid
+                .courier_path(from, to, self.cfg.courier_speed_m_per_min);
+        }
         self.grid.courier_roads.as_ref()?;
         self.road_paths.get_or((from, to), || {
             self.grid
@@ -345,14 +358,22 @@ impl City {
     /// A lower bound on [`City::travel_min`] where that one searches and the bound is cheaper:
     /// on roads the landmark bound of the courier search (or the open-grid distance a courier
     /// falls back to, when smaller), for robots among cells closed beyond a street lattice's
-    /// blocks the octile distance; `None` where the travel time is itself cheap.
+    /// blocks the octile distance; `None` where the travel time is itself cheap (a closed form or
+    /// a route table).
     pub fn travel_min_lower_bound(&self, kind: AgentKind, from: CellId, to: CellId) -> Option<f64> {
         let cells = match kind {
-            AgentKind::Courier if self.mdrp.is_none() && self.grid.courier_roads.is_some() => self
-                .grid
-                .courier_cost_bound(from, to, self.cfg.courier_speed_m_per_min)
-                .min(self.grid.open_dist(from, to)),
-            AgentKind::Robot if self.grid.rv_open.is_some() => self.grid.octile(from, to),
+            AgentKind::Courier
+                if self.mdrp.is_none()
+                    && self.grid.courier_roads.is_some()
+                    && !self.grid.courier_routes_tabled() =>
+            {
+                self.grid
+                    .courier_cost_bound(from, to, self.cfg.courier_speed_m_per_min)
+                    .min(self.grid.open_dist(from, to))
+            }
+            AgentKind::Robot if self.grid.rv_open.is_some() && self.grid.rv_table.is_none() => {
+                self.grid.octile(from, to)
+            }
             _ => return None,
         };
         Some(cells / self.speed_cells_per_min(kind))

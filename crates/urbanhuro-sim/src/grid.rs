@@ -14,17 +14,21 @@
 //! each of the 8 moves out of a cell has the speed of the fastest road that makes it (one-way
 //! streets give a move in one direction only), and a move with no road has a slow off-road speed
 //! (walking the bike across a square, or a gap a clipped extract leaves), so every cell stays
-//! reachable. [`Grid::courier_path`] runs the same A* over these move times.
+//! reachable. [`Grid::courier_path`] runs the same A* over these move times, or answers from a
+//! [`RouteTable`] when the scenario built one ([`CourierRoads::with_table`],
+//! [`Grid::build_rv_table`] for robots: a road extract inside an open grid).
 //!
 //! A grid may carry a street lattice ([`StreetLattice`], the generated street network of the
 //! synthetic city): then only street cells are open, to couriers and robots alike, moves are
 //! along streets (no diagonal neighbour), and distances and next steps on the open grid
 //! ([`Grid::open_dist`], [`Grid::open_next_step`]) are the lattice's closed forms.
 
+use crate::route_table::{self, RouteTable};
 pub use crate::streets::StreetLattice;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::sync::Arc;
 
 /// A cell index, `row * width + col`.
 pub type CellId = u32;
@@ -123,6 +127,11 @@ pub struct Grid {
     /// A street lattice: only its street cells are open, to every agent (see the module doc).
     #[serde(default)]
     pub streets: Option<StreetLattice>,
+    /// The robots' routes by table ([`RouteTable`], see [`Grid::build_rv_table`]); `None`
+    /// searches by A*. Not serialized. Made from `rv_open` and `streets`: build it again after
+    /// changing them.
+    #[serde(skip)]
+    pub rv_table: Option<Arc<RouteTable>>,
 }
 
 /// Courier speeds of the moves between cells when a road network is loaded (see the module doc).
@@ -140,6 +149,10 @@ pub struct CourierRoads {
     /// and searches with the octile bound).
     #[serde(skip)]
     pub landmarks: Option<Landmarks>,
+    /// The couriers' routes by table, costs at the fastest move's speed ([`RouteTable`], see
+    /// [`CourierRoads::with_table`]); `None` searches by A*. Not serialized.
+    #[serde(skip)]
+    pub table: Option<Arc<RouteTable>>,
 }
 
 /// Travel costs (cells at a reference speed of 1 m/min: a move costs `len / speed`) from and to a
@@ -196,7 +209,23 @@ impl CourierRoads {
             offroad_m_per_min,
             max_m_per_min: max,
             landmarks: None,
+            table: None,
         }
+    }
+
+    /// The reference speed of the route table's costs: the fastest move's, so a move costs at
+    /// least its length in cells, the scale at which the searches' 1e-9 tolerance is set.
+    fn table_ref(&self) -> f64 {
+        f64::from(self.max_m_per_min)
+    }
+
+    /// These speeds with their route table on `grid` ([`RouteTable::build`] over the move costs
+    /// at the fastest move's speed), when the grid has a uniform outside and a core of at most
+    /// [`route_table::MAX_CORE_CELLS`] cells; unchanged otherwise.
+    pub fn with_table(mut self, grid: &Grid) -> CourierRoads {
+        let cost = |c, d, _| Some(self.move_cost(c, d, self.table_ref()));
+        self.table = RouteTable::build(grid, cost, route_table::MAX_CORE_CELLS).map(Arc::new);
+        self
     }
 
     /// Speed of the move out of `c` in direction `d`, metres per minute.
@@ -243,6 +272,19 @@ impl Grid {
             region_type: None,
             courier_roads: None,
             streets: None,
+            rv_table: None,
+        }
+    }
+
+    /// Builds the robots' route table ([`RouteTable::build`] over the robot moves of
+    /// [`Grid::rv_path_len`]) when it has closed cells, a uniform outside and a core of at most
+    /// [`route_table::MAX_CORE_CELLS`] cells; none otherwise.
+    pub fn build_rv_table(&mut self) {
+        self.rv_table = None;
+        if self.has_closed_cells() {
+            let cost = |_, d: Dir, n| self.rv_accessible(n).then(|| d.len());
+            let t = RouteTable::build(self, cost, route_table::MAX_CORE_CELLS);
+            self.rv_table = t.map(Arc::new);
         }
     }
 
@@ -526,6 +568,9 @@ impl Grid {
         if self.streets.is_some() && self.rv_open.is_none() {
             return (self.on_street(a) && self.on_street(b)).then(|| self.open_dist(a, b));
         }
+        if let Some(t) = &self.rv_table {
+            return self.rv_accessible(b).then(|| t.cost(self, a, b)).flatten();
+        }
         if !self.has_closed_cells() {
             return Some(self.octile(a, b));
         }
@@ -543,7 +588,7 @@ impl Grid {
                 .then(|| self.open_next_step(a, b))
                 .flatten();
         }
-        if !self.has_closed_cells() {
+        if self.rv_table.is_none() && !self.has_closed_cells() {
             return self.open_next_step(a, b);
         }
         self.rv_search(a, b).and_then(|p| p.moves.first().copied())
@@ -552,6 +597,9 @@ impl Grid {
     fn rv_search(&self, a: CellId, b: CellId) -> Option<GridPath> {
         if !self.rv_accessible(b) {
             return None;
+        }
+        if let Some(t) = &self.rv_table {
+            return t.path(self, a, b);
         }
         self.astar(a, b, 1.0, |_, d, n| self.rv_accessible(n).then(|| d.len()))
     }
@@ -562,6 +610,12 @@ impl Grid {
     /// open grid, [`Grid::octile`] and [`Grid::open_next_step`]).
     pub fn courier_path(&self, a: CellId, b: CellId, ref_m_per_min: f64) -> Option<GridPath> {
         let roads = self.courier_roads.as_ref()?;
+        if let Some(t) = &roads.table {
+            return t.path(self, a, b).map(|mut p| {
+                p.cost *= ref_m_per_min / roads.table_ref();
+                p
+            });
+        }
         let h = ref_m_per_min / f64::from(roads.max_m_per_min);
         let cost = |c, d, _| Some(roads.move_cost(c, d, ref_m_per_min));
         match &roads.landmarks {
@@ -571,6 +625,25 @@ impl Grid {
                 self.astar_with(a, b, bound, cost)
             }
         }
+    }
+
+    /// [`Grid::courier_path`]'s cost alone (by the route table when there is one, with no path
+    /// made).
+    pub fn courier_cost(&self, a: CellId, b: CellId, ref_m_per_min: f64) -> Option<f64> {
+        let roads = self.courier_roads.as_ref()?;
+        match roads.table.as_ref() {
+            Some(t) => t
+                .cost(self, a, b)
+                .map(|c| c * (ref_m_per_min / roads.table_ref())),
+            None => self.courier_path(a, b, ref_m_per_min).map(|p| p.cost),
+        }
+    }
+
+    /// Whether courier road routes come from a route table (cheap; nothing to remember).
+    pub fn courier_routes_tabled(&self) -> bool {
+        self.courier_roads
+            .as_ref()
+            .is_some_and(|r| r.table.is_some())
     }
 
     /// A lower bound on [`Grid::courier_path`]'s cost from `n` to `b` (cells at
@@ -620,55 +693,92 @@ impl Grid {
             });
         }
         SEARCH.with_borrow_mut(|sc| {
-            sc.reset(self.len());
-            sc.set(a, 0.0, NO_MOVE);
-            sc.heap.push(Node {
-                f: bound(a),
-                g: 0.0,
-                cell: a,
-            });
-            while let Some(Node { g, cell, .. }) = sc.heap.pop() {
-                let (gb, _) = sc.get(cell).expect("a pushed cell has a label");
-                if g > gb + 1e-9 {
+            let g = self.search(sc, a, Some(b), bound, cost)?;
+            let mut moves = Vec::new();
+            let mut c = b;
+            while let Some((_, via)) = sc.get(c).filter(|&(_, v)| v != NO_MOVE) {
+                let d = Dir::ALL[via as usize];
+                moves.push(d);
+                let (dx, dy) = d.delta();
+                let (x, y) = self.xy(c);
+                c = self
+                    .cell(x - dx, y - dy)
+                    .expect("a path cell has its predecessor");
+            }
+            moves.reverse();
+            Some(GridPath { cost: g, moves })
+        })
+    }
+
+    /// Dijkstra from `a` over the moves `cost` allows (the search of [`Grid::astar_with`] with
+    /// no target and a zero bound): calls `each(cell, cost, via)` for every cell reached, with
+    /// its least cost from `a` and the index of the move into it on one least-cost path
+    /// (`u8::MAX` for `a`), in the order the search settled them.
+    pub fn shortest_tree(
+        &self,
+        a: CellId,
+        cost: impl Fn(CellId, Dir, CellId) -> Option<f64>,
+        mut each: impl FnMut(CellId, f64, u8),
+    ) {
+        SEARCH.with_borrow_mut(|sc| {
+            self.search(sc, a, None, |_| 0.0, cost);
+            for &c in &sc.settled {
+                let (g, via) = sc.get(c).expect("a settled cell has a label");
+                each(c, g, via);
+            }
+        })
+    }
+
+    /// The search loop shared by [`Grid::astar_with`] and [`Grid::shortest_tree`]: labels in
+    /// `sc`, stopping when `goal` is settled (its cost returned) or the queue is empty (then
+    /// `sc.settled` lists every reached cell).
+    fn search(
+        &self,
+        sc: &mut Search,
+        a: CellId,
+        goal: Option<CellId>,
+        bound: impl Fn(CellId) -> f64,
+        cost: impl Fn(CellId, Dir, CellId) -> Option<f64>,
+    ) -> Option<f64> {
+        sc.reset(self.len());
+        sc.set(a, 0.0, NO_MOVE);
+        sc.heap.push(Node {
+            f: bound(a),
+            g: 0.0,
+            cell: a,
+        });
+        while let Some(Node { g, cell, .. }) = sc.heap.pop() {
+            let (gb, _) = sc.get(cell).expect("a pushed cell has a label");
+            if g > gb + 1e-9 {
+                continue;
+            }
+            if goal == Some(cell) {
+                sc.heap.clear();
+                return Some(g);
+            }
+            if goal.is_none() {
+                sc.settled.push(cell);
+            }
+            for d in Dir::ALL {
+                let Some(n) = self.neighbour(cell, d) else {
                     continue;
-                }
-                if cell == b {
-                    let mut moves = Vec::new();
-                    let mut c = b;
-                    while let Some((_, via)) = sc.get(c).filter(|&(_, v)| v != NO_MOVE) {
-                        let d = Dir::ALL[via as usize];
-                        moves.push(d);
-                        let (dx, dy) = d.delta();
-                        let (x, y) = self.xy(c);
-                        c = self
-                            .cell(x - dx, y - dy)
-                            .expect("a path cell has its predecessor");
-                    }
-                    moves.reverse();
-                    sc.heap.clear();
-                    return Some(GridPath { cost: g, moves });
-                }
-                for d in Dir::ALL {
-                    let Some(n) = self.neighbour(cell, d) else {
-                        continue;
-                    };
-                    let Some(step) = cost(cell, d, n) else {
-                        continue;
-                    };
-                    let ng = g + step;
-                    let better = sc.get(n).is_none_or(|(og, _)| ng < og - 1e-9);
-                    if better {
-                        sc.set(n, ng, d.index() as u8);
-                        sc.heap.push(Node {
-                            f: ng + bound(n),
-                            g: ng,
-                            cell: n,
-                        });
-                    }
+                };
+                let Some(step) = cost(cell, d, n) else {
+                    continue;
+                };
+                let ng = g + step;
+                let better = sc.get(n).is_none_or(|(og, _)| ng < og - 1e-9);
+                if better {
+                    sc.set(n, ng, d.index() as u8);
+                    sc.heap.push(Node {
+                        f: ng + bound(n),
+                        g: ng,
+                        cell: n,
+                    });
                 }
             }
-            None
-        })
+        }
+        None
     }
 }
 
@@ -706,6 +816,8 @@ struct Search {
     stamp: Vec<u32>,
     current: u32,
     heap: BinaryHeap<Node>,
+    /// Cells settled by a search with no goal, in order.
+    settled: Vec<CellId>,
 }
 
 impl Search {
@@ -718,6 +830,7 @@ impl Search {
         }
         self.current += 1;
         self.heap.clear();
+        self.settled.clear();
     }
 
     #[inline]

@@ -18,6 +18,7 @@ pub mod mdrp;
 pub mod metrics;
 pub mod policy;
 pub mod reward;
+pub mod route_table;
 pub mod run;
 pub mod scenario;
 pub mod sim;
@@ -32,6 +33,7 @@ pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{
     Assignment, DispatchPolicy, Model, MoveFeedback, Mover, RoutingPolicy, SensingValue,
 };
+pub use route_table::RouteTable;
 pub use run::{check_conservation, run_to_end, run_until, ConservationError, RunOutcome};
 pub use scenario::{CourierSpec, Environment, OrderSpec, Scenario, ScenarioError};
 pub use sim::{OrderCounts, SimError, Simulator, SlotTiming};
