@@ -214,21 +214,37 @@ fn osm_pbf_of_the_extract_loads_to_the_same_graph() {
     }
 }
 
+/// The shared road extract, its projection and a 50 m grid over its box with `margin_m` more on
+/// every side; `None` without the shared data.
+fn extract_grid(
+    margin_m: f64,
+) -> Option<(
+    osm::RoadNetwork,
+    urbanhuro_data::place::Equirectangular,
+    urbanhuro_sim::Grid,
+)> {
+    let d = data_dir()?;
+    let net = osm::load_osm(&d.join("roads/shanghai_central.osm")).unwrap();
+    let proj = net.centre_projection();
+    let (s, w, n, e) = net.bounds.unwrap();
+    let ((x0, y0), (x1, y1)) = (proj.project(s, w), proj.project(n, e));
+    let mut grid =
+        urbanhuro_sim::Grid::covering(x1 - x0 + 2.0 * margin_m, y1 - y0 + 2.0 * margin_m, 50.0);
+    grid.origin_x = x0 - margin_m;
+    grid.origin_y = y0 - margin_m;
+    Some((net, proj, grid))
+}
+
 /// The courier A* (`Grid::courier_path`) over the shared extract's road move speeds finds the
 /// fastest travel time, checked against petgraph's Dijkstra on the same cell-move graph for
 /// random cell pairs (the reference any faster router must match).
 #[test]
 fn courier_astar_matches_dijkstra_on_the_extract() {
     use rand::{Rng, SeedableRng};
-    use urbanhuro_sim::{CellId, Grid};
-    let Some(d) = data_dir() else { return };
-    let net = osm::load_osm(&d.join("roads/shanghai_central.osm")).unwrap();
-    let proj = net.centre_projection();
-    let (s, w, n, e) = net.bounds.unwrap();
-    let ((x0, y0), (x1, y1)) = (proj.project(s, w), proj.project(n, e));
-    let mut grid = Grid::covering(x1 - x0, y1 - y0, 50.0);
-    grid.origin_x = x0;
-    grid.origin_y = y0;
+    use urbanhuro_sim::CellId;
+    let Some((net, proj, mut grid)) = extract_grid(0.0) else {
+        return;
+    };
     let roads = net.courier_roads(&grid, &|lat, lon| proj.project(lat, lon));
     let reference = 250.0;
     let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
@@ -261,16 +277,10 @@ fn courier_astar_matches_dijkstra_on_the_extract() {
 fn route_tables_match_dijkstra_on_the_extract_in_a_wider_grid() {
     use rand::{Rng, SeedableRng};
     use urbanhuro_sim::{CellId, Grid};
-    let Some(d) = data_dir() else { return };
-    let net = osm::load_osm(&d.join("roads/shanghai_central.osm")).unwrap();
-    let proj = net.centre_projection();
-    let (s, w, n, e) = net.bounds.unwrap();
-    let ((x0, y0), (x1, y1)) = (proj.project(s, w), proj.project(n, e));
     // 1.5 km of open grid on every side of the extract.
-    let margin = 1500.0;
-    let mut grid = Grid::covering(x1 - x0 + 2.0 * margin, y1 - y0 + 2.0 * margin, 50.0);
-    grid.origin_x = x0 - margin;
-    grid.origin_y = y0 - margin;
+    let Some((net, proj, mut grid)) = extract_grid(1500.0) else {
+        return;
+    };
     let to_metres = |lat, lon| proj.project(lat, lon);
     let outside = net.cells_outside(&grid, &to_metres);
     let mut open = net.road_cells(&grid, &to_metres).open;

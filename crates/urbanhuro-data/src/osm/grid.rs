@@ -7,8 +7,6 @@ use crate::place::{bounds, Equirectangular, MetreBox};
 use crate::report::{LoadError, LoadErrorKind, LoadReport, RuleKind};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::path::Path;
 use urbanhuro_sim::{CellId, CourierRoads, Dir, Grid, Scenario};
 
@@ -213,20 +211,6 @@ impl RoadNetwork {
     }
 }
 
-#[derive(PartialEq, Clone, Copy)]
-struct OrdF(f64);
-impl Eq for OrdF {}
-impl PartialOrd for OrdF {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for OrdF {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&o.0)
-    }
-}
-
 /// `roads` with every move into or out of a cell `outside` the extract at `m_per_min` (the
 /// open grid's speed there), unless a road makes it faster.
 pub fn open_outside(
@@ -251,33 +235,51 @@ pub fn open_outside(
     CourierRoads::new(speed, offroad)
 }
 
-/// For every cell, the nearest open cell and its octile distance in cells (multi-source
-/// Dijkstra over the whole grid); `None` where no open cell exists.
-pub fn nearest_open(grid: &Grid, open: &[bool]) -> Vec<Option<(CellId, f64)>> {
-    let mut best: Vec<Option<(CellId, f64)>> = vec![None; grid.len()];
-    let mut heap = BinaryHeap::new();
-    for (c, &o) in open.iter().enumerate().take(grid.len()) {
-        if o {
-            best[c] = Some((c as CellId, 0.0));
-            heap.push((Reverse(OrdF(0.0)), c as CellId, c as CellId));
+/// The open cell nearest to `c` by octile distance in cells (ties: the lower cell index) and
+/// that distance, if one lies within `max_cells`. On the grid with every move allowed the least
+/// path length between two cells is their octile distance, so no search is needed: the square
+/// rings around `c` are scanned outward until a ring's nearest possible distance (its radius)
+/// passes the best found or `max_cells`.
+pub fn nearest_open(
+    grid: &Grid,
+    open: &[bool],
+    c: CellId,
+    max_cells: f64,
+) -> Option<(CellId, f64)> {
+    let (x, y) = grid.xy(c);
+    let reach = grid.width.max(grid.height) as i32;
+    let mut best: Option<(f64, CellId)> = None;
+    let consider = |best: &mut Option<(f64, CellId)>, cx: i32, cy: i32| {
+        let Some(o) = grid.cell(cx, cy) else {
+            return;
+        };
+        if !open.get(o as usize).copied().unwrap_or(false) {
+            return;
         }
-    }
-    while let Some((Reverse(OrdF(d)), c, src)) = heap.pop() {
-        if best[c as usize].is_some_and(|(s, bd)| bd < d || (bd == d && s != src)) {
+        let d = grid.octile(c, o);
+        if d <= max_cells && best.is_none_or(|(bd, bo)| d < bd || (d == bd && o < bo)) {
+            *best = Some((d, o));
+        }
+    };
+    for r in 0..=reach {
+        let rf = f64::from(r);
+        if rf > max_cells || best.is_some_and(|(d, _)| rf > d) {
+            break;
+        }
+        if r == 0 {
+            consider(&mut best, x, y);
             continue;
         }
-        for dir in Dir::ALL {
-            let Some(nb) = grid.neighbour(c, dir) else {
-                continue;
-            };
-            let nd = d + dir.len();
-            if best[nb as usize].is_none_or(|(_, bd)| nd < bd - 1e-12) {
-                best[nb as usize] = Some((src, nd));
-                heap.push((Reverse(OrdF(nd)), nb, src));
-            }
+        for cx in x - r..=x + r {
+            consider(&mut best, cx, y - r);
+            consider(&mut best, cx, y + r);
+        }
+        for cy in y - r + 1..y + r {
+            consider(&mut best, x - r, cy);
+            consider(&mut best, x + r, cy);
         }
     }
-    best
+    best.map(|(d, o)| (o, d))
 }
 
 /// Sets the scenario's robot mask to `open`, plus the cells `outside` the extract when given
@@ -315,7 +317,6 @@ pub fn snap_scenario(
              extract that covers the scenario",
         ));
     }
-    let near = nearest_open(&s.grid, &road);
     let file = match orders_source {
         Some((orders_file, _)) => format!(
             "{} (snapped to {})",
@@ -353,18 +354,18 @@ pub fn snap_scenario(
         f64::INFINITY
     };
     // Outside the extract a point stays where it is, at distance 0.
-    let snap = |c: CellId| {
+    let snap = |c: CellId, max: f64| {
         if out(c) {
             Some((c, 0.0))
         } else {
-            near.get(c as usize).copied().flatten()
+            nearest_open(&s.grid, &road, c, max)
         }
     };
     let mut orders = Vec::with_capacity(s.orders.len());
     for (i, mut o) in std::mem::take(&mut s.orders).into_iter().enumerate() {
         report.rows_read += 1;
         let line = line_of(i);
-        let near = |c: CellId| snap(c).filter(|&(_, dist)| dist <= max_cells + 1e-9);
+        let near = |c: CellId| snap(c, max_cells + 1e-9);
         let (Some((p, _)), Some((d, _))) = (near(o.pickup), near(o.dropoff)) else {
             count(
                 &mut report,
@@ -395,7 +396,7 @@ pub fn snap_scenario(
     s.orders = orders;
     for c in &mut s.couriers {
         report.rows_read += 1;
-        if let Some((p, _)) = snap(c.start) {
+        if let Some((p, _)) = snap(c.start, f64::INFINITY) {
             if p != c.start {
                 report.repair(rules::SNAPPED_COURIER_START);
                 c.start = p;

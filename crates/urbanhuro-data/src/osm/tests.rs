@@ -306,3 +306,25 @@ fn pbf_is_told_from_xml_by_content() {
     let e = load_osm_bytes(Path::new("x.osm.pbf"), &head).unwrap_err();
     assert_eq!(e.kind, LoadErrorKind::Unparsable);
 }
+
+/// `nearest_open` is the brute-force nearest open cell by octile distance (ties: the lower
+/// index) within the limit, on random masks.
+#[test]
+fn nearest_open_is_the_nearest_by_octile_distance() {
+    use rand::{Rng, SeedableRng};
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..200 {
+        let g = urbanhuro_sim::Grid::open(r.random_range(1..12), r.random_range(1..12), 50.0);
+        let share = [0.0, 0.05, 0.3][r.random_range(0..3)];
+        let open: Vec<bool> = (0..g.len()).map(|_| r.random_bool(share)).collect();
+        let max = [1.5, 4.0, f64::INFINITY][r.random_range(0..3)];
+        for c in 0..g.len() as urbanhuro_sim::CellId {
+            let want = (0..g.len() as urbanhuro_sim::CellId)
+                .filter(|&o| open[o as usize] && g.octile(c, o) <= max)
+                .map(|o| (g.octile(c, o), o))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                .map(|(d, o)| (o, d));
+            assert_eq!(super::nearest_open(&g, &open, c, max), want);
+        }
+    }
+}
