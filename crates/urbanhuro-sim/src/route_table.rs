@@ -409,24 +409,17 @@ impl RouteTable {
         let diag = (sx, sy);
         let straight = if ax >= ay { (sx, 0) } else { (0, sy) };
         let at = |p: (i32, i32), u: (i32, i32), k: i32| (p.0 + u.0 * k, p.1 + u.1 * k);
-        // Diagonal first: m diagonal moves, then k straight ones.
-        let corner = at(a, diag, m);
-        if !inner.hit_by(a, diag, m) && !inner.hit_by(corner, straight, k) {
-            return Some((
-                cost,
-                Stair {
-                    diagonal_first: true,
-                },
-            ));
-        }
-        let corner = at(a, straight, k);
-        if !inner.hit_by(a, straight, k) && !inner.hit_by(corner, diag, m) {
-            return Some((
-                cost,
-                Stair {
-                    diagonal_first: false,
-                },
-            ));
+        // Diagonal first (m diagonal moves, then k straight ones), else straight first.
+        for diagonal_first in [true, false] {
+            let (first, n1, then, n2) = if diagonal_first {
+                (diag, m, straight, k)
+            } else {
+                (straight, k, diag, m)
+            };
+            let corner = at(a, first, n1);
+            if !inner.hit_by(a, first, n1) && !inner.hit_by(corner, then, n2) {
+                return Some((cost, Stair { diagonal_first }));
+            }
         }
         None
     }
