@@ -91,6 +91,10 @@ pub struct DsrqnConfig {
     /// 1.40 / 1.21 / 1.27 M cell-hours a run against 1.19 / 1.29 / 1.12 M with the plain target
     /// (2026-12-18).
     pub double_dqn: bool,
+    /// Moves per stored transition (n-step returns, Sutton and Barto ch. 7): the rewards of the
+    /// robot's next `n_step` moves, discounted, and a bootstrap `gamma^n_step` later. 1 is
+    /// one-step Q-learning (the paper's DQN, the default).
+    pub n_step: u32,
 }
 
 impl Default for DsrqnConfig {
@@ -124,6 +128,7 @@ impl Default for DsrqnConfig {
             infer_epsilon: 0.0,
             claim_cells: true,
             double_dqn: true,
+            n_step: 1,
         }
     }
 }
@@ -143,6 +148,9 @@ impl DsrqnConfig {
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad("lr", "must be a positive number");
+        }
+        if !(1..=64).contains(&self.n_step) {
+            return bad("n_step", "must be in 1..=64");
         }
         if !(0.0..1.0).contains(&self.gamma) {
             return bad("gamma", "must be in [0, 1)");

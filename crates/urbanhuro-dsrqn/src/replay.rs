@@ -1,7 +1,10 @@
-//! Experience replay: a ring buffer of transitions `(s, a, r, s', mask', done)` in flat arrays.
+//! Experience replay: a ring buffer of transitions `(s, a, r, s', mask', done, k)` in flat
+//! arrays: `r` the discounted rewards of the `k` moves from `s` to `s'` (`k = 1` but for
+//! `dsrqn.n_step` returns).
 //!
 //! Per transition it stores `2 * F` `f32` state values, one action byte, one `f32` reward, the
-//! next state's allowed moves as one bit-mask byte and one `done` byte:
+//! next state's allowed moves as one bit-mask byte and one byte of `done` (bit 0) and `k - 1`
+//! (the bits above; a one-step transition's byte is its `done` flag alone):
 //! `8 F + 7` bytes, so 399 bytes at `F = 49` and 399 MB at the default capacity of 10^6
 //! ([`ReplayBuffer::bytes_for`]). Storage grows with the buffer (amortized doubling is avoided
 //! by reserving the capacity in steps), so a small run never allocates the full capacity.
@@ -41,6 +44,8 @@ pub struct Batch {
     pub mask: Vec<[bool; 8]>,
     /// Terminal flags.
     pub done: Vec<bool>,
+    /// Moves from the state to the next state (`gamma^steps` discounts the bootstrap).
+    pub steps: Vec<u32>,
 }
 
 impl ReplayBuffer {
@@ -91,11 +96,28 @@ impl ReplayBuffer {
         self.cursor
     }
 
-    /// Stores one transition, overwriting the oldest when full.
+    /// Stores one one-step transition, overwriting the oldest when full.
     pub fn push(&mut self, s: &[f32], a: u8, r: f32, s2: &[f32], mask: &[bool; 8], done: bool) {
+        self.push_steps(s, a, r, s2, mask, done, 1);
+    }
+
+    /// Stores a transition of `steps` moves (1..=128; `r` their discounted rewards).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_steps(
+        &mut self,
+        s: &[f32],
+        a: u8,
+        r: f32,
+        s2: &[f32],
+        mask: &[bool; 8],
+        done: bool,
+        steps: u32,
+    ) {
         assert_eq!(s.len(), self.f);
         assert_eq!(s2.len(), self.f);
+        assert!((1..=128).contains(&steps), "{steps} steps");
         let bits = pack_mask(mask);
+        let done = done as u8 | ((steps - 1) as u8) << 1;
         if self.len < self.capacity && self.cursor == self.len {
             if self.action.len() == self.action.capacity() {
                 let more = self.len.max(1024).min(self.capacity - self.len);
@@ -111,7 +133,7 @@ impl ReplayBuffer {
             self.action.push(a);
             self.reward.push(r);
             self.mask.push(bits);
-            self.done.push(done as u8);
+            self.done.push(done);
             self.len += 1;
         } else {
             let i = self.cursor;
@@ -120,7 +142,7 @@ impl ReplayBuffer {
             self.action[i] = a;
             self.reward[i] = r;
             self.mask[i] = bits;
-            self.done[i] = done as u8;
+            self.done[i] = done;
         }
         self.cursor = (self.cursor + 1) % self.capacity;
     }
@@ -135,6 +157,7 @@ impl ReplayBuffer {
         out.reward.clear();
         out.mask.clear();
         out.done.clear();
+        out.steps.clear();
         for _ in 0..n {
             let i = rng.random_range(0..self.len);
             out.state.extend_from_slice(&self.state[i * f..(i + 1) * f]);
@@ -142,7 +165,8 @@ impl ReplayBuffer {
             out.action.push(self.action[i] as i64);
             out.reward.push(self.reward[i]);
             out.mask.push(unpack_mask(self.mask[i]));
-            out.done.push(self.done[i] != 0);
+            out.done.push(self.done[i] & 1 != 0);
+            out.steps.push(1 + u32::from(self.done[i] >> 1));
         }
     }
 

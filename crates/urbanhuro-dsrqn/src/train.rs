@@ -18,11 +18,16 @@
 //! 3. Transitions: a robot's `(s, a)` stays open while it collects `r_reg + r_nbr` of every
 //!    sub-step (forced moves included) and `-r_pen` at the slot end (Eq. 2; each term follows the
 //!    simulator's [`RewardConfig`] switches, the ablations -r_R, -r_N, -r_P); it is closed when
-//!    the robot next moves, with that state and mask as `(s', mask')`. Open transitions at the end
-//!    of an episode are dropped (a time limit is not a terminal state, and there is no `s'`).
+//!    the robot next moves, with that state and mask as `(s', mask')`. With `n_step = k > 1`
+//!    (n-step returns; 1, one-step Q-learning, is the paper's and the default) a transition waits
+//!    for the robot's next `k - 1` moves too and is stored with their discounted rewards summed
+//!    and a bootstrap `gamma^k` later (`close`); a chain that ends early (a late order's
+//!    shortest-path move, or no allowed move) stores what it has with fewer moves. Open
+//!    transitions at the end of an episode are dropped (a time limit is not a terminal state,
+//!    and there is no `s'`).
 //! 4. Learning: after `learning_starts` transitions, one gradient step per `train_every` new
-//!    transitions: a uniform batch from the replay buffer, target `r + gamma max_{a' in mask'}
-//!    Q_target(s', a')` (hand-written forward of the target weights), Huber loss on
+//!    transitions: a uniform batch from the replay buffer, target `r + gamma^k max_{a' in mask'}
+//!    Q_target(s', a')` (`k` the transition's moves; hand-written forward of the target weights), Huber loss on
 //!    `Q(s, a)` (its gradient with respect to `Q` in closed form, back-propagated through the
 //!    network by burn's autodiff, see `loss_gradients`), the gradients clipped by their global
 //!    norm over all parameters and an Adam step, both on the plain weights ([`crate::adam`]:
@@ -55,6 +60,7 @@ use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use urbanhuro_sim::{
@@ -247,6 +253,33 @@ struct Open {
     r: f64,
 }
 
+/// Stores the transitions of a robot's `chain` that reaching state `s` (allowed moves `mask`)
+/// completes: with `flush` all of them (the chain ends at `s`), else the oldest once
+/// `cfg.n_step` are waiting. Each stored transition's reward is the discounted sum of the
+/// rewards of its moves up to `s`, `r_0 + gamma r_1 + ... + gamma^(k-1) r_(k-1)` over its `k`
+/// moves, and its bootstrap is `gamma^k` (Sutton and Barto, n-step TD). Returns how many were
+/// stored and the sum of their own one-step rewards (for the curve's mean reward).
+fn close(
+    chain: &mut VecDeque<Open>,
+    replay: &mut ReplayBuffer,
+    s: &[f32],
+    mask: &[bool; 8],
+    cfg: &DsrqnConfig,
+    flush: bool,
+) -> (u64, f64) {
+    let gamma = cfg.gamma;
+    let (mut stored, mut own) = (0, 0.0);
+    while !chain.is_empty() && (flush || chain.len() >= cfg.n_step as usize) {
+        let k = chain.len();
+        let r = chain.iter().rev().fold(0.0, |acc, o| o.r + gamma * acc);
+        let o = chain.pop_front().expect("a waiting transition");
+        replay.push_steps(&o.s, o.a, r as f32, s, mask, false, k as u32);
+        stored += 1;
+        own += o.r;
+    }
+    (stored, own)
+}
+
 /// The learning agent: networks, optimizer, replay, random streams, counters.
 pub(crate) struct Learner {
     pub(crate) cfg: DsrqnConfig,
@@ -266,7 +299,9 @@ pub(crate) struct Learner {
     since_train: u64,
     episode: u32,
     n_couriers: usize,
-    open: Vec<Option<Open>>,
+    /// Per learning robot, its transitions not yet stored, oldest first: at most
+    /// `dsrqn.n_step`, the last one open (collecting the rewards of its move).
+    open: Vec<VecDeque<Open>>,
     ws: Workspace,
     pub(crate) batch: Batch,
     tq: Vec<f32>,
@@ -352,23 +387,28 @@ impl Learner {
         for (i, m) in movers.iter().enumerate() {
             let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
             let k = self.slot_of(m.agent);
-            if let Some(o) = self.open.get_mut(k).and_then(Option::take) {
-                let r = o.r as f32;
-                self.replay.push(&o.s, o.a, r, s, &m.mask, false);
-                self.transitions += 1;
-                self.since_train += 1;
-                self.reward_sum += o.r;
-                self.reward_n += 1;
+            let late = if self.cfg.late_orders_shortest_path {
+                late_order_step(city, m)
+            } else {
+                None
+            };
+            if let Some(chain) = self.open.get_mut(k) {
+                // The robot's next move is not the network's, or it has none: its chain ends
+                // here.
+                let flush = late.is_some() || !m.mask.iter().any(|&b| b);
+                let (n, r) = close(chain, &mut self.replay, s, &m.mask, &self.cfg, flush);
+                self.transitions += n;
+                self.since_train += n;
+                self.reward_sum += r;
+                self.reward_n += n;
             }
             // Exploration draws come first and always, so the stream does not depend on Q.
             let u: f64 = self.rng_explore.random();
             let pick: u32 = self.rng_explore.random();
-            if self.cfg.late_orders_shortest_path {
-                if let Some(step) = late_order_step(city, m) {
-                    fixed.push(Some(step.map(Dir::index)));
-                    store.push(false);
-                    continue;
-                }
+            if let Some(step) = late {
+                fixed.push(Some(step.map(Dir::index)));
+                store.push(false);
+                continue;
             }
             store.push(true);
             let n_ok = m.mask.iter().filter(|&&b| b).count() as u32;
@@ -396,7 +436,7 @@ impl Learner {
             let k = self.slot_of(m.agent);
             if let (Some(a), true, true) = (a, store[i], k < self.open.len()) {
                 let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
-                self.open[k] = Some(Open {
+                self.open[k].push_back(Open {
                     s: s.to_vec(),
                     a: a as u8,
                     r: 0.0,
@@ -425,7 +465,7 @@ impl Learner {
                 return;
             }
             let k = self.slot_of(fb.agent);
-            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
+            if let Some(o) = self.open.get_mut(k).and_then(VecDeque::back_mut) {
                 o.r += r;
             }
         }
@@ -441,7 +481,7 @@ impl Learner {
                 continue;
             }
             let k = self.slot_of(a);
-            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
+            if let Some(o) = self.open.get_mut(k).and_then(VecDeque::back_mut) {
                 o.r -= p;
             }
         }
@@ -521,7 +561,12 @@ impl Learner {
                     } else {
                         masked_max(&tq[row], &batch.mask[i])
                     };
-                    batch.reward[i] + gamma * next.unwrap_or(0.0)
+                    // An n-step transition bootstraps gamma^steps later.
+                    let g = match batch.steps[i] {
+                        1 => gamma,
+                        k => gamma.powi(k as i32),
+                    };
+                    batch.reward[i] + g * next.unwrap_or(0.0)
                 }));
             });
             net.forward(x)
@@ -714,7 +759,7 @@ pub fn train(
         0 => cfg.max_fleet(),
         n => n.min(cfg.max_fleet()),
     };
-    l.open = vec![None; learners];
+    l.open = vec![VecDeque::new(); learners];
     let learner = Arc::new(Mutex::new(l));
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
@@ -738,7 +783,7 @@ pub fn train(
         {
             let mut l = learner.lock().expect("learner lock");
             l.episode = e;
-            l.open.iter_mut().for_each(|o| *o = None);
+            l.open.iter_mut().for_each(VecDeque::clear);
             l.ws.feat.reset();
             l.loss_sum = 0.0;
             l.loss_n = 0;

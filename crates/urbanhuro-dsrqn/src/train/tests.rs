@@ -138,3 +138,75 @@ fn double_dqn_targets_value_the_online_argmax_with_the_target_weights() {
     );
     assert!((double - plain).abs() > 1e-6, "{double} equals {plain}");
 }
+
+/// n-step returns: a full chain stores its oldest transition with the discounted rewards of its
+/// `n` moves and a bootstrap `n` moves later; a chain that ends stores every waiting transition
+/// with what it has; with `n_step = 1` every transition is the one-step one.
+#[test]
+fn n_step_chains_store_discounted_rewards_and_their_move_counts() {
+    let f = N_FEATURES;
+    let cfg = DsrqnConfig {
+        gamma: 0.5,
+        n_step: 3,
+        ..DsrqnConfig::default()
+    };
+    let state = |v: f32| vec![v; f];
+    let mut replay = ReplayBuffer::new(16, f);
+    let mut chain: VecDeque<Open> = VecDeque::new();
+    let mask = [true; 8];
+    for (i, r) in [1.0, 2.0, 3.0].into_iter().enumerate() {
+        // Reaching the state after a move completes nothing until three wait.
+        let (n, _) = close(
+            &mut chain,
+            &mut replay,
+            &state(i as f32),
+            &mask,
+            &cfg,
+            false,
+        );
+        assert_eq!(n, 0);
+        chain.push_back(Open {
+            s: state(i as f32),
+            a: i as u8,
+            r,
+        });
+    }
+    let (n, own) = close(&mut chain, &mut replay, &state(3.0), &mask, &cfg, false);
+    assert_eq!((n, own), (1, 1.0));
+    assert_eq!(replay.reward, vec![1.0 + 0.5 * 2.0 + 0.25 * 3.0]);
+    assert_eq!(chain.len(), 2);
+    // The chain ends at state 3: the two waiting transitions, with 2 and 1 moves.
+    let (n, own) = close(&mut chain, &mut replay, &state(3.0), &mask, &cfg, true);
+    assert_eq!((n, own), (2, 5.0));
+    assert!(chain.is_empty());
+    assert_eq!(replay.reward, vec![2.75, 2.0 + 0.5 * 3.0, 3.0]);
+    assert_eq!(replay.action, vec![0, 1, 2]);
+    let mut b = crate::replay::Batch::default();
+    let mut rng = stream(1, 0);
+    replay.sample(64, &mut rng, &mut b);
+    for (r, k) in b.reward.iter().zip(&b.steps) {
+        let want = if *r == 2.75 {
+            3
+        } else if *r == 3.5 {
+            2
+        } else {
+            1
+        };
+        assert_eq!(*k, want, "reward {r}");
+    }
+    // One-step: each state stores the transition before it at once.
+    let one = DsrqnConfig {
+        n_step: 1,
+        ..cfg.clone()
+    };
+    chain.push_back(Open {
+        s: state(0.0),
+        a: 0,
+        r: 4.0,
+    });
+    assert_eq!(
+        close(&mut chain, &mut replay, &state(1.0), &mask, &one, false),
+        (1, 4.0)
+    );
+    assert_eq!(*replay.reward.last().unwrap(), 4.0);
+}
