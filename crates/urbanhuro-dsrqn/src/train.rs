@@ -24,7 +24,8 @@
 //!    and a bootstrap `gamma^k` later (`close`); a chain that ends early (a late order's
 //!    shortest-path move, or no allowed move) stores what it has with fewer moves. Open
 //!    transitions at the end of an episode are dropped (a time limit is not a terminal state,
-//!    and there is no `s'`).
+//!    and there is no `s'`), and with `n_step > 1` so are the up to `n_step - 1` waiting before
+//!    them (a few per robot and episode).
 //! 4. Learning: after `learning_starts` transitions, one gradient step per `train_every` new
 //!    transitions: a uniform batch from the replay buffer, target `r + gamma^k max_{a' in mask'}
 //!    Q_target(s', a')` (`k` the transition's moves; hand-written forward of the target weights), Huber loss on

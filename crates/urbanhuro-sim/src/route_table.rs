@@ -162,7 +162,8 @@ impl RouteTable {
     /// The table of `grid`'s moves priced by `cost(cell, dir, neighbour)` (`None`: not allowed),
     /// or `None` when no uniform outside is found (no candidate reference cell, see below) or
     /// the core has more than `max_core_cells` cells. The uniform move costs are those of a cell
-    /// one in from a corner of the grid (each corner is tried; the smallest core wins).
+    /// one in from a corner of the grid (each corner is tried; the smallest core wins), with a
+    /// diagonal move costing between one and two straight ones.
     pub fn build(
         grid: &Grid,
         cost: impl Fn(CellId, Dir, CellId) -> Option<f64> + Sync,
@@ -186,7 +187,9 @@ impl RouteTable {
             };
             let (s, d) = (m[0], m[1]);
             let uniform = (0..8).all(|i| m[i] == if i % 2 == 0 { s } else { d });
-            if !(uniform && s > 0.0 && s.is_finite() && d > 0.0 && d.is_finite()) {
+            // Staircases are least-cost paths outside only when a diagonal costs no less than
+            // a straight move and no more than two (the octile metric; here `d = sqrt 2 s`).
+            if !(uniform && s > 0.0 && s.is_finite() && d >= s && d <= 2.0 * s) {
                 continue;
             }
             if tried.contains(&(s.to_bits(), d.to_bits())) {
@@ -657,6 +660,13 @@ mod tests {
         // Straight moves of different costs: no uniform outside.
         let varied = |_c: CellId, d: Dir, _n: CellId| Some(d.len() * (1.0 + d.index() as f64));
         assert!(RouteTable::build(&g, varied, MAX_CORE_CELLS).is_none());
+        // Diagonals dearer than two straight moves, or cheaper than one: staircases would not
+        // be least-cost paths, so no table.
+        for f in [3.0, 0.5] {
+            let odd =
+                move |_c: CellId, d: Dir, _n: CellId| Some(if d.len() > 1.0 { f } else { 1.0 });
+            assert!(RouteTable::build(&g, odd, MAX_CORE_CELLS).is_none());
+        }
         // A core over the limit.
         let one = |c: CellId, d: Dir, _n: CellId| Some(d.len() * if c == 14 { 2.0 } else { 1.0 });
         assert_eq!(
