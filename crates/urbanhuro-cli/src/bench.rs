@@ -286,7 +286,9 @@ fn bench_roads(file: &Path, pairs: usize, set: &[String]) -> Result<()> {
     // The same queries three ways: the route table the scenario built (when it has one), the
     // A* with landmark bounds on the same moves without the table, plain Dijkstra.
     let t = Instant::now();
-    let table_roads = roads.clone().with_table(grid);
+    let table_roads = roads
+        .clone()
+        .with_table(grid, cfg.scenario.road_options.route_table_max_cells);
     let table_build_s = t.elapsed().as_secs_f64();
     let mut astar_grid = grid.clone();
     let mut plain = roads.clone();

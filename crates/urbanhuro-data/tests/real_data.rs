@@ -291,7 +291,9 @@ fn route_tables_match_dijkstra_on_the_extract_in_a_wider_grid() {
     let roads = osm::open_outside(net.courier_roads(&grid, &to_metres), &grid, &outside, 240.0);
     let reference = 250.0;
     let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
-    let tabled = roads.clone().with_table(&grid);
+    let tabled = roads
+        .clone()
+        .with_table(&grid, urbanhuro_sim::route_table::MAX_CORE_CELLS);
     let table = tabled
         .table
         .clone()
@@ -300,7 +302,7 @@ fn route_tables_match_dijkstra_on_the_extract_in_a_wider_grid() {
     let mut plain = grid.clone();
     plain.courier_roads = Some(roads);
     grid.courier_roads = Some(tabled);
-    grid.build_rv_table();
+    grid.build_rv_table(urbanhuro_sim::route_table::MAX_CORE_CELLS);
     assert!(grid.rv_table.is_some());
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let follow = |grid: &Grid, a: CellId, moves: &[urbanhuro_sim::Dir]| {

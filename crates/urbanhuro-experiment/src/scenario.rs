@@ -445,15 +445,15 @@ pub fn build_scenario_with_report(
                     let open_speed = calibrated.unwrap_or(cfg.sim.courier_speed_m_per_min);
                     roads = osm::open_outside(roads, &scenario.grid, out, open_speed as f32);
                 }
-                let roads = roads.with_table(&scenario.grid);
+                let roads = roads.with_table(&scenario.grid, sc.road_options.route_table_max_cells);
                 inputs.notes.push(match &roads.table {
                     Some(t) => format!(
                         "courier routes by table: {} core cells (the road extract's box and a \
                          ring), staircases outside",
                         t.core_cells()
                     ),
-                    None => "courier routes by A* (no uniform outside, or a core over the \
-                             table's limit)"
+                    None => "courier routes by A* (no uniform outside, or a core over \
+                             scenario.road_options.route_table_max_cells)"
                         .into(),
                 });
                 let roads = if roads.table.is_none() {
@@ -480,7 +480,9 @@ pub fn build_scenario_with_report(
             }
             CourierRouting::Grid => {}
         }
-        scenario.grid.build_rv_table();
+        scenario
+            .grid
+            .build_rv_table(sc.road_options.route_table_max_cells);
         inputs.notes.push(match &scenario.grid.rv_table {
             Some(t) => format!("robot routes by table: {} core cells", t.core_cells()),
             None => "robot routes by A*".into(),
@@ -644,6 +646,25 @@ mod tests {
         );
         let recs = crate::runner::run_sweep(&open, 1, &crate::runner::Quiet).unwrap();
         assert_eq!(recs[0].outcome.metrics.orders_created, 20);
+        // Routes by table (the extract inside the open grid), or by A* with a limit of 0: the
+        // same travel times.
+        assert!(roads.table.is_some() && g.rv_table.is_some());
+        let mut no_tables = open.clone();
+        no_tables.scenario.road_options.route_table_max_cells = 0;
+        let bn = build_scenario_with_report(&no_tables, 1, 4).unwrap();
+        let gn = &bn.scenario.grid;
+        assert!(gn.courier_roads.as_ref().unwrap().table.is_none() && gn.rv_table.is_none());
+        assert!(bn
+            .inputs
+            .notes
+            .iter()
+            .any(|n| n.contains("courier routes by A*")));
+        let (a, c) = (corner, far.dropoff);
+        let (t, s) = (
+            g.courier_cost(a, c, 250.0).unwrap(),
+            gn.courier_cost(a, c, 250.0).unwrap(),
+        );
+        assert!((t - s).abs() <= 1e-9 * s, "{t} vs {s}");
         let reject = config("reject");
         let b = build_scenario_with_report(&reject, 1, 4).unwrap();
         assert_eq!(b.scenario.orders.len(), 10);

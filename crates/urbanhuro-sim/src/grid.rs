@@ -23,7 +23,7 @@
 //! along streets (no diagonal neighbour), and distances and next steps on the open grid
 //! ([`Grid::open_dist`], [`Grid::open_next_step`]) are the lattice's closed forms.
 
-use crate::route_table::{self, RouteTable};
+use crate::route_table::RouteTable;
 pub use crate::streets::StreetLattice;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -221,10 +221,10 @@ impl CourierRoads {
 
     /// These speeds with their route table on `grid` ([`RouteTable::build`] over the move costs
     /// at the fastest move's speed), when the grid has a uniform outside and a core of at most
-    /// [`route_table::MAX_CORE_CELLS`] cells; unchanged otherwise.
-    pub fn with_table(mut self, grid: &Grid) -> CourierRoads {
+    /// `max_core_cells` cells (default [`crate::route_table::MAX_CORE_CELLS`]); unchanged otherwise.
+    pub fn with_table(mut self, grid: &Grid, max_core_cells: usize) -> CourierRoads {
         let cost = |c, d, _| Some(self.move_cost(c, d, self.table_ref()));
-        self.table = RouteTable::build(grid, cost, route_table::MAX_CORE_CELLS).map(Arc::new);
+        self.table = RouteTable::build(grid, cost, max_core_cells).map(Arc::new);
         self
     }
 
@@ -278,12 +278,12 @@ impl Grid {
 
     /// Builds the robots' route table ([`RouteTable::build`] over the robot moves of
     /// [`Grid::rv_path_len`]) when it has closed cells, a uniform outside and a core of at most
-    /// [`route_table::MAX_CORE_CELLS`] cells; none otherwise.
-    pub fn build_rv_table(&mut self) {
+    /// `max_core_cells` cells (default [`crate::route_table::MAX_CORE_CELLS`]); none otherwise.
+    pub fn build_rv_table(&mut self, max_core_cells: usize) {
         self.rv_table = None;
         if self.has_closed_cells() {
             let cost = |_, d: Dir, n| self.rv_accessible(n).then(|| d.len());
-            let t = RouteTable::build(self, cost, route_table::MAX_CORE_CELLS);
+            let t = RouteTable::build(self, cost, max_core_cells);
             self.rv_table = t.map(Arc::new);
         }
     }

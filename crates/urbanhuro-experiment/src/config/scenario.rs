@@ -164,6 +164,12 @@ pub struct RoadOptions {
     pub courier_routing: CourierRouting,
     /// What happens outside the extract's box (a partial extract).
     pub outside: OutsideExtract,
+    /// The most core cells a route table may have (`urbanhuro_sim::RouteTable`: the extract's
+    /// box and a ring; couriers and robots each get one). A table holds 9 bytes per pair of core
+    /// cells (151 MB at the default 4,096) and is built by one Dijkstra per core cell; above the
+    /// limit routes are searched by A* per query (about 300 us on a 38,688-cell grid instead of
+    /// 5 us). 0: never a table.
+    pub route_table_max_cells: usize,
 }
 
 /// `outside` in `[scenario.road_options]`: the cells outside the road extract's box.
@@ -199,6 +205,7 @@ impl Default for RoadOptions {
             max_snap_m: 500.0,
             courier_routing: CourierRouting::Roads,
             outside: OutsideExtract::OpenGrid,
+            route_table_max_cells: urbanhuro_sim::route_table::MAX_CORE_CELLS,
         }
     }
 }
