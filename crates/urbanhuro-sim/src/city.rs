@@ -264,13 +264,10 @@ impl City {
                 Some(p) => p.cost,
                 None => self.grid.open_dist(from, to),
             },
-            // By the route table where there is one, else remembered where it searches (cells
-            // closed to robots beyond a street lattice's blocks, whose closed form is cheaper
-            // than a lookup).
-            AgentKind::Robot if self.grid.rv_table.is_some() => {
-                self.grid.rv_path_len(from, to).unwrap_or(f64::INFINITY)
-            }
-            AgentKind::Robot if self.grid.rv_open.is_some() => self
+            // Remembered where it searches (cells closed to robots beyond a street lattice's
+            // blocks, whose closed form is cheaper than a lookup, and no route table, whose
+            // lookup is cheaper too).
+            AgentKind::Robot if self.grid.rv_open.is_some() && self.grid.rv_table.is_none() => self
                 .rv_lens
                 .get_or((from, to), || self.grid.rv_path_len(from, to))
                 .unwrap_or(f64::INFINITY),

@@ -427,6 +427,37 @@ impl RouteTable {
         None
     }
 
+    /// The cheapest way between `p` (outside the core) and a core cell through one ring cell
+    /// `r` on a face `p` lies beyond: a staircase from `p` to `r` then the core's `row[r]`
+    /// (`entering`), or `row[r]` then a staircase from `r` to `p`. Returns the cost, the ring
+    /// cell and the staircase; `None` when nothing is finite.
+    fn through_ring(
+        &self,
+        p: (i32, i32),
+        row: &[f64],
+        entering: bool,
+    ) -> Option<(f64, usize, Stair)> {
+        let mut best: Option<(f64, usize, Stair)> = None;
+        for r in self.facing(p) {
+            let bound = best.map_or(f64::INFINITY, |b| b.0);
+            if row[r] >= bound {
+                continue;
+            }
+            let ring = self.ring_xy(r);
+            let stair = if entering {
+                self.stair(p, ring)
+            } else {
+                self.stair(ring, p)
+            };
+            if let Some((c, s)) = stair {
+                if c + row[r] < bound {
+                    best = Some((c + row[r], r, s));
+                }
+            }
+        }
+        best
+    }
+
     /// The least cost and route from `a` to `b` (grid columns and rows).
     fn best(&self, a: (i32, i32), b: (i32, i32)) -> Option<(f64, Route)> {
         debug_assert!(
@@ -436,35 +467,15 @@ impl RouteTable {
         let found = match (self.local(a), self.local(b)) {
             (Some(la), Some(lb)) => (self.dist[la * self.n + lb], Route::Core),
             (None, Some(lb)) => {
-                let row = &self.from_ring[lb * rn..lb * rn + rn];
-                let mut best = (f64::INFINITY, Route::Core);
-                for r in self.facing(a) {
-                    let (x, y, _) = self.ring[r];
-                    if row[r] < best.0 {
-                        if let Some((c, s)) = self.stair(a, (x, y)) {
-                            if c + row[r] < best.0 {
-                                best = (c + row[r], Route::Enter(r, s));
-                            }
-                        }
-                    }
+                match self.through_ring(a, &self.from_ring[lb * rn..][..rn], true) {
+                    Some((c, r, s)) => (c, Route::Enter(r, s)),
+                    None => (f64::INFINITY, Route::Core),
                 }
-                best
             }
-            (Some(la), None) => {
-                let row = &self.to_ring[la * rn..la * rn + rn];
-                let mut best = (f64::INFINITY, Route::Core);
-                for r in self.facing(b) {
-                    let (x, y, _) = self.ring[r];
-                    if row[r] < best.0 {
-                        if let Some((c, s)) = self.stair((x, y), b) {
-                            if row[r] + c < best.0 {
-                                best = (row[r] + c, Route::Leave(r, s));
-                            }
-                        }
-                    }
-                }
-                best
-            }
+            (Some(la), None) => match self.through_ring(b, &self.to_ring[la * rn..][..rn], false) {
+                Some((c, r, s)) => (c, Route::Leave(r, s)),
+                None => (f64::INFINITY, Route::Core),
+            },
             (None, None) => {
                 let mut best = match self.stair(a, b) {
                     Some((c, s)) => (c, Route::Direct(s)),
