@@ -109,7 +109,8 @@ enum Route {
 
 thread_local! {
     /// A query's staircases out of the ring: ring cell, cost, which staircase.
-    static LEAVE: std::cell::RefCell<Vec<(u32, f64, Stair)>> = const { std::cell::RefCell::new(Vec::new()) };
+    static LEAVE: std::cell::RefCell<Vec<(u32, f64, Stair)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// All-pairs least costs over a grid's core and staircases outside it (see the module doc).
