@@ -31,9 +31,10 @@
 //!    Q_target(s', a')` (`k` the transition's moves; hand-written forward of the target
 //!    weights), Huber loss on `Q(s, a)` (its gradient with respect to `Q` in closed form,
 //!    back-propagated through the network by burn's autodiff, see `loss_gradients`), the
-//!    gradients clipped by their global norm over all parameters and an Adam step, both on the plain weights ([`crate::adam`]:
-//!    burn's clipping is per tensor, and its optimizer cost a quarter of a step at this size);
-//!    the target weights are a hard copy every `target_sync_steps` steps.
+//!    gradients clipped by their global norm over all parameters and an Adam step, both on the
+//!    plain weights ([`crate::adam`]: burn's clipping is per tensor, and its optimizer cost a
+//!    quarter of a step at this size); the target weights are a hard copy every
+//!    `target_sync_steps` steps.
 //! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
 //!    never overwritten.
