@@ -13,6 +13,7 @@ use urbanhuro_experiment::mdrp_suite;
 use urbanhuro_experiment::partial::{Partial, PartialError};
 use urbanhuro_experiment::runner::{self, RunObserver, RunRecord, RunSpec};
 use urbanhuro_experiment::{records, ExperimentConfig};
+use urbanhuro_sim::CourierPay;
 
 mod bench;
 mod bench_dist;

@@ -21,6 +21,20 @@ fn bin() -> Command {
     c
 }
 
+/// `urbanhuro run tiny args --out out -q` in one process; it must succeed.
+fn run_in_one_process(tiny: &Path, args: &[&str], out: &Path) {
+    let st = bin()
+        .arg("run")
+        .arg(tiny)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .status()
+        .unwrap();
+    assert!(st.success(), "{}: {st}", out.display());
+}
+
 /// A host file with two free loopback ports.
 fn hostfile(dir: &Path) -> PathBuf {
     let a = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -75,16 +89,7 @@ fn summary(dir: &Path) -> Vec<String> {
 fn two_processes_on_loopback_match_the_in_process_summary() {
     let dir = tempfile::tempdir().unwrap();
     let tiny = root().join("experiments/tiny.toml");
-    let local = bin()
-        .arg("run")
-        .arg(&tiny)
-        .args(SHORT)
-        .arg("--out")
-        .arg(dir.path().join("local"))
-        .arg("-q")
-        .status()
-        .unwrap();
-    assert!(local.success());
+    run_in_one_process(&tiny, &SHORT, &dir.path().join("local"));
     let a = summary(&dir.path().join("local"));
     assert_eq!(a.len(), 3, "header + 2 runs");
     for mode in ["runs", "slots"] {
@@ -314,16 +319,7 @@ fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
         "{}",
         String::from_utf8_lossy(&resumed.stderr)
     );
-    let whole = bin()
-        .arg("run")
-        .arg(&tiny)
-        .args(LONG)
-        .arg("--out")
-        .arg(dir.path().join("whole"))
-        .arg("-q")
-        .status()
-        .unwrap();
-    assert!(whole.success());
+    run_in_one_process(&tiny, &LONG, &dir.path().join("whole"));
     assert_eq!(summary(&out), summary(&dir.path().join("whole")));
     for f in [
         "hourly.csv",

@@ -2,12 +2,7 @@
 
 mod common;
 
-use common::{assert_ok, bin, repo};
-use std::path::PathBuf;
-
-fn tiny() -> PathBuf {
-    repo("experiments/tiny.toml")
-}
+use common::{assert_ok, bin, tiny};
 
 fn column(header: &str, name: &str) -> usize {
     header

@@ -1,16 +1,10 @@
 //! End-to-end test of `urbanhuro load` on the tiny experiment: two courier counts, FastD, one
 //! hour at 11:00.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_urbanhuro"))
-}
-
-fn tiny() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/tiny.toml")
-}
+use common::{bin, tiny};
+use std::path::Path;
 
 const SETTINGS: &[&str] = &[
     "--set",

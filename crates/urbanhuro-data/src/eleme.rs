@@ -656,12 +656,7 @@ mod tests {
         l.orders_report.check().unwrap();
         assert_eq!(l.orders_report.rejected(rules::OUT_OF_BOX), 4);
         let bad = ElemeOptions {
-            bbox: BoxSpec::Metres {
-                min_x: 0.0,
-                min_y: 0.0,
-                max_x: 1.0,
-                max_y: 1.0,
-            },
+            bbox: BoxSpec::metres(0.0, 0.0, 1.0, 1.0),
             ..ElemeOptions::default()
         };
         let e = load_eleme_bytes(Path::new("e.csv"), s.as_bytes(), &bad).unwrap_err();

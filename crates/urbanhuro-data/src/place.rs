@@ -48,6 +48,18 @@ pub enum BoxSpec {
     },
 }
 
+impl BoxSpec {
+    /// [`BoxSpec::Metres`] from its west, south, east and north edges.
+    pub fn metres(min_x: f64, min_y: f64, max_x: f64, max_y: f64) -> BoxSpec {
+        BoxSpec::Metres {
+            min_x,
+            min_y,
+            max_x,
+            max_y,
+        }
+    }
+}
+
 impl Default for BoxSpec {
     fn default() -> Self {
         BoxSpec::FromData {

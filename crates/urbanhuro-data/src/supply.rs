@@ -277,25 +277,26 @@ mod tests {
 
     #[test]
     fn bad_lists_name_the_key() {
-        for bad in [vec![1.0; 23], vec![1.0; 25]] {
-            let s = CourierSupply {
-                on_duty_by_hour: bad,
-                ..Default::default()
-            };
-            let e = s.validate().unwrap_err();
-            assert_eq!(e.key, "scenario.couriers.on_duty_by_hour");
-            assert!(e.to_string().contains("24 numbers"), "{e}");
-        }
-        for v in [-1.0, f64::NAN, f64::INFINITY] {
+        let with_hour_5 = |v: f64| {
             let mut l = AUTHORS_ON_DUTY.to_vec();
             l[5] = v;
+            l
+        };
+        let cases = [
+            (vec![1.0; 23], "24 numbers"),
+            (vec![1.0; 25], "24 numbers"),
+            (with_hour_5(-1.0), "hour 5"),
+            (with_hour_5(f64::NAN), "hour 5"),
+            (with_hour_5(f64::INFINITY), "hour 5"),
+        ];
+        for (on_duty_by_hour, says) in cases {
             let s = CourierSupply {
-                on_duty_by_hour: l,
+                on_duty_by_hour,
                 ..Default::default()
             };
             let e = s.validate().unwrap_err();
             assert_eq!(e.key, "scenario.couriers.on_duty_by_hour");
-            assert!(e.to_string().contains("hour 5"), "{e}");
+            assert!(e.to_string().contains(says), "{e}");
         }
         let s = CourierSupply {
             orders_per_courier_at_peak: Some(0.0),

@@ -444,6 +444,19 @@ mod tests {
         parse_date(date).unwrap()
     }
 
+    /// `s` loaded for `days` days from 2013-07-08 with the default options.
+    fn load_days(s: &str, days: u32) -> (WeatherSeries, LoadReport) {
+        let d = day("2013-07-08");
+        load_weather_bytes(
+            Path::new("w.csv"),
+            s.as_bytes(),
+            d,
+            days,
+            &WeatherOptions::default(),
+        )
+        .unwrap()
+    }
+
     #[test]
     fn classes_factors_and_fill() {
         let mut s = H.to_string();
@@ -456,14 +469,7 @@ mod tests {
         s += &row(10, 2013, 7, 8, 6, "5"); // duplicate of hour 6
         s += &row(11, 2013, 2, 30, 0, "0"); // impossible date
         s += &row(12, 2013, 7, 9, 0, "0"); // next day, outside a 1-day window
-        let (w, r) = load_weather_bytes(
-            Path::new("w.csv"),
-            s.as_bytes(),
-            day("2013-07-08"),
-            1,
-            &WeatherOptions::default(),
-        )
-        .unwrap();
+        let (w, r) = load_days(&s, 1);
         r.check().unwrap();
         assert_eq!(r.rows_read, 11);
         assert_eq!(r.rows_accepted, 7);
@@ -500,23 +506,9 @@ mod tests {
             row(1, 2013, 7, 8, 0, "NA"),
             row(2, 2013, 7, 8, 1, "2")
         );
-        let (w, _) = load_weather_bytes(
-            Path::new("w.csv"),
-            s.as_bytes(),
-            day("2013-07-08"),
-            1,
-            &WeatherOptions::default(),
-        )
-        .unwrap();
+        let (w, _) = load_days(&s, 1);
         assert_eq!(w.hours[0].precipitation_mm, 2.0);
-        let (w, r) = load_weather_bytes(
-            Path::new("w.csv"),
-            H.as_bytes(),
-            day("2013-07-08"),
-            2,
-            &WeatherOptions::default(),
-        )
-        .unwrap();
+        let (w, r) = load_days(H, 2);
         assert_eq!((r.rows_read, w.hours.len(), w.missing_hours), (0, 48, 48));
         assert!(w.hours.iter().all(|h| h.class == WeatherClass::Dry));
     }

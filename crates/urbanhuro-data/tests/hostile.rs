@@ -238,12 +238,7 @@ fn bounded<T>(what: &str, f: impl FnOnce() -> T) -> T {
 
 fn metres_box() -> CsvOrdersOptions {
     CsvOrdersOptions {
-        bbox: BoxSpec::Metres {
-            min_x: 0.0,
-            min_y: 0.0,
-            max_x: 1000.0,
-            max_y: 1000.0,
-        },
+        bbox: BoxSpec::metres(0.0, 0.0, 1000.0, 1000.0),
         ..CsvOrdersOptions::default()
     }
 }

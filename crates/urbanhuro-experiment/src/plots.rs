@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 const SIZE: (u32, u32) = (960, 560);
+const HEAT_SIZE: (u32, u32) = (760, 720);
 const PEAKS: [(f64, f64); 3] = [(7.0, 9.0), (11.0, 13.0), (17.0, 19.0)];
 
 fn fonts() {
@@ -56,109 +57,143 @@ fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
     }
 }
 
-fn draw_lines<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    s: &LineSpec,
-    path: &Path,
-) -> Result<(), ReportError>
-where
-    DB::ErrorType: 'static,
-{
-    draw_panel(&root, s, path)?;
+/// A plotters backend whose errors can be reported (every backend of this module: SVG, PNG).
+trait Backend: DrawingBackend<ErrorType: 'static> {}
+impl<B: DrawingBackend<ErrorType: 'static>> Backend for B {}
+
+/// A whole drawing or a panel of one.
+type Area<DB> = DrawingArea<DB, Shift>;
+
+/// What drawing a figure returns.
+type Drawn = Result<(), ReportError>;
+
+/// A figure that draws itself on any plotters backend: [`write_figure`] writes it as SVG and
+/// PNG.
+trait Figure {
+    /// Draws on `root`, already filled white and presented afterwards (`path` names the file in
+    /// errors).
+    fn draw<DB: Backend>(&self, root: &Area<DB>, path: &Path) -> Drawn;
+}
+
+/// Fills `root` white, draws `fig` on it and presents it.
+fn draw_to<DB: Backend, F: Figure + ?Sized>(root: Area<DB>, fig: &F, path: &Path) -> Drawn {
+    root.fill(&WHITE).map_err(err(path))?;
+    fig.draw(&root, path)?;
     root.present().map_err(err(path))
 }
 
-/// One line chart on `root` (a whole drawing or a panel of it), not yet presented.
-fn draw_panel<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    s: &LineSpec,
-    path: &Path,
-) -> Result<(), ReportError>
-where
-    DB::ErrorType: 'static,
-{
-    let e = err(path);
-    root.fill(&WHITE).map_err(&e)?;
-    let pts = s.series.iter().flat_map(|(_, p)| p.iter());
-    // The y axis starts at 0, or lower when a value is negative (courier income after overdue
-    // penalties can be).
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0.0f64);
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if !x0.is_finite() {
-        (x0, x1) = (0.0, 1.0);
-    }
-    if x1 <= x0 {
-        x1 = x0 + 1.0;
-    }
-    let y1 = if y1 > 0.0 { y1 * 1.1 } else { 1.0 };
-    let y0 = y0 * 1.1;
-    let mut chart = ChartBuilder::on(root)
-        .caption(&s.title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(44)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(&e)?;
-    for &(a, b) in &s.shade {
-        if b >= x0 && a <= x1 {
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(a.max(x0), y0), (b.min(x1), y1)],
-                    RGBColor(235, 235, 235).filled(),
-                )))
-                .map_err(&e)?;
-        }
-    }
-    chart
-        .configure_mesh()
-        .x_desc(&s.x_label)
-        .y_desc(&s.y_label)
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(&e)?;
-    for (i, (name, p)) in s.series.iter().enumerate() {
-        let c = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(p.clone(), c.stroke_width(2)))
-            .map_err(&e)?
-            .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3)));
-        chart
-            .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
-            .map_err(&e)?;
-    }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(&e)?;
+/// Writes `fig` as `stem.svg` and `stem.png` of `size` pixels in `dir`; appends the files
+/// written to `out`.
+fn write_figure<F: Figure + ?Sized>(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    fig: &F,
+    out: &mut Vec<PathBuf>,
+) -> Result<(), ReportError> {
+    fonts();
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    draw_to(SVGBackend::new(&svg, size).into_drawing_area(), fig, &svg)?;
+    draw_to(
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        fig,
+        &png,
+    )?;
+    out.push(svg);
+    out.push(png);
     Ok(())
 }
 
-/// Panels side by side, each drawn as [`line_chart`] draws one chart, presented once.
-fn draw_panels<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    specs: &[LineSpec],
-    path: &Path,
-) -> Result<(), ReportError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(err(path))?;
-    for (area, s) in root.split_evenly((1, specs.len().max(1))).iter().zip(specs) {
-        // Room on the right for the last x label, which a panel beside it would cut.
-        draw_panel(&area.margin(0, 0, 0, 24), s, path)?;
+impl Figure for LineSpec {
+    /// One line chart on `root` (a whole drawing or a panel of it).
+    fn draw<DB: Backend>(&self, root: &Area<DB>, path: &Path) -> Drawn {
+        let (s, e) = (self, err(path));
+        let pts = s.series.iter().flat_map(|(_, p)| p.iter());
+        // The y axis starts at 0, or lower when a value is negative (courier income after overdue
+        // penalties can be).
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0.0f64);
+        for &(x, y) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !x0.is_finite() {
+            (x0, x1) = (0.0, 1.0);
+        }
+        if x1 <= x0 {
+            x1 = x0 + 1.0;
+        }
+        let y1 = if y1 > 0.0 { y1 * 1.1 } else { 1.0 };
+        let y0 = y0 * 1.1;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&s.title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(&e)?;
+        for &(a, b) in &s.shade {
+            if b >= x0 && a <= x1 {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(a.max(x0), y0), (b.min(x1), y1)],
+                        RGBColor(235, 235, 235).filled(),
+                    )))
+                    .map_err(&e)?;
+            }
+        }
+        chart
+            .configure_mesh()
+            .x_desc(&s.x_label)
+            .y_desc(&s.y_label)
+            .axis_desc_style(("sans-serif", 16))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(&e)?;
+        for (i, (name, p)) in s.series.iter().enumerate() {
+            let c = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(p.clone(), c.stroke_width(2)))
+                .map_err(&e)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3))
+                });
+            chart
+                .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
+                .map_err(&e)?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(&e)?;
+        Ok(())
     }
-    root.present().map_err(err(path))
+}
+
+/// Line charts side by side, each panel the size of one figure of this module.
+struct Panels<'a>(&'a [LineSpec]);
+
+impl Figure for Panels<'_> {
+    fn draw<DB: Backend>(&self, root: &Area<DB>, path: &Path) -> Drawn {
+        for (area, s) in root
+            .split_evenly((1, self.0.len().max(1)))
+            .iter()
+            .zip(self.0)
+        {
+            // Room on the right for the last x label, which a panel beside it would cut.
+            let panel = area.margin(0, 0, 0, 24);
+            panel.fill(&WHITE).map_err(err(path))?;
+            s.draw(&panel, path)?;
+        }
+        Ok(())
+    }
 }
 
 /// Writes `stem.svg` and `stem.png` in `dir`: the line charts `specs` side by side, each panel
@@ -169,34 +204,8 @@ pub(crate) fn panels_chart(
     specs: &[LineSpec],
     out: &mut Vec<PathBuf>,
 ) -> Result<(), ReportError> {
-    fonts();
     let size = (SIZE.0 * specs.len().max(1) as u32, SIZE.1);
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    draw_panels(SVGBackend::new(&svg, size).into_drawing_area(), specs, &svg)?;
-    draw_panels(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        specs,
-        &png,
-    )?;
-    out.push(svg);
-    out.push(png);
-    Ok(())
-}
-
-fn line_chart(
-    dir: &Path,
-    stem: &str,
-    s: &LineSpec,
-    out: &mut Vec<PathBuf>,
-) -> Result<(), ReportError> {
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    draw_lines(SVGBackend::new(&svg, SIZE).into_drawing_area(), s, &svg)?;
-    draw_lines(BitMapBackend::new(&png, SIZE).into_drawing_area(), s, &png)?;
-    out.push(svg);
-    out.push(png);
-    Ok(())
+    write_figure(dir, stem, size, &Panels(specs), out)
 }
 
 /// A heat map of one run: blocks coloured by cell-hours sensed.
@@ -225,91 +234,68 @@ fn ramp(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-fn draw_heat<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    s: &HeatSpec,
-    path: &Path,
-) -> Result<(), ReportError>
-where
-    DB::ErrorType: 'static,
-{
-    let e = err(path);
-    root.fill(&WHITE).map_err(&e)?;
-    let max = s.values.iter().copied().fold(0.0f64, f64::max).max(1.0);
-    let (w, h) = (s.width.max(1) as f64 * 0.5, s.height.max(1) as f64 * 0.5);
-    // The map on the left, its colour scale (0 to the largest block) on the right.
-    let (px, _) = root.dim_in_pixel();
-    let (map, scale) = root.split_horizontally(px.saturating_sub(110));
-    let mut bar = ChartBuilder::on(&scale)
-        .margin_top(48)
-        .margin_bottom(58)
-        .margin_right(8)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..1.0, 0.0..max)
-        .map_err(&e)?;
-    bar.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc("cell-hours per block")
-        .axis_desc_style(("sans-serif", 13))
-        .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(&e)?;
-    const STEPS: usize = 100;
-    bar.draw_series((0..STEPS).map(|i| {
-        let (lo, hi) = (i as f64 / STEPS as f64, (i + 1) as f64 / STEPS as f64);
-        Rectangle::new(
-            [(0.0, lo * max), (1.0, hi * max)],
-            ramp((lo + hi) / 2.0).filled(),
-        )
-    }))
-    .map_err(&e)?;
-    let mut chart = ChartBuilder::on(&map)
-        .caption(
-            format!("{} (max {max:.0} cell-hours per block)", s.title),
-            ("sans-serif", 20),
-        )
-        .margin(14)
-        .x_label_area_size(44)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..w, 0.0..h)
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("east (km)")
-        .y_desc("north (km)")
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(&e)?;
-    chart
-        .draw_series(s.values.iter().enumerate().map(|(i, &v)| {
-            let (x, y) = (
-                (i as u32 % s.width) as f64 * 0.5,
-                (i as u32 / s.width) as f64 * 0.5,
-            );
-            Rectangle::new([(x, y), (x + 0.5, y + 0.5)], ramp(v / max).filled())
+impl Figure for HeatSpec {
+    fn draw<DB: Backend>(&self, root: &Area<DB>, path: &Path) -> Drawn {
+        let (s, e) = (self, err(path));
+        let max = s.values.iter().copied().fold(0.0f64, f64::max).max(1.0);
+        let (w, h) = (s.width.max(1) as f64 * 0.5, s.height.max(1) as f64 * 0.5);
+        // The map on the left, its colour scale (0 to the largest block) on the right.
+        let (px, _) = root.dim_in_pixel();
+        let (map, scale) = root.split_horizontally(px.saturating_sub(110));
+        let mut bar = ChartBuilder::on(&scale)
+            .margin_top(48)
+            .margin_bottom(58)
+            .margin_right(8)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..1.0, 0.0..max)
+            .map_err(&e)?;
+        bar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("cell-hours per block")
+            .axis_desc_style(("sans-serif", 13))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(&e)?;
+        const STEPS: usize = 100;
+        bar.draw_series((0..STEPS).map(|i| {
+            let (lo, hi) = (i as f64 / STEPS as f64, (i + 1) as f64 / STEPS as f64);
+            Rectangle::new(
+                [(0.0, lo * max), (1.0, hi * max)],
+                ramp((lo + hi) / 2.0).filled(),
+            )
         }))
         .map_err(&e)?;
-    root.present().map_err(&e)?;
-    Ok(())
-}
-
-fn heat_chart(
-    dir: &Path,
-    stem: &str,
-    s: &HeatSpec,
-    out: &mut Vec<PathBuf>,
-) -> Result<(), ReportError> {
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    let size = (760, 720);
-    draw_heat(SVGBackend::new(&svg, size).into_drawing_area(), s, &svg)?;
-    draw_heat(BitMapBackend::new(&png, size).into_drawing_area(), s, &png)?;
-    out.push(svg);
-    out.push(png);
-    Ok(())
+        let mut chart = ChartBuilder::on(&map)
+            .caption(
+                format!("{} (max {max:.0} cell-hours per block)", s.title),
+                ("sans-serif", 20),
+            )
+            .margin(14)
+            .x_label_area_size(44)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..w, 0.0..h)
+            .map_err(&e)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("east (km)")
+            .y_desc("north (km)")
+            .axis_desc_style(("sans-serif", 16))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(&e)?;
+        chart
+            .draw_series(s.values.iter().enumerate().map(|(i, &v)| {
+                let (x, y) = (
+                    (i as u32 % s.width) as f64 * 0.5,
+                    (i as u32 / s.width) as f64 * 0.5,
+                );
+                Rectangle::new([(x, y), (x + 0.5, y + 0.5)], ramp(v / max).filled())
+            }))
+            .map_err(&e)?;
+        Ok(())
+    }
 }
 
 /// Per model: mean over seeds of `metric` by hour, for fleet size `rvs`.
@@ -354,7 +340,13 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
             series: by_hour(rec, &models, r, |h| h.overdue),
             shade: PEAKS.to_vec(),
         };
-        line_chart(dir, &format!("fig3_overdue_by_hour_rv{r}"), &spec, &mut out)?;
+        write_figure(
+            dir,
+            &format!("fig3_overdue_by_hour_rv{r}"),
+            SIZE,
+            &spec,
+            &mut out,
+        )?;
         let spec = LineSpec {
             title: format!("Sensing coverage by hour, {r} RVs"),
             x_label: "hour of the day".into(),
@@ -362,7 +354,13 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
             series: by_hour(rec, &models, r, |h| h.coverage_cells),
             shade: PEAKS.to_vec(),
         };
-        line_chart(dir, &format!("coverage_by_hour_rv{r}"), &spec, &mut out)?;
+        write_figure(
+            dir,
+            &format!("coverage_by_hour_rv{r}"),
+            SIZE,
+            &spec,
+            &mut out,
+        )?;
         let ablation: Vec<String> = models
             .iter()
             .filter(|m| m.starts_with("urbanhuro"))
@@ -388,7 +386,13 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
                     series: by_hour(rec, &ablation, r, f),
                     shade: PEAKS.to_vec(),
                 };
-                line_chart(dir, &format!("fig5_ablation_{what}_rv{r}"), &spec, &mut out)?;
+                write_figure(
+                    dir,
+                    &format!("fig5_ablation_{what}_rv{r}"),
+                    SIZE,
+                    &spec,
+                    &mut out,
+                )?;
             }
         }
     }
@@ -417,7 +421,7 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
         series: income,
         shade: Vec::new(),
     };
-    line_chart(dir, "fig4_income_by_rvs", &spec, &mut out)?;
+    write_figure(dir, "fig4_income_by_rvs", SIZE, &spec, &mut out)?;
     if !rec.heat.is_empty() {
         let r = if rvs.contains(&1000) {
             1000
@@ -446,7 +450,13 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
                 height,
                 values,
             };
-            heat_chart(dir, &format!("heatmap_{m}_rv{r}"), &spec, &mut out)?;
+            write_figure(
+                dir,
+                &format!("heatmap_{m}_rv{r}"),
+                HEAT_SIZE,
+                &spec,
+                &mut out,
+            )?;
         }
     }
     Ok(out)
@@ -458,7 +468,7 @@ mod tests {
 
     #[test]
     fn heat_maps_carry_a_colour_scale_from_zero_to_the_largest_block() {
-        let (w, h) = (760u32, 720u32);
+        let (w, h) = HEAT_SIZE;
         let mut buf = vec![0u8; (w * h * 3) as usize];
         fonts();
         let spec = HeatSpec {
@@ -467,7 +477,7 @@ mod tests {
             height: 4,
             values: (0..16).map(f64::from).collect(),
         };
-        draw_heat(
+        draw_to(
             BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(),
             &spec,
             Path::new("mem.png"),

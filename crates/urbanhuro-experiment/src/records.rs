@@ -34,6 +34,7 @@ use crate::config::ExperimentConfig;
 use crate::runner::RunRecord;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use urbanhuro_sim::CourierPay;
 
 /// Folder of the MDRPLIB solution files, one subfolder per run.
 pub const MDRP_DIR: &str = "mdrp";

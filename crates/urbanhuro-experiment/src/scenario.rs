@@ -183,12 +183,9 @@ fn box_spec(
 ) -> Result<BoxSpec, String> {
     match (bbox_m, bbox_deg) {
         (Some(_), Some(_)) => Err("give `bbox_m` or `bbox_deg`, not both".into()),
-        (Some([min_x, min_y, max_x, max_y]), None) => Ok(BoxSpec::Metres {
-            min_x,
-            min_y,
-            max_x,
-            max_y,
-        }),
+        (Some([min_x, min_y, max_x, max_y]), None) => {
+            Ok(BoxSpec::metres(min_x, min_y, max_x, max_y))
+        }
         (None, Some([south, west, north, east])) => Ok(BoxSpec::Degrees {
             south,
             west,
@@ -567,6 +564,13 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"))
     }
 
+    /// The scenario of the experiment `text`, built for seed 2 and checked valid for 4 robots.
+    fn built(text: &str) -> BuiltScenario {
+        let b = build_scenario_with_report(&cfg(text), 2, 4).unwrap();
+        b.scenario.validate(4).unwrap();
+        b
+    }
+
     fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
@@ -784,12 +788,11 @@ mod tests {
             "couriers.txt",
             "courier\tx\ty\ton_time\toff_time\nc1\t1100\t1100\t500\t800\n",
         );
-        let c = cfg(&format!(
+        let text = format!(
             "[scenario]\nkind = \"mdrplib\"\n[scenario.mdrplib]\ninstance = {:?}\n",
             inst.display().to_string()
-        ));
-        let b = build_scenario_with_report(&c, 2, 4).unwrap();
-        b.scenario.validate(4).unwrap();
+        );
+        let (b, c) = (built(&text), cfg(&text));
         assert_eq!(b.scenario.couriers.len(), 1);
         assert_eq!(b.inputs.sim_overrides.courier_speed_m_per_min, Some(320.0));
         assert_eq!(b.inputs.reports.len(), 3);
@@ -818,24 +821,20 @@ mod tests {
             "o.csv",
             "id,created,pickup_x,pickup_y,dropoff_x,dropoff_y,deadline,fee\n1,600,0,0,900,900,640,5\n2,610,100,100,300,300,650,5\n",
         );
-        let c = cfg(&format!(
+        let b = built(&format!(
             "[scenario]\nkind = \"csv\"\n[scenario.csv]\norders = {:?}\n[scenario.couriers]\ncouriers_at_noon = 10\n",
             csv.display().to_string()
         ));
-        let b = build_scenario_with_report(&c, 2, 4).unwrap();
-        b.scenario.validate(4).unwrap();
         assert!(!b.scenario.couriers.is_empty());
         assert!(b.inputs.sim_overrides.is_empty());
         // Roads on a metre scenario: centred on the box.
         let r = write(d.path(), "roads.osm", OSM);
-        let c = cfg(&format!(
+        let b = built(&format!(
             "[scenario]\nkind = \"csv\"\nroads = {:?}\n[scenario.csv]\norders = {:?}\n\
              [scenario.road_options]\nmax_snap_m = 5000.0\ncourier_routing = \"grid\"\n",
             r.display().to_string(),
             csv.display().to_string()
         ));
-        let b = build_scenario_with_report(&c, 2, 4).unwrap();
-        b.scenario.validate(4).unwrap();
         assert!(b.scenario.grid.has_closed_cells());
         assert!(b.inputs.sim_overrides.is_empty());
     }

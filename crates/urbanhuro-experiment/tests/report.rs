@@ -21,13 +21,19 @@ urbanhuro,500,1,11,2,800,6.0,6.5,50,48
 urbanhuro,500,2,11,4,800,6.5,7.0,50,48
 ";
 
-#[test]
-fn snapshot_of_a_small_table() {
+/// Table I (Markdown, LaTeX) of [`SUMMARY`] and [`HOURLY`] under the name `name`.
+fn table1_of_the_small_records(name: &str) -> (String, String) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("summary.csv"), SUMMARY).unwrap();
     std::fs::write(dir.path().join("hourly.csv"), HOURLY).unwrap();
-    build_report(dir.path(), "snap").unwrap();
-    let md = std::fs::read_to_string(dir.path().join(TABLE1_MD)).unwrap();
+    build_report(dir.path(), name).unwrap();
+    let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+    (read(TABLE1_MD), read(TABLE1_TEX))
+}
+
+#[test]
+fn snapshot_of_a_small_table() {
+    let (md, tex) = table1_of_the_small_records("snap");
     let expected = "# Table I: overall comparison (snap)
 
 Mean over 2 seed(s) {1, 2}, ± the sample standard deviation. Overdue orders: per hour (the mean over the run's hours, as the paper's Table I); in parentheses per day (24 x per hour: the day's total for a one-day run). C_N: coverage (cell-hours, all agents) / UrbanHuRo's on the same seed and fleet; in parentheses the coverage ceiling share, cell-hours / (cells open to some agent x hours of the run): near 100% every cell is sensed every hour and coverage cannot tell models apart. Courier income: the paper's (Sec. IV-A.3), couriers' Eq. (1) revenue minus `sim.overdue_penalty` (see resolved.toml; default 10) per overdue order a courier held, per courier-hour on duty, in CNY per hour; in parentheses the revenue alone per courier-hour.
@@ -38,7 +44,6 @@ Mean over 2 seed(s) {1, 2}, ± the sample standard deviation. Overdue orders: pe
 | UrbanHuRo | 3.0 ± 1.4 (72/day) | 1.00 ± 0.00 (20.0%) | 6.25 ± 0.35 (6.75) |
 ";
     assert_eq!(md, expected);
-    let tex = std::fs::read_to_string(dir.path().join(TABLE1_TEX)).unwrap();
     assert!(
         tex.contains("\\textbf{FastD} & 8.0 $\\pm$ 1.4 (192/day) & 0.53 $\\pm$ 0.04 (11.0\\%) & 4.50 $\\pm$ 0.71 (5.00) \\\\"),
         "{tex}"
@@ -49,16 +54,11 @@ Mean over 2 seed(s) {1, 2}, ± the sample standard deviation. Overdue orders: pe
 /// Markdown header and notes and in the LaTeX header and comment.
 #[test]
 fn table1_says_its_overdue_unit_is_per_hour() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("summary.csv"), SUMMARY).unwrap();
-    std::fs::write(dir.path().join("hourly.csv"), HOURLY).unwrap();
-    build_report(dir.path(), "unit").unwrap();
-    let md = std::fs::read_to_string(dir.path().join(TABLE1_MD)).unwrap();
+    let (md, tex) = table1_of_the_small_records("unit");
     let header = md.lines().find(|l| l.starts_with("| Model |")).unwrap();
     assert!(header.contains("Overdue Orders per hour"), "{header}");
     assert!(md.contains("Overdue orders: per hour"), "{md}");
     assert!(!md.contains("per run"), "{md}");
-    let tex = std::fs::read_to_string(dir.path().join(TABLE1_TEX)).unwrap();
     assert!(
         tex.contains("\\textbf{Overdue Orders per hour (per day)}"),
         "{tex}"

@@ -16,7 +16,7 @@ use crate::routers::tsmtc::Tsmtc;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Arc;
-use urbanhuro_sim::Model;
+use urbanhuro_sim::{DispatchPolicy, Model, RoutingPolicy};
 
 /// Parameters of every policy, one section per policy family (`[ksubmr]`, ... in an experiment).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -189,39 +189,31 @@ pub fn build_with_solver(
     seed: u64,
     solver: Option<Arc<dyn RoundSolver>>,
 ) -> Result<Model, BuildError> {
-    let ksubmr = || -> Box<dyn urbanhuro_sim::DispatchPolicy> {
+    let ksubmr = || -> Box<dyn DispatchPolicy> {
         Box::new(match &solver {
             Some(s) => Ksubmr::with_solver(cfg.ksubmr.clone(), Arc::clone(s)),
             None => Ksubmr::new(cfg.ksubmr.clone()),
         })
     };
     let b = &cfg.baselines;
-    Ok(match kind {
-        ModelKind::HighS => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(HighS::new(b.effective_dispatch())),
-            routing: Box::new(Tsmtc::new(b.tsmtc.clone())),
-        },
-        ModelKind::FastD => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(FastD::default()),
-            routing: Box::new(ShortestPath),
-        },
-        ModelKind::JointDs => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(JointDs::new(b.effective_dispatch())),
-            routing: Box::new(Reassign::new(b.reassign.clone())),
-        },
-        ModelKind::LstAlloc => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(LstAlloc::new(b.lstalloc.clone(), b.effective_dispatch())),
-            routing: Box::new(Sdpr::new(b.sdpr.clone())),
-        },
-        ModelKind::Ajrp => Model {
-            name: kind.name().into(),
-            dispatch: Box::new(Ajrp::new(b.ajrp.clone(), b.effective_dispatch())),
-            routing: Box::new(Sdpr::new(b.sdpr.clone())),
-        },
+    let (dispatch, routing): (Box<dyn DispatchPolicy>, Box<dyn RoutingPolicy>) = match kind {
+        ModelKind::HighS => (
+            Box::new(HighS::new(b.effective_dispatch())),
+            Box::new(Tsmtc::new(b.tsmtc.clone())),
+        ),
+        ModelKind::FastD => (Box::new(FastD::default()), Box::new(ShortestPath)),
+        ModelKind::JointDs => (
+            Box::new(JointDs::new(b.effective_dispatch())),
+            Box::new(Reassign::new(b.reassign.clone())),
+        ),
+        ModelKind::LstAlloc => (
+            Box::new(LstAlloc::new(b.lstalloc.clone(), b.effective_dispatch())),
+            Box::new(Sdpr::new(b.sdpr.clone())),
+        ),
+        ModelKind::Ajrp => (
+            Box::new(Ajrp::new(b.ajrp.clone(), b.effective_dispatch())),
+            Box::new(Sdpr::new(b.sdpr.clone())),
+        ),
         ModelKind::Urbanhuro
         | ModelKind::UrbanhuroNoRegional
         | ModelKind::UrbanhuroNoNeighbor
@@ -245,26 +237,18 @@ pub fn build_with_solver(
             } else {
                 router
             };
-            Model {
-                name: kind.name().into(),
-                dispatch: ksubmr(),
-                routing: Box::new(router),
-            }
+            (ksubmr(), Box::new(router))
         }
-        ModelKind::KsubmrRandomWalk => Model {
-            name: kind.name().into(),
-            dispatch: ksubmr(),
-            routing: Box::new(crate::routers::random_walk::RandomWalk::new(seed)),
-        },
-        ModelKind::KsubmrTsmtc => Model {
-            name: kind.name().into(),
-            dispatch: ksubmr(),
-            routing: Box::new(Tsmtc::new(b.tsmtc.clone())),
-        },
-        ModelKind::KsubmrShortest => Model {
-            name: kind.name().into(),
-            dispatch: ksubmr(),
-            routing: Box::new(ShortestPath),
-        },
+        ModelKind::KsubmrRandomWalk => (
+            ksubmr(),
+            Box::new(crate::routers::random_walk::RandomWalk::new(seed)),
+        ),
+        ModelKind::KsubmrTsmtc => (ksubmr(), Box::new(Tsmtc::new(b.tsmtc.clone()))),
+        ModelKind::KsubmrShortest => (ksubmr(), Box::new(ShortestPath)),
+    };
+    Ok(Model {
+        name: kind.name().into(),
+        dispatch,
+        routing,
     })
 }

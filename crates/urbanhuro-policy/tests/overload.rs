@@ -107,13 +107,6 @@ fn orders_of_one_restaurant_are_bundled_under_mdrp_rules() {
             start: cell(520.0, 500.0),
         }],
         mdrp: Some(MdrpRules {
-            meters_per_minute: 320.0,
-            pickup_service_min: 4,
-            dropoff_service_min: 4,
-            assignment_update: false,
-            target_click_to_door_min: 40.0,
-            pay_per_order: 10.0,
-            guaranteed_pay_per_hour: 15.0,
             restaurants: vec![MdrpPoint {
                 name: "r1".into(),
                 x: rx,
@@ -134,6 +127,7 @@ fn orders_of_one_restaurant_are_bundled_under_mdrp_rules() {
                 x: 520.0,
                 y: 500.0,
             }],
+            ..MdrpRules::benchmark(320.0)
         }),
         grid,
         rv_starts: vec![],

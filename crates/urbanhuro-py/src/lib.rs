@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
 use urbanhuro_experiment::fleet_env::{FleetEnv, FleetStep, N_ACTIONS, N_FEATURES};
 use urbanhuro_experiment::{records, runner, ExperimentConfig};
+use urbanhuro_sim::CourierPay;
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())

@@ -123,6 +123,15 @@ impl ConfigError {
             })
         }
     }
+
+    /// `Ok` when `v` is a finite number `>= 0`, else the error for `key`.
+    pub fn non_negative(v: f64, key: impl Into<String>) -> Result<(), ConfigError> {
+        ConfigError::check(
+            v.is_finite() && v >= 0.0,
+            key,
+            "must be a finite number >= 0",
+        )
+    }
 }
 
 fn check(ok: bool, key: &str, reason: &str) -> Result<(), ConfigError> {
@@ -168,11 +177,7 @@ impl SimConfig {
             "sim.rv_mask_margin_min",
             "must be a finite number of minutes",
         )?;
-        check(
-            self.overdue_penalty.is_finite() && self.overdue_penalty >= 0.0,
-            "sim.overdue_penalty",
-            "must be a finite number >= 0",
-        )?;
+        ConfigError::non_negative(self.overdue_penalty, "sim.overdue_penalty")?;
         Ok(())
     }
 }
@@ -180,16 +185,8 @@ impl SimConfig {
 impl RewardConfig {
     /// Rejects values no simulation can use.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check(
-            self.nbr_weight.is_finite() && self.nbr_weight >= 0.0,
-            "reward.nbr_weight",
-            "must be a finite number >= 0",
-        )?;
-        check(
-            self.penalty_per_order.is_finite() && self.penalty_per_order >= 0.0,
-            "reward.penalty_per_order",
-            "must be a finite number >= 0",
-        )
+        ConfigError::non_negative(self.nbr_weight, "reward.nbr_weight")?;
+        ConfigError::non_negative(self.penalty_per_order, "reward.penalty_per_order")
     }
 }
 

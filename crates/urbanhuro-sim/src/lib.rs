@@ -29,7 +29,7 @@ pub use config::{ConfigError, RewardConfig, SimConfig};
 pub use events::{AgentIdx, Event, EventHasher, OrderIdx, RejectReason};
 pub use grid::{CellId, CourierRoads, Dir, Grid, GridPath, Landmarks, StreetLattice};
 pub use mdrp::{BundlePlan, MdrpOrder, MdrpPoint, MdrpRules, MdrpState, Place};
-pub use metrics::{HeatMap, HourMetrics, MetricsCollector, RunMetrics};
+pub use metrics::{CourierPay, HeatMap, HourMetrics, MetricsCollector, RunMetrics};
 pub use policy::{
     Assignment, DispatchPolicy, Model, MoveFeedback, Mover, RoutingPolicy, SensingValue,
 };

@@ -86,6 +86,25 @@ pub struct MdrpRules {
 }
 
 impl MdrpRules {
+    /// Rules with courier speed `meters_per_minute` and the service times, target and pay that
+    /// every instance of the MDRPLIB benchmark has (4 minutes at a restaurant and at a diner, a
+    /// 40-minute click-to-door target, 10 per order and 15 guaranteed per hour), no assignment
+    /// updates and no points yet.
+    pub fn benchmark(meters_per_minute: f64) -> MdrpRules {
+        MdrpRules {
+            meters_per_minute,
+            pickup_service_min: 4,
+            dropoff_service_min: 4,
+            assignment_update: false,
+            target_click_to_door_min: 40.0,
+            pay_per_order: 10.0,
+            guaranteed_pay_per_hour: 15.0,
+            restaurants: vec![],
+            orders: vec![],
+            couriers: vec![],
+        }
+    }
+
     /// Minutes of a leg: `ceil(euclidean metres / meters_per_minute)`, as the evaluator computes
     /// it (exact for integer metres, which the instances have).
     pub fn travel_min(&self, a: (f64, f64), b: (f64, f64)) -> u32 {
@@ -570,18 +589,7 @@ mod tests {
 
     #[test]
     fn travel_minutes_are_the_ceiling_of_euclidean_over_speed() {
-        let r = MdrpRules {
-            meters_per_minute: 320.0,
-            pickup_service_min: 4,
-            dropoff_service_min: 4,
-            assignment_update: false,
-            target_click_to_door_min: 40.0,
-            pay_per_order: 10.0,
-            guaranteed_pay_per_hour: 15.0,
-            restaurants: vec![],
-            orders: vec![],
-            couriers: vec![],
-        };
+        let r = MdrpRules::benchmark(320.0);
         assert_eq!(r.travel_min((0.0, 0.0), (640.0, 0.0)), 2);
         assert_eq!(r.travel_min((0.0, 0.0), (641.0, 0.0)), 3);
         assert_eq!(r.travel_min((0.0, 0.0), (300.0, 400.0)), 2);

@@ -6,11 +6,11 @@
 //!   too), summed over hours for the run total (`coverage_cells`, cell-hours) and distinct over
 //!   the whole run (`coverage_cells_distinct`);
 //! * courier revenue: Eq. (1) rewards of couriers' deliveries / courier-hours on duty
-//!   ([`RunMetrics::courier_revenue_per_hour`]);
+//!   ([`CourierPay::courier_revenue_per_hour`]);
 //! * average courier income as the paper defines it (Sec. IV-A.3: "total revenue from assigned
 //!   orders minus overdue penalties"): couriers' Eq. (1) revenue minus `sim.overdue_penalty` per
 //!   overdue order a courier held, per courier-hour on duty
-//!   ([`RunMetrics::courier_income_per_hour`]);
+//!   ([`CourierPay::courier_income_per_hour`]);
 //! * the paper's units: overdue orders per hour of the run window
 //!   ([`RunMetrics::overdue_per_hour`], Table I's unit), and coverage cell-hours as a share of
 //!   their ceiling, every cell open to some agent sensed in every hour of the window
@@ -54,21 +54,41 @@ fn per_courier_hour(amount: f64, courier_minutes: u64) -> f64 {
     }
 }
 
-impl HourMetrics {
-    /// Couriers' Eq. (1) revenue in the hour per courier-hour on duty (no overdue penalty).
-    pub fn courier_revenue_per_hour(&self) -> f64 {
-        per_courier_hour(self.courier_revenue, self.courier_minutes)
+/// Courier pay per courier-hour on duty, the same for an hour ([`HourMetrics`]) and a run
+/// ([`RunMetrics`]): both keep couriers' Eq. (1) revenue, their minutes on duty, their overdue
+/// orders and the penalty per overdue order.
+pub trait CourierPay {
+    /// `(courier revenue, courier-minutes on duty, courier-held overdue orders, penalty each)`.
+    fn courier_totals(&self) -> (f64, u64, u64, f64);
+
+    /// Couriers' Eq. (1) revenue per courier-hour on duty (no overdue penalty).
+    fn courier_revenue_per_hour(&self) -> f64 {
+        let (revenue, minutes, _, _) = self.courier_totals();
+        per_courier_hour(revenue, minutes)
     }
 
-    /// Courier income as the paper defines it, in the hour: (couriers' Eq. (1) revenue minus
-    /// `overdue_penalty` per overdue order a courier held) per courier-hour on duty.
-    pub fn courier_income_per_hour(&self) -> f64 {
-        per_courier_hour(
-            self.courier_revenue - self.overdue_penalty * self.overdue_by_couriers as f64,
-            self.courier_minutes,
-        )
+    /// Courier income as the paper defines it (Sec. IV-A.3): (couriers' Eq. (1) revenue minus
+    /// `overdue_penalty` per overdue order a courier held when its deadline passed) per
+    /// courier-hour on duty.
+    fn courier_income_per_hour(&self) -> f64 {
+        let (revenue, minutes, overdue, penalty) = self.courier_totals();
+        per_courier_hour(revenue - penalty * overdue as f64, minutes)
     }
 }
+
+/// [`CourierPay`] of the structs that keep its four totals under the same field names.
+macro_rules! courier_pay_from_fields {
+    ($($t:ty),*) => {$(
+        impl CourierPay for $t {
+            fn courier_totals(&self) -> (f64, u64, u64, f64) {
+                let m = self;
+                (m.courier_revenue, m.courier_minutes, m.overdue_by_couriers, m.overdue_penalty)
+            }
+        }
+    )*};
+}
+
+courier_pay_from_fields!(HourMetrics, RunMetrics);
 
 /// Whole-run metrics.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -123,21 +143,6 @@ impl RunMetrics {
     /// Orders still pending or in transit, from the event counts.
     pub fn pending_at_end(&self) -> u64 {
         self.orders_created - self.delivered_on_time - self.delivered_late - self.cancelled
-    }
-
-    /// Couriers' Eq. (1) revenue per courier-hour on duty (no overdue penalty).
-    pub fn courier_revenue_per_hour(&self) -> f64 {
-        per_courier_hour(self.courier_revenue, self.courier_minutes)
-    }
-
-    /// Courier income as the paper defines it (Sec. IV-A.3): (couriers' Eq. (1) revenue minus
-    /// `overdue_penalty` per overdue order a courier held when its deadline passed) per
-    /// courier-hour on duty.
-    pub fn courier_income_per_hour(&self) -> f64 {
-        per_courier_hour(
-            self.courier_revenue - self.overdue_penalty * self.overdue_by_couriers as f64,
-            self.courier_minutes,
-        )
     }
 
     /// Hours of the run window (`window_min / 60`, fractional for a window of part hours).

@@ -53,13 +53,7 @@ fn scenario(orders: &[(u32, f64, f64, u32, u32)], off: u32, update: bool) -> Sce
         })
         .collect();
     let rules = MdrpRules {
-        meters_per_minute: 320.0,
-        pickup_service_min: 4,
-        dropoff_service_min: 4,
         assignment_update: update,
-        target_click_to_door_min: 40.0,
-        pay_per_order: 10.0,
-        guaranteed_pay_per_hour: 15.0,
         restaurants: rest
             .iter()
             .enumerate()
@@ -84,6 +78,7 @@ fn scenario(orders: &[(u32, f64, f64, u32, u32)], off: u32, update: bool) -> Sce
             x: 100.0,
             y: 740.0,
         }],
+        ..MdrpRules::benchmark(320.0)
     };
     Scenario {
         name: "mdrp".into(),

@@ -15,6 +15,11 @@ pub fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
 }
 
+/// The tiny experiment, `experiments/tiny.toml`.
+pub fn tiny() -> PathBuf {
+    repo("experiments/tiny.toml")
+}
+
 /// Asserts that `out` exited successfully, showing its stderr otherwise.
 pub fn assert_ok(out: &Output) {
     assert!(

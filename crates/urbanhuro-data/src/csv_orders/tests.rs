@@ -9,12 +9,7 @@ const H: &str = "id,created,pickup_x,pickup_y,dropoff_x,dropoff_y,deadline,fee\n
 /// A 1 km x 1 km metre box: a 20 x 20 grid of 50 m cells.
 fn km_box() -> CsvOrdersOptions {
     CsvOrdersOptions {
-        bbox: BoxSpec::Metres {
-            min_x: 0.0,
-            min_y: 0.0,
-            max_x: 1000.0,
-            max_y: 1000.0,
-        },
+        bbox: BoxSpec::metres(0.0, 0.0, 1000.0, 1000.0),
         ..CsvOrdersOptions::default()
     }
 }
@@ -667,12 +662,7 @@ fn bad_options() {
     };
     load_err(&csv(&[]), &o, K::Config, None, None);
     let o = CsvOrdersOptions {
-        bbox: BoxSpec::Metres {
-            min_x: 5.0,
-            min_y: 0.0,
-            max_x: 5.0,
-            max_y: 1.0,
-        },
+        bbox: BoxSpec::metres(5.0, 0.0, 5.0, 1.0),
         ..CsvOrdersOptions::default()
     };
     load_err(&csv(&[]), &o, K::Config, None, None);

@@ -117,12 +117,7 @@ fn bad_rows_are_counted() {
     assert_eq!(l.characteristics_mismatches.len(), 1);
     // Explicit box.
     let opts = MdrpOptions {
-        bbox: BoxSpec::Metres {
-            min_x: 0.0,
-            min_y: 0.0,
-            max_x: 1900.0,
-            max_y: 2000.0,
-        },
+        bbox: BoxSpec::metres(0.0, 0.0, 1900.0, 2000.0),
         ..MdrpOptions::default()
     };
     let l = load_mdrplib(d.path(), &opts).unwrap();

@@ -103,21 +103,13 @@ impl BaselinesConfig {
         )?;
         let s = &self.sdpr;
         check(s.k >= 1, "sdpr.k", "must be at least 1")?;
-        check(
-            s.max_stretch.is_finite() && s.max_stretch >= 0.0,
-            "sdpr.max_stretch",
-            "must be a finite number >= 0",
-        )?;
+        ConfigError::non_negative(s.max_stretch, "baselines.sdpr.max_stretch")?;
         check(
             (0.0..=1.0).contains(&s.max_overlap),
             "sdpr.max_overlap",
             "must be in [0, 1]",
         )?;
-        check(
-            s.penalty.is_finite() && s.penalty >= 0.0,
-            "sdpr.penalty",
-            "must be a finite number >= 0",
-        )?;
+        ConfigError::non_negative(s.penalty, "baselines.sdpr.penalty")?;
         let r = &self.reassign;
         check(
             r.block_cells >= 1,

@@ -210,11 +210,7 @@ impl KsubmrConfig {
             "must be at least top_n",
         )?;
         check(self.candidates >= 1, "candidates", "must be at least 1")?;
-        check(
-            self.contention_cover.is_finite() && self.contention_cover >= 0.0,
-            "contention_cover",
-            "must be a finite number >= 0",
-        )?;
+        ConfigError::non_negative(self.contention_cover, "ksubmr.contention_cover")?;
         check(
             self.epsilon > 0.0 && self.epsilon < 1.0,
             "epsilon",
@@ -230,11 +226,7 @@ impl KsubmrConfig {
             "cutoff_sigmas",
             "must be a positive number",
         )?;
-        check(
-            self.lambda.is_finite() && self.lambda >= 0.0,
-            "lambda",
-            "must be a finite number >= 0",
-        )?;
+        ConfigError::non_negative(self.lambda, "ksubmr.lambda")?;
         check(
             self.sensing_slack_min.is_finite() && self.sensing_slack_min >= 0.0,
             "sensing_slack_min",
