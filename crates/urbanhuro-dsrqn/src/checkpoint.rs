@@ -14,10 +14,10 @@
 //!
 //! Sections: `META` (text `key=value` lines: feature layout version, network sizes, config hash),
 //! `ONLN` (online weights, f32), and for a full checkpoint `TRGT` (target weights), `ADAM` (the
-//! Adam step count and moments, [`AdamState::to_bytes`]), `RPLY` (the filled part of the replay buffer and its cursor),
-//! `RNGS` (seed, stream and word position of every ChaCha8 stream), `CNTR` (episodes done,
-//! transitions, gradient steps, the transitions since the last step), `CURV` (training curve
-//! rows so far, CSV).
+//! Adam step count and moments, [`AdamState::to_bytes`]), `RPLY` (the filled part of the replay
+//! buffer and its cursor, then its priorities under prioritized replay), `RNGS` (seed, stream
+//! and word position of every ChaCha8 stream), `CNTR` (episodes done, transitions, gradient
+//! steps, the transitions since the last step), `CURV` (training curve rows so far, CSV).
 //!
 //! Files are written atomically: a temporary file in the same directory, fsync, rename over the
 //! target, fsync of the directory. Reading checks the magic, version, every section's bounds and

@@ -95,6 +95,18 @@ pub struct DsrqnConfig {
     /// robot's next `n_step` moves, discounted, and a bootstrap `gamma^n_step` later. 1 is
     /// one-step Q-learning (the paper's DQN, the default).
     pub n_step: u32,
+    /// Prioritized experience replay (Schaul et al., 2016, proportional variant;
+    /// [`crate::priority`]): transitions are drawn with probability proportional to
+    /// `(|TD error| + 0.001)^priority_alpha` and their losses weighted by importance sampling
+    /// with exponent `priority_beta`, rising linearly to 1 over `priority_beta_steps` gradient
+    /// steps. Off (uniform sampling, the paper's DQN) by default.
+    pub prioritized_replay: bool,
+    /// Priority exponent `alpha` (0 = uniform; Schaul et al.: 0.6).
+    pub priority_alpha: f64,
+    /// Importance-sampling exponent `beta` at the first gradient step (Schaul et al.: 0.4).
+    pub priority_beta: f64,
+    /// Gradient steps over which `beta` rises linearly to 1.
+    pub priority_beta_steps: u64,
 }
 
 impl Default for DsrqnConfig {
@@ -129,6 +141,10 @@ impl Default for DsrqnConfig {
             claim_cells: true,
             double_dqn: true,
             n_step: 1,
+            prioritized_replay: false,
+            priority_alpha: 0.6,
+            priority_beta: 0.4,
+            priority_beta_steps: 500_000,
         }
     }
 }
@@ -187,6 +203,17 @@ impl DsrqnConfig {
                 "must be a finite number of minutes",
             );
         }
+        for (k, v) in [
+            ("priority_alpha", self.priority_alpha),
+            ("priority_beta", self.priority_beta),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(k, "must be in [0, 1]");
+            }
+        }
+        if self.priority_beta_steps == 0 {
+            return bad("priority_beta_steps", "must be at least 1");
+        }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be at least 1");
         }
@@ -214,6 +241,12 @@ impl DsrqnConfig {
     /// Whether episode `e` runs with the loosened deadline mask.
     pub fn loose_mask(&self, e: u32) -> bool {
         self.loose_mask_every > 0 && e % self.loose_mask_every == self.loose_mask_every - 1
+    }
+
+    /// Prioritized replay's importance-sampling exponent after `train_steps` gradient steps.
+    pub fn priority_beta_at(&self, train_steps: u64) -> f64 {
+        let f = (train_steps as f64 / self.priority_beta_steps as f64).min(1.0);
+        self.priority_beta + (1.0 - self.priority_beta) * f
     }
 
     /// Epsilon after `transitions` transitions (linear schedule).

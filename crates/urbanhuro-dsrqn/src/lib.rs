@@ -25,6 +25,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod features;
 pub mod network;
+pub mod priority;
 pub mod replay;
 pub mod router;
 pub mod train;

@@ -9,8 +9,11 @@
 //! ([`ReplayBuffer::bytes_for`]). Storage grows with the buffer (amortized doubling is avoided
 //! by reserving the capacity in steps), so a small run never allocates the full capacity.
 //! Sampling is uniform with replacement from a caller-supplied ChaCha8 stream, so a run is
-//! reproducible from its seed and a checkpoint.
+//! reproducible from its seed and a checkpoint; a buffer made with
+//! [`ReplayBuffer::with_priorities`] can also sample by priority ([`crate::priority`], 8 more
+//! bytes a transition and 16 bytes a slot of the sum tree).
 
+use crate::priority::SumTree;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -27,6 +30,8 @@ pub struct ReplayBuffer {
     pub(crate) reward: Vec<f32>,
     pub(crate) mask: Vec<u8>,
     pub(crate) done: Vec<u8>,
+    /// Sampling priorities, for prioritized replay.
+    pub(crate) priorities: Option<SumTree>,
 }
 
 /// One sampled mini-batch, flat.
@@ -46,6 +51,10 @@ pub struct Batch {
     pub done: Vec<bool>,
     /// Moves from the state to the next state (`gamma^steps` discounts the bootstrap).
     pub steps: Vec<u32>,
+    /// The buffer slot of each sample.
+    pub slots: Vec<usize>,
+    /// Importance-sampling weight of each sample's loss (1 for uniform sampling).
+    pub weight: Vec<f32>,
 }
 
 impl ReplayBuffer {
@@ -63,7 +72,24 @@ impl ReplayBuffer {
             reward: Vec::new(),
             mask: Vec::new(),
             done: Vec::new(),
+            priorities: None,
         }
+    }
+
+    /// This buffer with sampling priorities (prioritized replay); transitions already stored
+    /// get priority 1.
+    pub fn with_priorities(mut self) -> ReplayBuffer {
+        let mut t = SumTree::new(self.capacity);
+        for i in 0..self.len {
+            t.set_max(i);
+        }
+        self.priorities = Some(t);
+        self
+    }
+
+    /// Whether the buffer keeps sampling priorities.
+    pub fn is_prioritized(&self) -> bool {
+        self.priorities.is_some()
     }
 
     /// Bytes of transition storage of a full buffer of `capacity` states of length `f`.
@@ -118,6 +144,9 @@ impl ReplayBuffer {
         assert!((1..=128).contains(&steps), "{steps} steps");
         let bits = pack_mask(mask);
         let done = done as u8 | ((steps - 1) as u8) << 1;
+        if let Some(t) = &mut self.priorities {
+            t.set_max(self.cursor);
+        }
         if self.len < self.capacity && self.cursor == self.len {
             if self.action.len() == self.action.capacity() {
                 let more = self.len.max(1024).min(self.capacity - self.len);
@@ -147,9 +176,39 @@ impl ReplayBuffer {
         self.cursor = (self.cursor + 1) % self.capacity;
     }
 
-    /// Samples `n` transitions uniformly with replacement into `out`.
+    /// Samples `n` transitions uniformly with replacement into `out` (weights 1).
     pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
         assert!(!self.is_empty(), "sampling an empty replay buffer");
+        out.slots.clear();
+        out.slots.extend((0..n).map(|_| rng.random_range(0..self.len)));
+        out.weight.clear();
+        out.weight.resize(n, 1.0);
+        self.gather(out);
+    }
+
+    /// Samples `n` transitions by priority into `out`, with their importance-sampling weights
+    /// for `beta` ([`SumTree::sample`]); uniform when the buffer has no priorities.
+    pub fn sample_prioritized(&self, n: usize, beta: f64, rng: &mut ChaCha8Rng, out: &mut Batch) {
+        let Some(t) = &self.priorities else {
+            return self.sample(n, rng, out);
+        };
+        assert!(!self.is_empty(), "sampling an empty replay buffer");
+        t.sample(n, self.len, beta, rng, &mut out.slots, &mut out.weight);
+        self.gather(out);
+    }
+
+    /// Sets the priorities of the transitions in `slots` from their TD errors `td`:
+    /// `(|td| + PRIORITY_EPS)^alpha`. Nothing without priorities.
+    pub fn update_priorities(&mut self, slots: &[usize], td: &[f32], alpha: f64) {
+        if let Some(t) = &mut self.priorities {
+            for (&i, &d) in slots.iter().zip(td) {
+                t.set(i, (d.abs() as f64 + crate::priority::PRIORITY_EPS).powf(alpha));
+            }
+        }
+    }
+
+    /// Copies the transitions of `out.slots` into `out`'s other columns.
+    fn gather(&self, out: &mut Batch) {
         let f = self.f;
         out.state.clear();
         out.next.clear();
@@ -158,8 +217,7 @@ impl ReplayBuffer {
         out.mask.clear();
         out.done.clear();
         out.steps.clear();
-        for _ in 0..n {
-            let i = rng.random_range(0..self.len);
+        for &i in &out.slots {
             out.state.extend_from_slice(&self.state[i * f..(i + 1) * f]);
             out.next.extend_from_slice(&self.next[i * f..(i + 1) * f]);
             out.action.push(self.action[i] as i64);
@@ -185,6 +243,9 @@ impl ReplayBuffer {
         b.extend_from_slice(&self.action);
         b.extend_from_slice(&self.mask);
         b.extend_from_slice(&self.done);
+        if let Some(t) = &self.priorities {
+            b.extend_from_slice(&t.to_bytes(self.len));
+        }
         b
     }
 
@@ -201,13 +262,21 @@ impl ReplayBuffer {
                 "replay header inconsistent (capacity {capacity}, state length {f}, len {len}, cursor {cursor})"
             ));
         }
+        // The transitions, then (prioritized replay) the largest priority and one per transition.
         let need = 32 + len * (8 * f + 7);
-        if b.len() != need {
+        let with_priorities = need + 8 * (len + 1);
+        if b.len() != need && b.len() != with_priorities {
             return Err(format!(
-                "replay section has {} bytes, expected {need} for {len} transitions",
+                "replay section has {} bytes, expected {need} for {len} transitions (or \
+                 {with_priorities} with their priorities)",
                 b.len()
             ));
         }
+        let priorities = if b.len() == with_priorities {
+            Some(SumTree::from_bytes(&b[need..], capacity, len)?)
+        } else {
+            None
+        };
         let mut p = 32;
         let mut floats = |n: usize| {
             let v: Vec<f32> = b[p..p + 4 * n]
@@ -239,6 +308,7 @@ impl ReplayBuffer {
             reward,
             mask,
             done,
+            priorities,
         })
     }
 }

@@ -531,7 +531,13 @@ impl Learner {
     /// and its gradients, or `None` after recording a non-finite loss.
     pub(crate) fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
         let b = self.cfg.batch_size;
-        self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
+        if self.cfg.prioritized_replay {
+            let beta = self.cfg.priority_beta_at(self.train_steps);
+            self.replay
+                .sample_prioritized(b, beta, &mut self.rng_sample, &mut self.batch);
+        } else {
+            self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
+        }
         let gamma = self.cfg.gamma as f32;
         let dev = &self.device;
         let net = QNet::from_mlp(&self.online, dev);
@@ -584,26 +590,35 @@ impl Learner {
         // through the network as the gradient of sum(Q * C), with C that gradient as a constant.
         // The same gradients as writing the loss in tensor operations, in 2 operations instead
         // of 9 plus a gather.
+        // Prioritized replay weights each sample's loss by its importance-sampling weight `w`
+        // (1 for uniform sampling, which leaves the loss and the gradients bit for bit).
         let delta = self.cfg.huber_delta;
         let mut loss = 0.0f64;
         let mut c = vec![0.0f32; b * N_ACTIONS];
+        let mut td = Vec::with_capacity(b);
         for i in 0..b {
             let a = self.batch.action[i] as usize;
+            let w = self.batch.weight[i];
             let d = qv[i * N_ACTIONS + a] - y[i];
+            td.push(d);
             let ad = d.abs() as f64;
-            loss += if ad <= delta {
-                0.5 * ad * ad
-            } else {
-                delta * (ad - 0.5 * delta)
-            };
+            loss += w as f64
+                * if ad <= delta {
+                    0.5 * ad * ad
+                } else {
+                    delta * (ad - 0.5 * delta)
+                };
             let bound = delta as f32;
-            c[i * N_ACTIONS + a] = d.clamp(-bound, bound) / b as f32;
+            c[i * N_ACTIONS + a] = w * d.clamp(-bound, bound) / b as f32;
         }
         let loss = loss / b as f64;
         if !loss.is_finite() {
             self.non_finite("loss");
             return None;
         }
+        let alpha = self.cfg.priority_alpha;
+        self.replay
+            .update_priorities(&self.batch.slots, &td, alpha);
         let c = Tensor::<2>::from_data(TensorData::new(c, [b, N_ACTIONS]), dev);
         let gp = GradientsParams::from_grads((q * c).sum().backward(), &net);
         Some((loss, net, gp))
@@ -713,7 +728,11 @@ fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
         target: online.clone(),
         optimizer: AdamState::new(&online),
         online,
-        replay: ReplayBuffer::new(cfg.replay_capacity, N_FEATURES),
+        replay: if cfg.prioritized_replay {
+            ReplayBuffer::new(cfg.replay_capacity, N_FEATURES).with_priorities()
+        } else {
+            ReplayBuffer::new(cfg.replay_capacity, N_FEATURES)
+        },
         rng_explore: stream(cfg.seed, 1),
         rng_sample: stream(cfg.seed, 2),
         episodes_done: 0,

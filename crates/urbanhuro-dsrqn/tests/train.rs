@@ -225,6 +225,36 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
 /// through the loader; training then stops at once with the source named (the online network's
 /// output when acting; the loss when only the target network is poisoned), and neither
 /// checkpoint file is overwritten.
+/// Prioritized replay: the priorities travel in the checkpoint, so an interrupted run resumes
+/// to the uninterrupted one's weights and file byte for byte, and the sampling trains other
+/// weights than the uniform one.
+#[test]
+fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
+    let sc = scenario();
+    let per = |episodes| DsrqnConfig {
+        prioritized_replay: true,
+        ..tiny_cfg(episodes)
+    };
+    let (a, b, u) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    let full = run(&per(2), &sc, a.path(), false);
+    run(&per(1), &sc, b.path(), false);
+    let resumed = run(&per(2), &sc, b.path(), true);
+    assert_eq!(resumed.resumed_from, 1);
+    assert_eq!(resumed.online, full.online, "weights differ after resume");
+    let fa = std::fs::read(a.path().join("train.ckpt")).unwrap();
+    let fb = std::fs::read(b.path().join("train.ckpt")).unwrap();
+    assert!(fa == fb, "checkpoint files differ after resume");
+    let h = config_hash(&per(2), &sc, &SimConfig::default(), &RewardConfig::default());
+    let state = TrainState::load(&a.path().join("train.ckpt"), h).unwrap();
+    assert!(state.replay.is_prioritized());
+    let uniform = run(&tiny_cfg(2), &sc, u.path(), false);
+    assert_ne!(uniform.online, full.online);
+}
+
 #[test]
 fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
     let sc = scenario();
