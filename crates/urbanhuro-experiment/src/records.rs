@@ -32,7 +32,6 @@
 
 use crate::config::ExperimentConfig;
 use crate::runner::RunRecord;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use urbanhuro_sim::CourierPay;
 
@@ -423,7 +422,7 @@ pub struct ReportError {
 }
 
 /// One row of `summary.csv` (the columns the report uses).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 pub struct SummaryRow {
     /// Model name.
     pub model: String,
@@ -448,7 +447,7 @@ pub struct SummaryRow {
 }
 
 /// One row of `hourly.csv`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 pub struct HourlyRow {
     /// Model name.
     pub model: String,
@@ -467,7 +466,7 @@ pub struct HourlyRow {
 }
 
 /// One row of `heatmap.csv`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 pub struct HeatRow {
     /// Model name.
     pub model: String,
@@ -476,8 +475,10 @@ pub struct HeatRow {
     /// Seed.
     pub seed: u64,
     /// Block column.
+    #[serde(rename = "block_x")]
     pub x: u32,
     /// Block row.
+    #[serde(rename = "block_y")]
     pub y: u32,
     /// Cell-hours sensed in the block.
     pub cell_hours: f64,
@@ -494,107 +495,43 @@ pub struct Records {
     pub heat: Vec<HeatRow>,
 }
 
-/// Reads a CSV file into rows of named string fields.
-fn read_rows(path: &Path) -> Result<Vec<BTreeMap<String, String>>, ReportError> {
-    let err = |m: String| ReportError {
+/// Reads the rows of a CSV file with a header (serde through the `csv` crate; columns the row
+/// type does not name are ignored). Errors name the file, the line and the column.
+fn read_csv<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, ReportError> {
+    let err = |message: String| ReportError {
         file: path.to_path_buf(),
-        message: m,
+        message,
     };
     let mut r = csv::Reader::from_path(path).map_err(|e| err(e.to_string()))?;
-    let header: Vec<String> = r
-        .headers()
-        .map_err(|e| err(e.to_string()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    let mut out = Vec::new();
-    for rec in r.records() {
-        let rec = rec.map_err(|e| err(e.to_string()))?;
-        out.push(
-            header
-                .iter()
-                .cloned()
-                .zip(rec.iter().map(String::from))
-                .collect(),
-        );
-    }
-    Ok(out)
-}
-
-fn field<T: std::str::FromStr>(
-    path: &Path,
-    line: usize,
-    row: &BTreeMap<String, String>,
-    name: &str,
-) -> Result<T, ReportError> {
-    let v = row.get(name).ok_or_else(|| ReportError {
-        file: path.to_path_buf(),
-        message: format!("missing column `{name}`"),
-    })?;
-    v.parse().map_err(|_| ReportError {
-        file: path.to_path_buf(),
-        message: format!("line {line}: column `{name}`: cannot parse `{v}`"),
-    })
+    let header = r.headers().map_err(|e| err(e.to_string()))?.clone();
+    r.deserialize()
+        .map(|row| {
+            row.map_err(|e| match e.kind() {
+                csv::ErrorKind::Deserialize { pos, err: de } => {
+                    let line = pos.as_ref().map_or(0, |p| p.line());
+                    match de.field().and_then(|i| header.get(i as usize)) {
+                        Some(name) => err(format!("line {line}: column `{name}`: {}", de.kind())),
+                        None => err(format!("line {line}: {}", de.kind())),
+                    }
+                }
+                _ => err(e.to_string()),
+            })
+        })
+        .collect()
 }
 
 impl Records {
     /// Reads the records of a run directory.
     pub fn read(dir: &Path) -> Result<Records, ReportError> {
-        let p = dir.join(SUMMARY_CSV);
-        let mut summary = Vec::new();
-        for (i, row) in read_rows(&p)?.iter().enumerate() {
-            let line = i + 2;
-            let cn: String = field(&p, line, row, "coverage_normalized")?;
-            summary.push(SummaryRow {
-                model: field(&p, line, row, "model")?,
-                rvs: field(&p, line, row, "rvs")?,
-                seed: field(&p, line, row, "seed")?,
-                overdue: field(&p, line, row, "overdue")?,
-                coverage_cells: field(&p, line, row, "coverage_cells")?,
-                coverage_normalized: if cn.is_empty() {
-                    None
-                } else {
-                    Some(field(&p, line, row, "coverage_normalized")?)
-                },
-                courier_income_per_hour: field(&p, line, row, "courier_income_per_hour")?,
-                overdue_per_hour: field(&p, line, row, "overdue_per_hour")?,
-                courier_revenue_per_hour: field(&p, line, row, "courier_revenue_per_hour")?,
-                coverage_ceiling_share: field(&p, line, row, "coverage_ceiling_share")?,
-            });
-        }
-        let p = dir.join(HOURLY_CSV);
-        let mut hourly = Vec::new();
-        for (i, row) in read_rows(&p)?.iter().enumerate() {
-            let line = i + 2;
-            hourly.push(HourlyRow {
-                model: field(&p, line, row, "model")?,
-                rvs: field(&p, line, row, "rvs")?,
-                seed: field(&p, line, row, "seed")?,
-                hour: field(&p, line, row, "hour")?,
-                overdue: field(&p, line, row, "overdue")?,
-                coverage_cells: field(&p, line, row, "coverage_cells")?,
-                courier_income_per_hour: field(&p, line, row, "courier_income_per_hour")?,
-            });
-        }
-        let p = dir.join(HEATMAP_CSV);
-        let mut heat = Vec::new();
-        if p.is_file() {
-            for (i, row) in read_rows(&p)?.iter().enumerate() {
-                let line = i + 2;
-                heat.push(HeatRow {
-                    model: field(&p, line, row, "model")?,
-                    rvs: field(&p, line, row, "rvs")?,
-                    seed: field(&p, line, row, "seed")?,
-                    x: field(&p, line, row, "block_x")?,
-                    y: field(&p, line, row, "block_y")?,
-                    cell_hours: field(&p, line, row, "cell_hours")?,
-                });
-            }
-        }
+        let heat = dir.join(HEATMAP_CSV);
         Ok(Records {
-            summary,
-            hourly,
-            heat,
+            summary: read_csv(&dir.join(SUMMARY_CSV))?,
+            hourly: read_csv(&dir.join(HOURLY_CSV))?,
+            heat: if heat.is_file() {
+                read_csv(&heat)?
+            } else {
+                Vec::new()
+            },
         })
     }
 
