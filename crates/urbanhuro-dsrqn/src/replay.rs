@@ -180,7 +180,8 @@ impl ReplayBuffer {
     pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
         assert!(!self.is_empty(), "sampling an empty replay buffer");
         out.slots.clear();
-        out.slots.extend((0..n).map(|_| rng.random_range(0..self.len)));
+        out.slots
+            .extend((0..n).map(|_| rng.random_range(0..self.len)));
         out.weight.clear();
         out.weight.resize(n, 1.0);
         self.gather(out);
@@ -202,7 +203,10 @@ impl ReplayBuffer {
     pub fn update_priorities(&mut self, slots: &[usize], td: &[f32], alpha: f64) {
         if let Some(t) = &mut self.priorities {
             for (&i, &d) in slots.iter().zip(td) {
-                t.set(i, (d.abs() as f64 + crate::priority::PRIORITY_EPS).powf(alpha));
+                t.set(
+                    i,
+                    (d.abs() as f64 + crate::priority::PRIORITY_EPS).powf(alpha),
+                );
             }
         }
     }

@@ -617,8 +617,7 @@ impl Learner {
             return None;
         }
         let alpha = self.cfg.priority_alpha;
-        self.replay
-            .update_priorities(&self.batch.slots, &td, alpha);
+        self.replay.update_priorities(&self.batch.slots, &td, alpha);
         let c = Tensor::<2>::from_data(TensorData::new(c, [b, N_ACTIONS]), dev);
         let gp = GradientsParams::from_grads((q * c).sum().backward(), &net);
         Some((loss, net, gp))

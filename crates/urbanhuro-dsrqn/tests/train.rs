@@ -248,7 +248,12 @@ fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
     let fa = std::fs::read(a.path().join("train.ckpt")).unwrap();
     let fb = std::fs::read(b.path().join("train.ckpt")).unwrap();
     assert!(fa == fb, "checkpoint files differ after resume");
-    let h = config_hash(&per(2), &sc, &SimConfig::default(), &RewardConfig::default());
+    let h = config_hash(
+        &per(2),
+        &sc,
+        &SimConfig::default(),
+        &RewardConfig::default(),
+    );
     let state = TrainState::load(&a.path().join("train.ckpt"), h).unwrap();
     assert!(state.replay.is_prioritized());
     let uniform = run(&tiny_cfg(2), &sc, u.path(), false);
