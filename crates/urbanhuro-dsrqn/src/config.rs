@@ -99,7 +99,9 @@ pub struct DsrqnConfig {
     /// [`crate::priority`]): transitions are drawn with probability proportional to
     /// `(|TD error| + 0.001)^priority_alpha` and their losses weighted by importance sampling
     /// with exponent `priority_beta`, rising linearly to 1 over `priority_beta_steps` gradient
-    /// steps. Off (uniform sampling, the paper's DQN) by default.
+    /// steps. Off (uniform sampling, the paper's DQN) by default: at 48 episodes, training seeds
+    /// 1-2 covered 1.35 M and 1.31 M robot cell-hours a run on the held-out seeds 101-110 with
+    /// it against 1.42 M and 1.43 M without (2026-12-18, `results/train-v3/README.md`).
     pub prioritized_replay: bool,
     /// Priority exponent `alpha` (0 = uniform; Schaul et al.: 0.6).
     pub priority_alpha: f64,
