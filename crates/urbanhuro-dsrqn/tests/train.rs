@@ -79,6 +79,11 @@ fn tiny_cfg(episodes: u32) -> DsrqnConfig {
     }
 }
 
+/// The configuration hash of `cfg` on `sc` with the default `[sim]` and `[reward]`.
+fn default_hash(cfg: &DsrqnConfig, sc: &Scenario) -> u64 {
+    config_hash(cfg, sc, &SimConfig::default(), &RewardConfig::default())
+}
+
 fn run(
     cfg: &DsrqnConfig,
     sc: &Scenario,
@@ -120,12 +125,7 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert_eq!(resumed.curve, full.curve);
     let fa = std::fs::read(a.path().join("train.ckpt")).unwrap();
     let fb = std::fs::read(b.path().join("train.ckpt")).unwrap();
-    let h = config_hash(
-        &tiny_cfg(3),
-        &sc,
-        &SimConfig::default(),
-        &RewardConfig::default(),
-    );
+    let h = default_hash(&tiny_cfg(3), &sc);
     let sa = TrainState::load(&a.path().join("train.ckpt"), h).unwrap();
     let sb = TrainState::load(&b.path().join("train.ckpt"), h).unwrap();
     assert_eq!(sa.replay, sb.replay);
@@ -248,12 +248,7 @@ fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
     let fa = std::fs::read(a.path().join("train.ckpt")).unwrap();
     let fb = std::fs::read(b.path().join("train.ckpt")).unwrap();
     assert!(fa == fb, "checkpoint files differ after resume");
-    let h = config_hash(
-        &per(2),
-        &sc,
-        &SimConfig::default(),
-        &RewardConfig::default(),
-    );
+    let h = default_hash(&per(2), &sc);
     let state = TrainState::load(&a.path().join("train.ckpt"), h).unwrap();
     assert!(state.replay.is_prioritized());
     let uniform = run(&tiny_cfg(2), &sc, u.path(), false);
@@ -263,12 +258,7 @@ fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
 #[test]
 fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
     let sc = scenario();
-    let h = config_hash(
-        &tiny_cfg(3),
-        &sc,
-        &SimConfig::default(),
-        &RewardConfig::default(),
-    );
+    let h = default_hash(&tiny_cfg(3), &sc);
     let resume = |dir: &Path| {
         train(
             &tiny_cfg(3),
