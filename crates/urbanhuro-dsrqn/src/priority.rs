@@ -22,6 +22,11 @@ use rand_chacha::ChaCha8Rng;
 /// Added to `|delta|` so that no transition's priority is 0 (it would never be drawn again).
 pub const PRIORITY_EPS: f64 = 1e-3;
 
+/// The priority of a transition whose TD error is `td`: `(|td| + PRIORITY_EPS)^alpha`.
+pub fn priority(td: f32, alpha: f64) -> f64 {
+    (td.abs() as f64 + PRIORITY_EPS).powf(alpha)
+}
+
 /// Priorities of a replay buffer's slots in a sum tree.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SumTree {

@@ -198,15 +198,12 @@ impl ReplayBuffer {
         self.gather(out);
     }
 
-    /// Sets the priorities of the transitions in `slots` from their TD errors `td`:
-    /// `(|td| + PRIORITY_EPS)^alpha`. Nothing without priorities.
+    /// Sets the priorities of the transitions in `slots` from their TD errors `td`
+    /// ([`crate::priority::priority`]). Nothing without priorities.
     pub fn update_priorities(&mut self, slots: &[usize], td: &[f32], alpha: f64) {
         if let Some(t) = &mut self.priorities {
             for (&i, &d) in slots.iter().zip(td) {
-                t.set(
-                    i,
-                    (d.abs() as f64 + crate::priority::PRIORITY_EPS).powf(alpha),
-                );
+                t.set(i, crate::priority::priority(d, alpha));
             }
         }
     }

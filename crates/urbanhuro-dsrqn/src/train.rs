@@ -531,13 +531,10 @@ impl Learner {
     /// and its gradients, or `None` after recording a non-finite loss.
     pub(crate) fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
         let b = self.cfg.batch_size;
-        if self.cfg.prioritized_replay {
-            let beta = self.cfg.priority_beta_at(self.train_steps);
-            self.replay
-                .sample_prioritized(b, beta, &mut self.rng_sample, &mut self.batch);
-        } else {
-            self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
-        }
+        // Uniform unless the buffer keeps priorities (`dsrqn.prioritized_replay`).
+        let beta = self.cfg.priority_beta_at(self.train_steps);
+        self.replay
+            .sample_prioritized(b, beta, &mut self.rng_sample, &mut self.batch);
         let gamma = self.cfg.gamma as f32;
         let dev = &self.device;
         let net = QNet::from_mlp(&self.online, dev);
@@ -722,15 +719,16 @@ fn arch_of(cfg: &DsrqnConfig) -> Arch {
 /// on streams 1 and 2, every counter 0.
 fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
     let online = Mlp::init(arch_of(cfg), &mut stream(cfg.seed, 0));
+    let replay = ReplayBuffer::new(cfg.replay_capacity, N_FEATURES);
     TrainState {
         config_hash,
         target: online.clone(),
         optimizer: AdamState::new(&online),
         online,
         replay: if cfg.prioritized_replay {
-            ReplayBuffer::new(cfg.replay_capacity, N_FEATURES).with_priorities()
+            replay.with_priorities()
         } else {
-            ReplayBuffer::new(cfg.replay_capacity, N_FEATURES)
+            replay
         },
         rng_explore: stream(cfg.seed, 1),
         rng_sample: stream(cfg.seed, 2),

@@ -76,7 +76,7 @@ trait Figure {
 }
 
 /// Fills `root` white, draws `fig` on it and presents it.
-fn draw_to<DB: Backend, F: Figure + ?Sized>(root: Area<DB>, fig: &F, path: &Path) -> Drawn {
+fn draw_to<DB: Backend, F: Figure>(root: Area<DB>, fig: &F, path: &Path) -> Drawn {
     root.fill(&WHITE).map_err(err(path))?;
     fig.draw(&root, path)?;
     root.present().map_err(err(path))
@@ -84,7 +84,7 @@ fn draw_to<DB: Backend, F: Figure + ?Sized>(root: Area<DB>, fig: &F, path: &Path
 
 /// Writes `fig` as `stem.svg` and `stem.png` of `size` pixels in `dir`; appends the files
 /// written to `out`.
-fn write_figure<F: Figure + ?Sized>(
+fn write_figure<F: Figure>(
     dir: &Path,
     stem: &str,
     size: (u32, u32),
@@ -188,9 +188,7 @@ impl Figure for Panels<'_> {
             .zip(self.0)
         {
             // Room on the right for the last x label, which a panel beside it would cut.
-            let panel = area.margin(0, 0, 0, 24);
-            panel.fill(&WHITE).map_err(err(path))?;
-            s.draw(&panel, path)?;
+            s.draw(&area.margin(0, 0, 0, 24), path)?;
         }
         Ok(())
     }
