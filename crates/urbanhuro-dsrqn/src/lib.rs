@@ -23,6 +23,7 @@ pub mod adam;
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod curve;
 pub mod features;
 pub mod network;
 pub mod priority;

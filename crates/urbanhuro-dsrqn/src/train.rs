@@ -54,6 +54,8 @@
 use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
+use crate::curve::write_curve;
+pub use crate::curve::CurveRow;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{Batch, ReplayBuffer};
@@ -63,7 +65,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use urbanhuro_sim::{
     check_conservation, AgentIdx, City, Dir, DispatchPolicy, Event, MetricsCollector, Model,
@@ -136,69 +138,6 @@ pub struct Progress {
     pub loss: f64,
     /// Mean reward per closed transition in this episode so far.
     pub reward: f64,
-}
-
-/// One row of the training curve (one episode).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct CurveRow {
-    /// Episode (0-based).
-    pub episode: u32,
-    /// First minute of the episode.
-    pub start_minute: u32,
-    /// Transitions stored so far.
-    pub transitions: u64,
-    /// Gradient steps so far.
-    pub train_steps: u64,
-    /// Epsilon at the end of the episode.
-    pub epsilon: f64,
-    /// Mean Huber loss of the episode's gradient steps.
-    pub mean_loss: f64,
-    /// Mean reward per transition closed in the episode.
-    pub reward_per_transition: f64,
-    /// Cells robots sensed while unsensed, in the episode.
-    pub rv_fresh_cells: u64,
-    /// Orders whose deadline passed undelivered in the episode.
-    pub overdue: u64,
-    /// Orders robots delivered in the episode.
-    pub rv_delivered: u64,
-}
-
-const CURVE_HEADER: &str = "episode,start_minute,transitions,train_steps,epsilon,mean_loss,reward_per_transition,rv_fresh_cells,overdue,rv_delivered";
-
-impl CurveRow {
-    fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{}",
-            self.episode,
-            self.start_minute,
-            self.transitions,
-            self.train_steps,
-            self.epsilon,
-            self.mean_loss,
-            self.reward_per_transition,
-            self.rv_fresh_cells,
-            self.overdue,
-            self.rv_delivered
-        )
-    }
-    fn parse(line: &str) -> Option<CurveRow> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 10 {
-            return None;
-        }
-        Some(CurveRow {
-            episode: f[0].parse().ok()?,
-            start_minute: f[1].parse().ok()?,
-            transitions: f[2].parse().ok()?,
-            train_steps: f[3].parse().ok()?,
-            epsilon: f[4].parse().ok()?,
-            mean_loss: f[5].parse().ok()?,
-            reward_per_transition: f[6].parse().ok()?,
-            rv_fresh_cells: f[7].parse().ok()?,
-            overdue: f[8].parse().ok()?,
-            rv_delivered: f[9].parse().ok()?,
-        })
-    }
 }
 
 /// Progress callbacks; every method has a no-op default.
@@ -888,17 +827,6 @@ pub fn train(
         resume_note,
         stale_temps_removed,
     })
-}
-
-fn write_curve(dir: &Path, curve: &[CurveRow]) -> Result<(), TrainError> {
-    let mut text = String::from(CURVE_HEADER);
-    text.push('\n');
-    for r in curve {
-        text.push_str(&r.csv());
-        text.push('\n');
-    }
-    crate::checkpoint::write_atomic(&dir.join("curve.csv"), text.as_bytes())?;
-    Ok(())
 }
 
 #[cfg(test)]
