@@ -118,32 +118,18 @@ use urbanhuro_sim::{CourierSpec, Environment, Grid, OrderSpec, Scenario};
 
 /// The rule names of this loader (the part after `rejected.`, `repaired.` or `note.`).
 pub mod rules {
-    /// A coordinate is NaN or infinite.
-    pub const NAN_COORDINATE: &str = "nan_coordinate";
-    /// A latitude or longitude is outside its range.
-    pub const INVALID_DEGREES: &str = "invalid_degrees";
+    pub use crate::report::rules::{
+        DUPLICATE_ID, INVALID_DEGREES, NAN_COORDINATE, OUT_OF_BOX, PICKUP_EQUALS_DROPOFF,
+        READY_BEFORE_CREATION, SHIFT_ENDS_BEFORE_START, TIME_OUT_OF_RANGE, UNSORTED_TIMES,
+    };
     /// The fee is NaN or infinite.
     pub const NAN_FEE: &str = "nan_fee";
     /// The fee is negative.
     pub const NEGATIVE_FEE: &str = "negative_fee";
     /// `promised_min` is NaN or infinite.
     pub const NAN_PROMISED: &str = "nan_promised";
-    /// A time is negative or does not fit in `u32` minutes.
-    pub const TIME_OUT_OF_RANGE: &str = "time_out_of_range";
     /// Deadline before creation.
     pub const DEADLINE_BEFORE_CREATION: &str = "deadline_before_creation";
-    /// Courier shift ends before it starts.
-    pub const SHIFT_ENDS_BEFORE_START: &str = "shift_ends_before_start";
-    /// A point is outside the box.
-    pub const OUT_OF_BOX: &str = "out_of_box";
-    /// The id was already taken.
-    pub const DUPLICATE_ID: &str = "duplicate_id";
-    /// Ready time before creation (repaired to creation).
-    pub const READY_BEFORE_CREATION: &str = "ready_before_creation";
-    /// Row out of `(created, id)` order (repaired by sorting).
-    pub const UNSORTED_TIMES: &str = "unsorted_times";
-    /// Pickup and drop-off in the same cell (note).
-    pub const PICKUP_EQUALS_DROPOFF: &str = "pickup_equals_dropoff";
 }
 
 /// Options of [`load_orders_csv`].

@@ -63,32 +63,25 @@ use urbanhuro_sim::{Grid, OrderSpec};
 
 /// Rule names of this loader.
 pub mod rules {
+    pub use crate::report::rules::{
+        INVALID_DEGREES, OUT_OF_BOX, PICKUP_EQUALS_DROPOFF, TIME_OUT_OF_RANGE, UNSORTED_TIMES,
+    };
     /// A number is NaN or infinite.
     pub const NAN_VALUE: &str = "nan_value";
-    /// Degrees out of range.
-    pub const INVALID_DEGREES: &str = "invalid_degrees";
-    /// Negative integer minute.
-    pub const TIME_OUT_OF_RANGE: &str = "time_out_of_range";
     /// Exact copy of an earlier row.
     pub const DUPLICATE_ROW: &str = "duplicate_row";
     /// A coordinate clamped to a box edge.
     pub const CLAMPED_COORDINATE: &str = "clamped_coordinate";
     /// A point far from the city or a trip far too long.
     pub const FAR_OUTLIER: &str = "far_outlier";
-    /// Outside an explicit box.
-    pub const OUT_OF_BOX: &str = "out_of_box";
     /// Fee repaired to the median.
     pub const FEE_OUTLIER: &str = "fee_outlier";
     /// Promised time under the minimum.
     pub const PROMISED_TOO_SHORT: &str = "promised_too_short";
     /// Promised time over the maximum.
     pub const PROMISED_TOO_LONG: &str = "promised_too_long";
-    /// Rows out of time order.
-    pub const UNSORTED_TIMES: &str = "unsorted_times";
     /// `hour` column disagrees with `create`.
     pub const HOUR_MISMATCH: &str = "hour_mismatch";
-    /// Pickup and drop-off in one cell.
-    pub const PICKUP_EQUALS_DROPOFF: &str = "pickup_equals_dropoff";
 }
 
 /// Options of [`load_eleme`].

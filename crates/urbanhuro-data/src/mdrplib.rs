@@ -80,26 +80,14 @@ use urbanhuro_sim::{CourierSpec, MdrpOrder, MdrpPoint, MdrpRules, OrderSpec};
 
 /// Rule names of this loader.
 pub mod rules {
-    /// Non-finite coordinate.
-    pub const NAN_COORDINATE: &str = "nan_coordinate";
-    /// Time negative, NaN or too large.
-    pub const TIME_OUT_OF_RANGE: &str = "time_out_of_range";
-    /// Shift ends before it starts.
-    pub const SHIFT_ENDS_BEFORE_START: &str = "shift_ends_before_start";
-    /// Name already taken.
-    pub const DUPLICATE_ID: &str = "duplicate_id";
+    pub use crate::report::rules::{
+        DUPLICATE_ID, NAN_COORDINATE, OUT_OF_BOX, PICKUP_EQUALS_DROPOFF, READY_BEFORE_CREATION,
+        SHIFT_ENDS_BEFORE_START, TIME_OUT_OF_RANGE, UNSORTED_TIMES,
+    };
     /// Order of an unknown restaurant.
     pub const UNKNOWN_RESTAURANT: &str = "unknown_restaurant";
-    /// Outside the explicit box.
-    pub const OUT_OF_BOX: &str = "out_of_box";
     /// Non-integer time floored.
     pub const FRACTIONAL_TIME: &str = "fractional_time";
-    /// Ready before placement.
-    pub const READY_BEFORE_CREATION: &str = "ready_before_creation";
-    /// Rows out of time order.
-    pub const UNSORTED_TIMES: &str = "unsorted_times";
-    /// Restaurant and drop-off in one cell.
-    pub const PICKUP_EQUALS_DROPOFF: &str = "pickup_equals_dropoff";
 }
 
 /// How order fees are set.

@@ -21,6 +21,30 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// The rule names that several loaders share, one name for one rule wherever it applies: the
+/// part after `rejected.`, `repaired.` or `note.`. Each loader's own `rules` module re-exports
+/// those it uses beside its own.
+pub mod rules {
+    /// A coordinate is NaN or infinite.
+    pub const NAN_COORDINATE: &str = "nan_coordinate";
+    /// A latitude or longitude is outside its range.
+    pub const INVALID_DEGREES: &str = "invalid_degrees";
+    /// A time is negative, not finite, or does not fit in `u32` minutes.
+    pub const TIME_OUT_OF_RANGE: &str = "time_out_of_range";
+    /// A point is outside the scenario's explicit box.
+    pub const OUT_OF_BOX: &str = "out_of_box";
+    /// An id (or name) already taken by an earlier row.
+    pub const DUPLICATE_ID: &str = "duplicate_id";
+    /// Ready time before creation (repaired to creation).
+    pub const READY_BEFORE_CREATION: &str = "ready_before_creation";
+    /// Rows out of time order (repaired by sorting).
+    pub const UNSORTED_TIMES: &str = "unsorted_times";
+    /// Pickup and drop-off in the same cell (note).
+    pub const PICKUP_EQUALS_DROPOFF: &str = "pickup_equals_dropoff";
+    /// A courier shift ends before it starts.
+    pub const SHIFT_ENDS_BEFORE_START: &str = "shift_ends_before_start";
+}
+
 /// How a rule touched a row; the prefix of the rule's key in [`LoadReport::rules`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum RuleKind {

@@ -124,8 +124,7 @@ pub const MIN_MAXSPEED_KMH: f64 = 1.0;
 
 /// Rule names of this loader.
 pub mod rules {
-    /// A way id already read.
-    pub const DUPLICATE_ID: &str = "duplicate_id";
+    pub use crate::report::rules::DUPLICATE_ID;
     /// Not a road.
     pub const NOT_A_ROAD: &str = "not_a_road";
     /// No segment between nodes present.
