@@ -1,7 +1,8 @@
-//! Crash safety of `urbanhuro train` (issue 9): SIGKILL at random points, then `--resume`, ends
-//! bit-identical to an uninterrupted run; a kill during the checkpoint write (a stale temporary
-//! file), a truncated or flipped newest checkpoint, or one from another configuration fall back to
-//! the previous good checkpoint with a warning and still end bit-identical.
+//! Crash safety of `urbanhuro train` (RELIABILITY.md, "Crash-safe training"): SIGKILL at random
+//! points, then `--resume`, ends bit-identical to an uninterrupted run; a kill during the
+//! checkpoint write (a stale temporary file), a truncated or flipped newest checkpoint, or one from
+//! another configuration fall back to the previous good checkpoint with a warning and still end
+//! bit-identical.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

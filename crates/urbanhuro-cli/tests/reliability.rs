@@ -1,7 +1,7 @@
-//! Determinism promises of issue 9, checked on the binary in separate processes: the golden
-//! run reproduces its stored summary (every metric and event-log hash) with 1, 2 and 4 threads
-//! and 20 times in a row under a competing CPU load; two training processes with one seed write
-//! identical weights.
+//! The determinism promises of RELIABILITY.md, checked on the binary in separate processes: the
+//! golden run reproduces its stored summary (every metric and event-log hash) with 1, 2 and 4
+//! threads and 20 times in a row under a competing CPU load; two training processes with one seed
+//! write identical weights.
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Prints how long the loaders take on the real files of `../shared/data` (issue 7: every MDRPLIB
+//! Prints how long the loaders take on the real files of `../shared/data` (the target: every MDRPLIB
 //! instance and the OSM extract in under one second each). Run from the workspace root:
 //! `cargo run --release -p urbanhuro-data --example load_timing [DATA_DIR]`.
 

@@ -1,6 +1,6 @@
-//! Hostile inputs for every loader of this crate (issue 9): proptest byte fuzzing (arbitrary
-//! bytes and mutated valid files: byte flips, truncation, duplicated, deleted and swapped lines,
-//! inserted garbage) and one table of edge cases per loader.
+//! Hostile inputs for every loader of this crate (RELIABILITY.md, "Hostile inputs"): proptest byte
+//! fuzzing (arbitrary bytes and mutated valid files: byte flips, truncation, duplicated, deleted
+//! and swapped lines, inserted garbage) and one table of edge cases per loader.
 //!
 //! Properties checked on every fuzzed input:
 //! * no panic;

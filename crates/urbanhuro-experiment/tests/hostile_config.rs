@@ -1,6 +1,7 @@
-//! Hostile experiment files and `--set` overrides (issue 9): proptest fuzzing of the TOML parser
-//! and the typed configuration (arbitrary bytes, mutated valid files, random overrides), and
-//! tables of unknown keys and impossible values, each failing with a message that names the key.
+//! Hostile experiment files and `--set` overrides (RELIABILITY.md, "Hostile inputs"): proptest
+//! fuzzing of the TOML parser and the typed configuration (arbitrary bytes, mutated valid files,
+//! random overrides), and tables of unknown keys and impossible values, each failing with a message
+//! that names the key.
 //!
 //! Run: `cargo test --release -p urbanhuro-experiment --test hostile_config`.
 
