@@ -1,7 +1,6 @@
-//! The training curve (`curve.csv`): one row per episode of DSRQN training (paper Sec. III-B.3;
-//! the Q-learning behind Eqs. 8-10), written by [`crate::train`] and drawn by the experiment crate's
-//! `training_curve`. The rows are also kept in the checkpoint, so a resumed run continues the
-//! same curve.
+//! The training curve (`curve.csv`): one row per episode of DSRQN training (paper Sec. III-B.3),
+//! written by [`crate::train`] and drawn by the experiment crate's `training_curve`. The rows are
+//! also kept in the checkpoint, so a resumed run continues the same curve.
 //!
 //! The CSV is formatted by hand (Rust's `Display` for every field) rather than through the csv
 //! crate: the crate writes floats in another notation, and this keeps earlier curves' bytes.

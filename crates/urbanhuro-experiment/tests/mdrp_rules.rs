@@ -2,8 +2,8 @@
 //! existed: the six models on `0o100t100s1p100` with 50 robots give the event-log hashes that
 //! commit d729146 (the last without MDRP rules) gave, except UrbanHuRo's, whose model changed by
 //! design since (DSRQN state layout 2, the net sensing value, the 64-wide double-DQN
-//! checkpoint of 48 training episodes, 2026-12-18): its hash is the one this build gives, so that any later change of
-//! the grid path still shows. Skips without `../shared/data` outside CI.
+//! checkpoint of 48 training episodes, 2026-12-18): its hash is the one this build gives, so that
+//! any later change of the grid path still shows. Skips without `../shared/data` outside CI.
 
 use std::path::Path;
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
