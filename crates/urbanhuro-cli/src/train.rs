@@ -66,11 +66,47 @@ pub fn run(cfg: &ExperimentConfig, out: Option<PathBuf>, resume: bool) -> Result
     train_into(cfg, &out, resume, true).map(|_| ())
 }
 
+/// The scenarios of the training episodes: the configured one, or with
+/// `[dsrqn] train_street_spacings_m` one synthetic city per street spacing (the rest of
+/// `[scenario]` as configured).
+fn training_scenarios(cfg: &ExperimentConfig) -> Result<Vec<urbanhuro_sim::Scenario>> {
+    let d = &cfg.policy.dsrqn;
+    let build = |c: &ExperimentConfig| -> Result<urbanhuro_sim::Scenario> {
+        Ok(urbanhuro_experiment::runner::build_scenario(
+            c,
+            d.seed,
+            d.max_fleet(),
+        )?)
+    };
+    if d.train_street_spacings_m.is_empty() {
+        return Ok(vec![build(cfg)?]);
+    }
+    if !matches!(
+        cfg.scenario.kind,
+        urbanhuro_experiment::ScenarioKind::Synthetic
+    ) {
+        bail!(
+            "invalid value for `dsrqn.train_street_spacings_m`: training across street spacings \
+             needs `scenario.kind = \"synthetic\"`"
+        );
+    }
+    d.train_street_spacings_m
+        .iter()
+        .map(|&spacing| {
+            let mut c = cfg.clone();
+            c.scenario.synthetic.street_spacing_m = spacing;
+            build(&c).with_context(|| {
+                format!("building the training layout with street spacing {spacing} m")
+            })
+        })
+        .collect()
+}
+
 /// Trains `cfg`'s DSRQN into `out`; returns the weights-only checkpoint's path.
 fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) -> Result<PathBuf> {
     let d = &cfg.policy.dsrqn;
     let out = out.to_path_buf();
-    let scenario = urbanhuro_experiment::runner::build_scenario(cfg, d.seed, d.max_fleet())?;
+    let scenarios = training_scenarios(cfg)?;
     let target = if bar_on && std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()
     } else {
@@ -95,7 +131,7 @@ fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) ->
     let t0 = std::time::Instant::now();
     let outcome = urbanhuro_dsrqn::train(
         d,
-        &scenario,
+        &scenarios,
         &cfg.sim,
         &cfg.reward,
         &|_| Box::new(Ksubmr::new(ksubmr.clone())),
@@ -140,6 +176,17 @@ struct Trained {
     weights: Vec<u8>,
     curve_csv: Vec<u8>,
     wall_s: f64,
+}
+
+/// One training seed's evaluation on one layout (`None`: the configured city), means per run.
+struct SeedRow {
+    seed: u64,
+    layout: Option<f64>,
+    rv: f64,
+    cov: f64,
+    rv_share: f64,
+    od: f64,
+    wall: f64,
 }
 
 /// One seed of `--seeds` as a farm task: the configuration, the seed, its directory, resume.
@@ -217,56 +264,116 @@ pub fn run_seeds(
         );
         Ok(())
     })?;
-    // Each checkpoint's robots on the held-out seeds, with the file's dispatch and fleet sizes.
+    // Each checkpoint's robots on the held-out seeds, with the file's dispatch and fleet sizes,
+    // on every training layout (the configured city when there is one).
+    let spacings = &cfg.policy.dsrqn.train_street_spacings_m;
+    let layouts: Vec<Option<f64>> = if spacings.is_empty() {
+        vec![None]
+    } else {
+        spacings.iter().copied().map(Some).collect()
+    };
     let mut rows = Vec::new();
     for (&seed, wall) in seeds.iter().zip(&walls) {
-        let mut e = cfg.clone();
-        e.sweep.models = vec!["urbanhuro".into()];
-        e.sweep.seeds = eval_seeds.to_vec();
-        e.policy.dsrqn.checkpoint = Some(std::path::absolute(dir_of(seed).join("dsrqn.ckpt"))?);
-        let records = urbanhuro_experiment::runner::run_sweep(
-            &e,
-            jobs,
-            &urbanhuro_experiment::runner::Quiet,
-        )?;
-        let mean = |f: &dyn Fn(&urbanhuro_experiment::runner::RunRecord) -> f64| {
-            records.iter().map(f).sum::<f64>() / records.len() as f64
-        };
-        rows.push((
-            seed,
-            mean(&|r| r.outcome.metrics.rv_coverage_cells as f64),
-            mean(&|r| r.outcome.metrics.coverage_cells as f64),
-            mean(&|r| r.outcome.metrics.overdue_per_hour()),
-            *wall,
-        ));
+        for &layout in &layouts {
+            let mut e = cfg.clone();
+            e.sweep.models = vec!["urbanhuro".into()];
+            e.sweep.seeds = eval_seeds.to_vec();
+            e.policy.dsrqn.checkpoint = Some(std::path::absolute(dir_of(seed).join("dsrqn.ckpt"))?);
+            if let Some(spacing) = layout {
+                e.scenario.synthetic.street_spacing_m = spacing;
+            }
+            let records = urbanhuro_experiment::runner::run_sweep(
+                &e,
+                jobs,
+                &urbanhuro_experiment::runner::Quiet,
+            )?;
+            let mean = |f: &dyn Fn(&urbanhuro_sim::RunMetrics) -> f64| {
+                records.iter().map(|r| f(&r.outcome.metrics)).sum::<f64>() / records.len() as f64
+            };
+            rows.push(SeedRow {
+                seed,
+                layout,
+                rv: mean(&|m| m.rv_coverage_cells as f64),
+                cov: mean(&|m| m.coverage_cells as f64),
+                rv_share: mean(&|m| {
+                    m.rv_coverage_cells as f64 / (m.open_cells as f64 * m.window_hours()).max(1.0)
+                }),
+                od: mean(&|m| m.overdue_per_hour()),
+                wall: *wall,
+            });
+        }
     }
-    let best = rows
+    // The score of a seed: over the layouts, the mean of its robot coverage over the best
+    // seed's on that layout (so a larger layout does not outweigh a smaller one).
+    let score = |seed: u64| {
+        layouts
+            .iter()
+            .map(|&l| {
+                let of = |r: &&SeedRow| r.layout == l;
+                let top = rows.iter().filter(of).map(|r| r.rv).fold(0.0, f64::max);
+                let mine = rows
+                    .iter()
+                    .filter(of)
+                    .find(|r| r.seed == seed)
+                    .map_or(0.0, |r| r.rv);
+                if top > 0.0 {
+                    mine / top
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f64>()
+            / layouts.len() as f64
+    };
+    let best = seeds
         .iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
-        .map(|r| r.0)
+        .copied()
+        .max_by(|&a, &b| score(a).total_cmp(&score(b)).then(b.cmp(&a)))
         .expect("one seed at least");
-    let mut csv =
-        String::from("seed,rv_coverage_cells,coverage_cells,overdue_per_hour,train_wall_s,best\n");
+    let mut csv = String::from(
+        "seed,rv_coverage_cells,coverage_cells,overdue_per_hour,train_wall_s,best,\
+         street_spacing_m,rv_ceiling_share,score\n",
+    );
     let eval_list = eval_seeds
         .iter()
         .map(u64::to_string)
         .collect::<Vec<_>>()
         .join(", ");
+    let layout_text = if spacings.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " on each training layout (street spacings {spacings:?} m); a seed's score is the \
+             mean over the layouts of its robot coverage over the best seed's there"
+        )
+    };
     let mut md = format!(
         "# DSRQN training seeds of `{}`\n\nEach checkpoint's `urbanhuro` model on the held-out \
-         evaluation seeds {eval_list} (fleet sizes {:?}); means per run. Best: seed {best} \
-         (most robot-sensed cell-hours), `seed-{best}/dsrqn.ckpt`.\n\n| seed | robot coverage \
-         (cell-hours) | coverage (cell-hours) | overdue per hour | training wall s |\n|---|---|---|---|---|\n",
+         evaluation seeds {eval_list} (fleet sizes {:?}){layout_text}; means per run. Best: seed \
+         {best} (the highest score: robot-sensed cell-hours over the best seed's), \
+         `seed-{best}/dsrqn.ckpt`.\n\n| seed | street \
+         spacing m | robot coverage (cell-hours) | robot share of the ceiling | coverage \
+         (cell-hours) | overdue per hour | training wall s |\n|---|---|---|---|---|---|---|\n",
         cfg.name, cfg.sweep.rvs
     );
-    for (seed, rv, cov, od, wall) in &rows {
-        let mark = if *seed == best { "yes" } else { "no" };
+    for r in &rows {
+        let mark = if r.seed == best { "yes" } else { "no" };
+        let spacing = match (r.layout, &cfg.scenario.kind) {
+            (Some(s), _) => s.to_string(),
+            (None, urbanhuro_experiment::ScenarioKind::Synthetic) => {
+                cfg.scenario.synthetic.street_spacing_m.to_string()
+            }
+            (None, _) => "-".to_string(),
+        };
+        let (seed, rv, cov, od, wall, share) = (r.seed, r.rv, r.cov, r.od, r.wall, r.rv_share);
         csv.push_str(&format!(
-            "{seed},{rv:.1},{cov:.1},{od:.4},{wall:.1},{mark}\n"
+            "{seed},{rv:.1},{cov:.1},{od:.4},{wall:.1},{mark},{spacing},{share:.4},{:.4}\n",
+            score(seed)
         ));
-        let star = if *seed == best { " (best)" } else { "" };
+        let star = if seed == best { " (best)" } else { "" };
         md.push_str(&format!(
-            "| {seed}{star} | {rv:.0} | {cov:.0} | {od:.2} | {wall:.1} |\n"
+            "| {seed}{star} | {spacing} | {rv:.0} | {:.1} % | {cov:.0} | {od:.2} | {wall:.1} |\n",
+            share * 100.0
         ));
     }
     std::fs::write(out.join("seeds.csv"), csv)?;

@@ -417,3 +417,70 @@ fn training_seeds_over_two_processes_match_one_process() {
     assert_eq!(t, table("two"));
     assert_eq!(t.iter().filter(|l| l.ends_with(",yes")).count(), 1);
 }
+
+/// `train --seeds` across street layouts: every checkpoint is evaluated on every training
+/// layout (one row per seed and street spacing, with the layout's own ceiling), and the best
+/// seed, by its coverage over the best seed's averaged over the layouts, is marked on each of
+/// its rows.
+#[test]
+fn training_across_layouts_evaluates_every_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .arg("train")
+        .arg(root().join("experiments/tiny-train.toml"))
+        .args([
+            "--seeds",
+            "1,2",
+            "--eval-seeds",
+            "101",
+            "--set",
+            "dsrqn.episodes=2",
+            "--set",
+            "dsrqn.train_street_spacings_m=[200.0, 0.0]",
+            "--set",
+            "sim.start_minute=600",
+            "--set",
+            "sim.duration_min=30",
+            "-q",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("seeds.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let layout: Vec<(&str, &str)> = rows.iter().map(|r| (r[0], r[6])).collect();
+    assert_eq!(
+        layout,
+        [("1", "200"), ("1", "0"), ("2", "200"), ("2", "0")],
+        "{csv}"
+    );
+    // The open grid has more open cells than the lattice, so another ceiling.
+    let share = |r: &Vec<&str>| r[7].parse::<f64>().unwrap();
+    let cells = |r: &Vec<&str>| r[1].parse::<f64>().unwrap();
+    assert!(cells(&rows[0]) > 0.0 && cells(&rows[1]) > 0.0, "{csv}");
+    assert!(
+        (cells(&rows[0]) / share(&rows[0]) - cells(&rows[1]) / share(&rows[1])).abs() > 1.0,
+        "{csv}"
+    );
+    let best: Vec<&str> = rows
+        .iter()
+        .filter(|r| r[5] == "yes")
+        .map(|r| r[0])
+        .collect();
+    assert!(best == ["1", "1"] || best == ["2", "2"], "{csv}");
+    let score = |i: usize| rows[i][8].parse::<f64>().unwrap();
+    assert_eq!(score(0), score(1));
+    assert_eq!(score(2), score(3));
+    let top = if best[0] == "1" { score(0) } else { score(2) };
+    assert!(top >= score(0).max(score(2)) && top <= 1.0, "{csv}");
+}

@@ -54,6 +54,13 @@ pub struct DsrqnConfig {
     /// every episode has `train_rvs`. The fleet of `n` is the first `n` robots of the scenario,
     /// as in a sweep.
     pub train_fleets: Vec<usize>,
+    /// Street spacings of the synthetic city, in metres, for training across layouts: the
+    /// episodes go through them in blocks of one full turn of `train_fleets` (episode `e` uses
+    /// entry `(e / max(1, len(train_fleets))) mod len`), so that every fleet size is seen on
+    /// every layout. The command line builds one scenario per entry with
+    /// `scenario.synthetic.street_spacing_m` set to it (0: the open grid). Empty (the default):
+    /// every episode runs on the scenario as configured.
+    pub train_street_spacings_m: Vec<f64>,
     /// Only the first `learn_rvs` robots of each episode store transitions (0: all): the others
     /// act with the same policy and exploration, so an episode with 4,000 robots costs the
     /// gradient steps of one with `learn_rvs`.
@@ -133,6 +140,7 @@ impl Default for DsrqnConfig {
             episode_starts: vec![480, 660, 1020, 180, 840, 1200],
             train_rvs: 500,
             train_fleets: Vec::new(),
+            train_street_spacings_m: Vec::new(),
             learn_rvs: 0,
             loose_mask_every: 0,
             loose_mask_margin_min: -10.0,
@@ -199,6 +207,16 @@ impl DsrqnConfig {
         if self.train_fleets.contains(&0) {
             return bad("train_fleets", "every fleet needs at least 1 robot");
         }
+        if self
+            .train_street_spacings_m
+            .iter()
+            .any(|s| !(s.is_finite() && *s >= 0.0))
+        {
+            return bad(
+                "train_street_spacings_m",
+                "every spacing must be a finite number of metres >= 0",
+            );
+        }
         if !self.loose_mask_margin_min.is_finite() {
             return bad(
                 "loose_mask_margin_min",
@@ -229,6 +247,11 @@ impl DsrqnConfig {
         } else {
             self.train_fleets[e as usize % self.train_fleets.len()]
         }
+    }
+
+    /// Which of `layouts` scenarios episode `e` runs on (see `train_street_spacings_m`).
+    pub fn layout_of(&self, e: u32, layouts: usize) -> usize {
+        (e as usize / self.train_fleets.len().max(1)) % layouts.max(1)
     }
 
     /// The most robots of any episode (the scenario must have this many robot starts).

@@ -172,17 +172,20 @@ pub struct TrainOutcome {
 }
 
 /// The configuration hash a checkpoint is bound to: the training part of `[dsrqn]`, `[sim]`,
-/// `[reward]`, the scenario and the feature layout.
+/// `[reward]`, the scenarios (one per layout) and the feature layout.
 pub fn config_hash(
     cfg: &DsrqnConfig,
-    scenario: &Scenario,
+    scenarios: &[Scenario],
     sim: &SimConfig,
     reward: &RewardConfig,
 ) -> u64 {
-    let text = format!(
-        "features v{FEATURES_VERSION}\n{}\n{sim:?}\n{reward:?}\n{scenario:?}",
+    let mut text = format!(
+        "features v{FEATURES_VERSION}\n{}\n{sim:?}\n{reward:?}",
         cfg.training_identity()
     );
+    for scenario in scenarios {
+        text.push_str(&format!("\n{scenario:?}"));
+    }
     xxh3_64(text.as_bytes())
 }
 
@@ -679,11 +682,12 @@ fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
     }
 }
 
-/// Trains DSRQN on `scenario` (which must have at least `cfg.max_fleet()` robot starts) with the
+/// Trains DSRQN on `scenarios` (one per layout, episode `e` on `cfg.layout_of(e, len)`; each
+/// must have at least `cfg.max_fleet()` robot starts and the same number of couriers) with the
 /// dispatch policies `make_dispatch(episode_seed)` builds. See the module docs.
 pub fn train(
     cfg: &DsrqnConfig,
-    scenario: &Scenario,
+    scenarios: &[Scenario],
     sim_cfg: &SimConfig,
     reward_cfg: &RewardConfig,
     make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
@@ -692,7 +696,26 @@ pub fn train(
 ) -> Result<TrainOutcome, TrainError> {
     cfg.validate()
         .map_err(|(key, reason)| TrainError::Config { key, reason })?;
-    let hash = config_hash(cfg, scenario, sim_cfg, reward_cfg);
+    let Some(first) = scenarios.first() else {
+        return Err(TrainError::Config {
+            key: "dsrqn.train_street_spacings_m".into(),
+            reason: "training needs at least one scenario".into(),
+        });
+    };
+    if let Some(other) = scenarios
+        .iter()
+        .find(|s| s.couriers.len() != first.couriers.len())
+    {
+        return Err(TrainError::Config {
+            key: "dsrqn.train_street_spacings_m".into(),
+            reason: format!(
+                "every layout needs the same couriers ({} against {})",
+                first.couriers.len(),
+                other.couriers.len()
+            ),
+        });
+    }
+    let hash = config_hash(cfg, scenarios, sim_cfg, reward_cfg);
     let ckpt = opts.out_dir.join("train.ckpt");
     let stale_temps_removed = remove_stale_temps(&opts.out_dir)?;
     let (resumed, resume_note) = if opts.resume {
@@ -711,7 +734,7 @@ pub fn train(
         .collect();
     let mut l = Learner::resume(cfg.clone(), training_device(), state);
     let ep0 = l.episode;
-    l.n_couriers = scenario.couriers.len();
+    l.n_couriers = first.couriers.len();
     let learners = match cfg.learn_rvs {
         0 => cfg.max_fleet(),
         n => n.min(cfg.max_fleet()),
@@ -720,6 +743,7 @@ pub fn train(
     let learner = Arc::new(Mutex::new(l));
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
+        let scenario = &scenarios[cfg.layout_of(e, scenarios.len())];
         let start = cfg.episode_starts[e as usize % cfg.episode_starts.len()];
         let mut sc = SimConfig {
             start_minute: start,

@@ -81,7 +81,12 @@ fn tiny_cfg(episodes: u32) -> DsrqnConfig {
 
 /// The configuration hash of `cfg` on `sc` with the default `[sim]` and `[reward]`.
 fn default_hash(cfg: &DsrqnConfig, sc: &Scenario) -> u64 {
-    config_hash(cfg, sc, &SimConfig::default(), &RewardConfig::default())
+    config_hash(
+        cfg,
+        std::slice::from_ref(sc),
+        &SimConfig::default(),
+        &RewardConfig::default(),
+    )
 }
 
 fn run(
@@ -92,7 +97,7 @@ fn run(
 ) -> urbanhuro_dsrqn::TrainOutcome {
     train(
         cfg,
-        sc,
+        std::slice::from_ref(sc),
         &SimConfig::default(),
         &RewardConfig::default(),
         &|_| Box::new(Nearest),
@@ -146,7 +151,7 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     };
     let err = train(
         &other,
-        &sc,
+        std::slice::from_ref(&sc),
         &SimConfig::default(),
         &RewardConfig::default(),
         &|_| Box::new(Nearest),
@@ -220,11 +225,6 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert!(out.metrics.rv_moves > 0);
 }
 
-/// NaN watchdog. A checkpoint holding a NaN weight is refused at load (resume falls back to the
-/// previous one and says why). Weights that are finite but overflow f32 in the forward pass get
-/// through the loader; training then stops at once with the source named (the online network's
-/// output when acting; the loss when only the target network is poisoned), and neither
-/// checkpoint file is overwritten.
 /// Prioritized replay: the priorities travel in the checkpoint, so an interrupted run resumes
 /// to the uninterrupted one's weights and file byte for byte, and the sampling trains other
 /// weights than the uniform one.
@@ -255,6 +255,11 @@ fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
     assert_ne!(uniform.online, full.online);
 }
 
+/// NaN watchdog. A checkpoint holding a NaN weight is refused at load (resume falls back to the
+/// previous one and says why). Weights that are finite but overflow f32 in the forward pass get
+/// through the loader; training then stops at once with the source named (the online network's
+/// output when acting; the loss when only the target network is poisoned), and neither
+/// checkpoint file is overwritten.
 #[test]
 fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
     let sc = scenario();
@@ -262,7 +267,7 @@ fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
     let resume = |dir: &Path| {
         train(
             &tiny_cfg(3),
-            &sc,
+            std::slice::from_ref(&sc),
             &SimConfig::default(),
             &RewardConfig::default(),
             &|_| Box::new(Nearest),
@@ -375,7 +380,7 @@ fn loosened_mask_episodes_make_the_penalty_a_real_ablation() {
         let dir = tempfile::tempdir().unwrap();
         train(
             &cfg,
-            &sc,
+            std::slice::from_ref(&sc),
             &SimConfig::default(),
             &RewardConfig {
                 penalty,
@@ -403,5 +408,95 @@ fn loosened_mask_episodes_make_the_penalty_a_real_ablation() {
     assert!(
         with.online != without.online,
         "the penalty never reached the learner"
+    );
+}
+
+/// Training across layouts: episode `e` runs on scenario `layout_of(e, len)`, so two copies of
+/// one scenario train the weights of that scenario alone, a second layout changes the episodes
+/// it is used for (and only those), and a run across layouts resumes bit for bit. Layouts with
+/// different couriers are refused with the key named.
+#[test]
+fn training_across_layouts_uses_each_scenario_in_turn() {
+    let lattice = scenario();
+    let open = {
+        let cfg = SyntheticConfig {
+            width_m: 3_000.0,
+            height_m: 3_000.0,
+            orders_per_day: 2_000,
+            restaurants: 40,
+            hotspots: 4,
+            hotspot_spread_m: 600.0,
+            street_spacing_m: 0.0,
+            ..Default::default()
+        };
+        let supply = urbanhuro_data::supply::CourierSupply {
+            couriers_at_noon: Some(30),
+            ..Default::default()
+        };
+        generate(&cfg, &supply, 50.0, 7, 20).expect("tiny open city")
+    };
+    assert_ne!(format!("{:?}", lattice.grid), format!("{:?}", open.grid));
+    let cfg = tiny_cfg(3);
+    let run_on = |scenarios: &[Scenario], cfg: &DsrqnConfig, dir: &Path, resume: bool| {
+        train(
+            cfg,
+            scenarios,
+            &SimConfig::default(),
+            &RewardConfig::default(),
+            &|_| Box::new(Nearest),
+            &TrainOptions {
+                out_dir: dir.to_path_buf(),
+                resume,
+            },
+            &mut NoObserver,
+        )
+        .expect("training runs")
+    };
+    let dirs: Vec<_> = (0..4).map(|_| tempfile::tempdir().unwrap()).collect();
+    let single = run_on(std::slice::from_ref(&lattice), &cfg, dirs[0].path(), false);
+    let twice = run_on(
+        &[lattice.clone(), lattice.clone()],
+        &cfg,
+        dirs[1].path(),
+        false,
+    );
+    assert_eq!(twice.online, single.online);
+    assert_eq!(twice.curve, single.curve);
+    let both = [lattice.clone(), open.clone()];
+    let mixed = run_on(&both, &cfg, dirs[2].path(), false);
+    // Episodes 0 and 2 on the lattice, episode 1 on the open grid.
+    assert_eq!(mixed.curve[0], single.curve[0]);
+    assert_ne!(mixed.curve[1], single.curve[1]);
+    assert_ne!(mixed.online, single.online);
+    // Interrupted after one episode and resumed: the uninterrupted run's weights and curve.
+    run_on(&both, &tiny_cfg(1), dirs[3].path(), false);
+    let resumed = run_on(&both, &cfg, dirs[3].path(), true);
+    assert_eq!(resumed.resumed_from, 1);
+    assert_eq!(resumed.online, mixed.online);
+    assert_eq!(resumed.curve, mixed.curve);
+    // The single-layout checkpoint belongs to another configuration than the two-layout one.
+    assert_ne!(default_hash(&cfg, &lattice), {
+        config_hash(&cfg, &both, &SimConfig::default(), &RewardConfig::default())
+    });
+
+    let mut fewer = open.clone();
+    fewer.couriers.pop();
+    let err = train(
+        &cfg,
+        &[lattice, fewer],
+        &SimConfig::default(),
+        &RewardConfig::default(),
+        &|_| Box::new(Nearest),
+        &TrainOptions {
+            out_dir: dirs[0].path().to_path_buf(),
+            resume: false,
+        },
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string().contains("dsrqn.train_street_spacings_m")
+            && err.to_string().contains("same couriers"),
+        "{err}"
     );
 }

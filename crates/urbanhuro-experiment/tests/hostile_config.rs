@@ -288,6 +288,14 @@ fn impossible_values_name_the_key() {
             "scenario.road_options.max_snap_m=nan",
             "scenario.road_options.max_snap_m",
         ),
+        (
+            "dsrqn.train_street_spacings_m=[200.0,-1.0]",
+            "dsrqn.train_street_spacings_m",
+        ),
+        (
+            "dsrqn.train_street_spacings_m=[nan]",
+            "dsrqn.train_street_spacings_m",
+        ),
         ("load.couriers_at_noon=[]", "load.couriers_at_noon"),
         ("load.couriers_at_noon=[0]", "load.couriers_at_noon"),
         ("load.couriers_at_noon=[4000000000]", "load.couriers_at_noon"),
