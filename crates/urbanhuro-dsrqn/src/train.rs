@@ -2,7 +2,10 @@
 //!
 //! 1. Episodes are windows of simulated time (`episode_minutes`, starting in turn at
 //!    `episode_starts`), each on a fresh [`Simulator`] of the scenario with the episode's fleet
-//!    (`train_fleets` in turn, else `train_rvs` robots) and a fresh dispatch policy from the
+//!    (`train_fleets` in turn, else `train_rvs` robots; with several scenarios, one per street
+//!    layout, each takes a block of one turn of the fleets, `layout_of`, so that a network
+//!    trained on one layout does not meet another only at inference; a deviation beyond the
+//!    paper, which trains on one city) and a fresh dispatch policy from the
 //!    caller's factory (KSubMR for `urbanhuro train`), so robots learn with deliveries and at
 //!    every fleet size they will be run at. Every `loose_mask_every`-th episode loosens the
 //!    robots' deadline mask (`loose_mask_margin_min`), so robots can be late and `r_pen` is
