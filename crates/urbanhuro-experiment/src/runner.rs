@@ -155,7 +155,8 @@ pub fn run_one_with(
     let t0 = Instant::now();
     let mut sim = Simulator::new(scenario, spec.rvs, cfg.sim.clone(), cfg.reward.clone())
         .map_err(|e| fail(e.to_string()))?;
-    let mut model = build_with_solver(spec.model, &cfg.policy, spec.seed, solver)
+    let policy = cfg.policy.for_grid(&scenario.grid, spec.rvs);
+    let mut model = build_with_solver(spec.model, &policy, spec.seed, solver)
         .map_err(|e| fail(e.to_string()))?;
     observer.started(spec, cfg.sim.duration_min);
     let mut solution = sim

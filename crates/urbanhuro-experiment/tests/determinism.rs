@@ -50,3 +50,27 @@ fn different_seed_different_event_hash() {
     .unwrap();
     assert_ne!(a[0].outcome.event_hash, b[0].outcome.event_hash);
 }
+
+/// The runner builds UrbanHuRo with the network of the run's layout and fleet: on the open grid
+/// with a dense enough fleet it loads `dsrqn.open_checkpoint` (here a file that does not exist,
+/// so the run fails naming it), on the street lattice or with a sparse fleet `dsrqn.checkpoint`.
+#[test]
+fn urbanhuro_loads_the_network_of_the_layout() {
+    let run = |set: &[&str]| {
+        let mut o = vec![
+            "sim.duration_min=10",
+            r#"sweep.models=["urbanhuro"]"#,
+            "sweep.seeds=[1]",
+            r#"dsrqn.open_checkpoint="no-such-open-network.ckpt""#,
+        ];
+        o.extend_from_slice(set);
+        run_sweep(&tiny(&o), 1, &Quiet)
+    };
+    // 4 km x 4 km of 50 m cells: 6,400 cells; 20 robots are 3.1 per 1,000 open cells.
+    let open = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[20]"];
+    let err = run(&open).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
+    assert!(run(&["sweep.rvs=[20]"]).is_ok());
+    let sparse = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[10]"];
+    assert!(run(&sparse).is_ok());
+}

@@ -293,6 +293,14 @@ fn impossible_values_name_the_key() {
             "dsrqn.train_street_spacings_m",
         ),
         (
+            "dsrqn.open_checkpoint_min_density=nan",
+            "dsrqn.open_checkpoint_min_density",
+        ),
+        (
+            "dsrqn.open_checkpoint_min_share=-0.5",
+            "dsrqn.open_checkpoint_min_share",
+        ),
+        (
             "dsrqn.train_street_spacings_m=[nan]",
             "dsrqn.train_street_spacings_m",
         ),

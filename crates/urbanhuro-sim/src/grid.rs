@@ -463,6 +463,14 @@ impl Grid {
             .count() as u64
     }
 
+    /// Number of cells robots may enter (all on an open grid, 7/16 on the default street
+    /// lattice of 50 m cells every 200 m).
+    pub fn cells_open_to_rvs(&self) -> usize {
+        (0..self.len() as CellId)
+            .filter(|&c| self.rv_accessible(c))
+            .count()
+    }
+
     /// True when some cell is closed to robots (a street lattice closes its blocks).
     pub fn has_closed_cells(&self) -> bool {
         self.streets.is_some() || self.rv_open.as_ref().is_some_and(|v| v.iter().any(|o| !o))
