@@ -43,6 +43,11 @@ impl DispatchPolicy for Nearest {
 }
 
 fn scenario() -> Scenario {
+    city(SyntheticConfig::default().street_spacing_m)
+}
+
+/// The tiny city with streets every `street_spacing_m` (0: the open grid).
+fn city(street_spacing_m: f64) -> Scenario {
     let cfg = SyntheticConfig {
         width_m: 3_000.0,
         height_m: 3_000.0,
@@ -50,6 +55,7 @@ fn scenario() -> Scenario {
         restaurants: 40,
         hotspots: 4,
         hotspot_spread_m: 600.0,
+        street_spacing_m,
         ..Default::default()
     };
     let supply = urbanhuro_data::supply::CourierSupply {
@@ -418,23 +424,7 @@ fn loosened_mask_episodes_make_the_penalty_a_real_ablation() {
 #[test]
 fn training_across_layouts_uses_each_scenario_in_turn() {
     let lattice = scenario();
-    let open = {
-        let cfg = SyntheticConfig {
-            width_m: 3_000.0,
-            height_m: 3_000.0,
-            orders_per_day: 2_000,
-            restaurants: 40,
-            hotspots: 4,
-            hotspot_spread_m: 600.0,
-            street_spacing_m: 0.0,
-            ..Default::default()
-        };
-        let supply = urbanhuro_data::supply::CourierSupply {
-            couriers_at_noon: Some(30),
-            ..Default::default()
-        };
-        generate(&cfg, &supply, 50.0, 7, 20).expect("tiny open city")
-    };
+    let open = city(0.0);
     assert_ne!(format!("{:?}", lattice.grid), format!("{:?}", open.grid));
     let cfg = tiny_cfg(3);
     let run_on = |scenarios: &[Scenario], cfg: &DsrqnConfig, dir: &Path, resume: bool| {
