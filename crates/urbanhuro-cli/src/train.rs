@@ -279,6 +279,8 @@ pub fn run_seeds(
             e.sweep.models = vec!["urbanhuro".into()];
             e.sweep.seeds = eval_seeds.to_vec();
             e.policy.dsrqn.checkpoint = Some(std::path::absolute(dir_of(seed).join("dsrqn.ckpt"))?);
+            // The trained network on every layout, never the shipped open-grid one.
+            e.policy.dsrqn.open_checkpoint = None;
             if let Some(spacing) = layout {
                 e.scenario.synthetic.street_spacing_m = spacing;
             }

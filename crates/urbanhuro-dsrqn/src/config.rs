@@ -10,7 +10,9 @@ use std::path::PathBuf;
 pub struct DsrqnConfig {
     /// Checkpoint the `urbanhuro` model loads its Q-network from (weights-only or full training
     /// checkpoint). Relative paths are taken from the working directory, then from the
-    /// workspace root. Default: the shipped `models/dsrqn-default.ckpt`.
+    /// workspace root. Default: the shipped `models/dsrqn-default.ckpt`. On open grids with a
+    /// dense enough fleet `open_checkpoint` runs instead: to run this network everywhere, set
+    /// `open_checkpoint_min_share` above 1 as well.
     pub checkpoint: Option<PathBuf>,
     /// A second network for open layouts (beyond the paper, which trains on one city): where
     /// at least `open_checkpoint_min_share` of the grid's cells are open to robots and the fleet
