@@ -101,9 +101,19 @@ fn run(
     dir: &Path,
     resume: bool,
 ) -> urbanhuro_dsrqn::TrainOutcome {
+    run_on(std::slice::from_ref(sc), cfg, dir, resume)
+}
+
+/// Trains on one scenario per layout.
+fn run_on(
+    scenarios: &[Scenario],
+    cfg: &DsrqnConfig,
+    dir: &Path,
+    resume: bool,
+) -> urbanhuro_dsrqn::TrainOutcome {
     train(
         cfg,
-        std::slice::from_ref(sc),
+        scenarios,
         &SimConfig::default(),
         &RewardConfig::default(),
         &|_| Box::new(Nearest),
@@ -427,21 +437,6 @@ fn training_across_layouts_uses_each_scenario_in_turn() {
     let open = city(0.0);
     assert_ne!(format!("{:?}", lattice.grid), format!("{:?}", open.grid));
     let cfg = tiny_cfg(3);
-    let run_on = |scenarios: &[Scenario], cfg: &DsrqnConfig, dir: &Path, resume: bool| {
-        train(
-            cfg,
-            scenarios,
-            &SimConfig::default(),
-            &RewardConfig::default(),
-            &|_| Box::new(Nearest),
-            &TrainOptions {
-                out_dir: dir.to_path_buf(),
-                resume,
-            },
-            &mut NoObserver,
-        )
-        .expect("training runs")
-    };
     let dirs: Vec<_> = (0..4).map(|_| tempfile::tempdir().unwrap()).collect();
     let single = run_on(std::slice::from_ref(&lattice), &cfg, dirs[0].path(), false);
     let twice = run_on(
