@@ -10,7 +10,10 @@
 //! on the host that runs it, and its weights and curve come back to process 0). Then process 0
 //! runs each checkpoint's `urbanhuro` model on the held-out evaluation seeds (`--eval-seeds`,
 //! default 101-110, at the file's fleet sizes) and writes `DIR/seeds.csv` and `DIR/seeds.md`,
-//! naming the checkpoint whose robots cover the most cells.
+//! naming the checkpoint whose robots cover the most cells. With `[dsrqn]
+//! train_street_spacings_m` the episodes run on one synthetic city per street spacing, and each
+//! checkpoint is evaluated on every one of them (the best seed: the highest mean, over the
+//! layouts, of its robot coverage over the best seed's there).
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
