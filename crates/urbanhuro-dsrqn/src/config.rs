@@ -140,7 +140,8 @@ pub struct DsrqnConfig {
 /// The default `open_checkpoint_min_share`: midway between 3/4 (the 100 m street lattice of
 /// 50 m cells, the most open layout on which the lattice network covers more than the open one:
 /// 67 % and 91 % of the ceiling against 33 % and 56 % at 500 and 2,000 robots, seeds 101-110)
-/// and 1 (the open grid, where the open network covers 78 % against 39 %).
+/// and 1 (the open grid, where the open network covers 78 % against 39 %, means of 500 and
+/// 2,000 robots).
 pub const OPEN_MIN_SHARE: f64 = (3.0 / 4.0 + 1.0) / 2.0;
 
 /// The default `open_checkpoint_min_density`, robots per 1,000 robot-open cells: midway between
