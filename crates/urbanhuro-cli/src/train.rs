@@ -300,9 +300,7 @@ pub fn run_seeds(
                 layout,
                 rv: mean(&|m| m.rv_coverage_cells as f64),
                 cov: mean(&|m| m.coverage_cells as f64),
-                rv_share: mean(&|m| {
-                    m.rv_coverage_cells as f64 / (m.open_cells as f64 * m.window_hours()).max(1.0)
-                }),
+                rv_share: mean(&|m| m.rv_coverage_ceiling_share()),
                 od: mean(&|m| m.overdue_per_hour()),
                 wall: *wall,
             });

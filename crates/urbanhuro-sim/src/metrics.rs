@@ -166,9 +166,19 @@ impl RunMetrics {
     /// Near 1 the coverage figure is saturated and cannot tell models apart. Cell-hours count
     /// clock hours, so a window that starts or ends mid-hour can go a little above 1.
     pub fn coverage_ceiling_share(&self) -> f64 {
+        self.ceiling_share(self.coverage_cells)
+    }
+
+    /// Robot coverage cell-hours over the same ceiling (`rv_coverage_cells / (open_cells *
+    /// window_hours)`; 0 when either is 0).
+    pub fn rv_coverage_ceiling_share(&self) -> f64 {
+        self.ceiling_share(self.rv_coverage_cells)
+    }
+
+    fn ceiling_share(&self, cell_hours: u64) -> f64 {
         let ceiling = self.open_cells as f64 * self.window_hours();
         if ceiling > 0.0 {
-            self.coverage_cells as f64 / ceiling
+            cell_hours as f64 / ceiling
         } else {
             0.0
         }
@@ -572,5 +582,9 @@ mod tests {
         ]);
         assert_eq!(m.run().coverage_cells, 2);
         assert_eq!(m.run().coverage_ceiling_share(), 2.0 / (16.0 * 1.5));
+        assert_eq!(
+            m.run().rv_coverage_ceiling_share(),
+            m.run().rv_coverage_cells as f64 / (16.0 * 1.5)
+        );
     }
 }
