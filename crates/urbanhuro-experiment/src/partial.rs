@@ -18,7 +18,7 @@ use urbanhuro_sim::RunOutcome;
 /// Directory of the finished runs inside a sweep's output directory.
 pub const PARTIAL_DIR: &str = "partial";
 const CONFIG: &str = "config.toml";
-const MAGIC: &[u8; 8] = b"UHREC\x00\x00\x01";
+const MAGIC: &[u8; 8] = b"UHREC\x00\x00\x02";
 
 /// The part of a [`RunRecord`] a run produces (the spec travels as its index in the plan; the
 /// inputs' report is the receiving side's own).
@@ -32,6 +32,7 @@ struct Wire {
     orders_outside_run: (u64, u64),
     couriers: u64,
     wall_s: f64,
+    dsrqn_checkpoint: Option<PathBuf>,
     mdrp: Option<MdrpSolution>,
     trajectory: Option<Vec<u8>>,
 }
@@ -57,6 +58,7 @@ pub fn encode(r: &RunRecord) -> Vec<u8> {
         orders_outside_run: r.orders_outside_run,
         couriers: r.couriers as u64,
         wall_s: r.wall_s,
+        dsrqn_checkpoint: r.dsrqn_checkpoint.clone(),
         mdrp: r.mdrp.clone(),
         trajectory: r.trajectory.clone(),
     };
@@ -87,6 +89,7 @@ pub fn decode(bytes: &[u8], specs: &[RunSpec]) -> Result<RunRecord, String> {
         orders_outside_run: w.orders_outside_run,
         couriers: w.couriers as usize,
         wall_s: w.wall_s,
+        dsrqn_checkpoint: w.dsrqn_checkpoint,
         inputs: None,
         mdrp: w.mdrp,
         trajectory: w.trajectory,

@@ -99,6 +99,7 @@ pub const SUMMARY_COLUMNS: &[&str] = &[
     "overdue_per_hour",
     "courier_revenue_per_hour",
     "coverage_ceiling_share",
+    "dsrqn_checkpoint",
 ];
 
 /// Columns of `hourly.csv`, in order.
@@ -294,6 +295,9 @@ fn summary_to<W: std::io::Write>(
             format!("{:.4}", m.overdue_per_hour()),
             format!("{:.4}", m.courier_revenue_per_hour()),
             format!("{:.4}", m.coverage_ceiling_share()),
+            r.dsrqn_checkpoint
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string()),
         ])
         .map_err(io)?;
     }

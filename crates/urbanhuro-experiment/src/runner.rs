@@ -53,6 +53,9 @@ pub struct RunRecord {
     pub couriers: usize,
     /// Wall-clock seconds of the run (not deterministic; kept out of hashed results).
     pub wall_s: f64,
+    /// The DSRQN checkpoint the model loaded, as configured (`None` for models without DSRQN
+    /// robots): on a grid with an open-grid network this says which of the two ran.
+    pub dsrqn_checkpoint: Option<std::path::PathBuf>,
     /// What the scenario's inputs did (set by [`run_sweep`]; written as `load_report.*`).
     pub inputs: Option<Arc<ScenarioInputs>>,
     /// Under MDRP rules, the run as an MDRPLIB solution (written to `mdrp/`).
@@ -183,6 +186,7 @@ pub fn run_one_with(
         couriers: scenario.couriers.len(),
         outcome,
         wall_s: t0.elapsed().as_secs_f64(),
+        dsrqn_checkpoint: urbanhuro_policy::dsrqn_checkpoint(spec.model, &policy).cloned(),
         inputs: None,
         mdrp: solution.map(SolutionRecorder::finish),
         trajectory: trajectory.map(TrajectoryRecorder::finish),

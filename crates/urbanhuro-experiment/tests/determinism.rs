@@ -70,7 +70,48 @@ fn urbanhuro_loads_the_network_of_the_layout() {
     let open = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[20]"];
     let err = run(&open).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("no-such-open-network.ckpt"), "{err}");
-    assert!(run(&["sweep.rvs=[20]"]).is_ok());
+    let lattice = tiny(&[])
+        .policy
+        .dsrqn
+        .checkpoint
+        .expect("tiny.toml names a network");
+    let ran = |set: &[&str]| run(set).expect("runs")[0].dsrqn_checkpoint.clone();
+    assert_eq!(ran(&["sweep.rvs=[20]"]).as_ref(), Some(&lattice));
     let sparse = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[10]"];
-    assert!(run(&sparse).is_ok());
+    assert_eq!(ran(&sparse).as_ref(), Some(&lattice));
+}
+
+/// `summary.csv` names the network each run's DSRQN robots loaded, and nothing for models
+/// without them.
+#[test]
+fn records_name_the_network_that_ran() {
+    let cfg = tiny(&[
+        "sim.duration_min=10",
+        r#"sweep.models=["fastd","urbanhuro"]"#,
+        "sweep.seeds=[1]",
+        "sweep.rvs=[20]",
+    ]);
+    let lattice = cfg.policy.dsrqn.checkpoint.clone().expect("a network");
+    let summary = summary_without_wall(&cfg, 1);
+    let mut rows = csv::Reader::from_reader(summary.as_bytes());
+    let col = rows
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "dsrqn_checkpoint")
+        .expect("a dsrqn_checkpoint column");
+    let named: Vec<(String, String)> = rows
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            (r[0].to_string(), r[col].to_string())
+        })
+        .collect();
+    assert_eq!(
+        named,
+        [
+            ("fastd".to_string(), String::new()),
+            ("urbanhuro".to_string(), lattice.display().to_string()),
+        ]
+    );
 }

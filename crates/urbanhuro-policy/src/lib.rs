@@ -12,4 +12,4 @@ pub mod ksubmr;
 pub mod models;
 pub mod routers;
 
-pub use models::{build, build_with_solver, BuildError, ModelKind, PolicyConfig};
+pub use models::{build, build_with_solver, dsrqn_checkpoint, BuildError, ModelKind, PolicyConfig};

@@ -188,6 +188,28 @@ pub struct BuildError {
     pub message: String,
 }
 
+/// The DSRQN checkpoint `kind` loads under `cfg`: `[dsrqn] checkpoint` for `urbanhuro` and
+/// `urbanhuro-no-feedback` (after [`PolicyConfig::for_grid`], the network of the grid's layout),
+/// the ablation's own for the Eq. 2 ablations; `None` for models without DSRQN robots, or when
+/// no checkpoint is set. Runs record it (`summary.csv`'s `dsrqn_checkpoint`).
+pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf> {
+    let a = &cfg.dsrqn_ablations;
+    match kind {
+        ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
+        ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
+        ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
+        ModelKind::Urbanhuro | ModelKind::UrbanhuroNoFeedback => cfg.dsrqn.checkpoint.as_ref(),
+        ModelKind::HighS
+        | ModelKind::FastD
+        | ModelKind::JointDs
+        | ModelKind::LstAlloc
+        | ModelKind::Ajrp
+        | ModelKind::KsubmrRandomWalk
+        | ModelKind::KsubmrTsmtc
+        | ModelKind::KsubmrShortest => None,
+    }
+}
+
 /// Builds a fresh model. `seed` keys any randomness a policy uses.
 pub fn build(kind: ModelKind, cfg: &PolicyConfig, seed: u64) -> Result<Model, BuildError> {
     build_with_solver(kind, cfg, seed, None)
@@ -231,13 +253,7 @@ pub fn build_with_solver(
         | ModelKind::UrbanhuroNoNeighbor
         | ModelKind::UrbanhuroNoPenalty
         | ModelKind::UrbanhuroNoFeedback => {
-            let a = &cfg.dsrqn_ablations;
-            let checkpoint = match kind {
-                ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
-                ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
-                ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
-                _ => cfg.dsrqn.checkpoint.as_ref(),
-            };
+            let checkpoint = dsrqn_checkpoint(kind, cfg);
             let router = urbanhuro_dsrqn::Dsrqn::from_checkpoint(&cfg.dsrqn, checkpoint).map_err(
                 |message| BuildError {
                     model: kind.name(),
