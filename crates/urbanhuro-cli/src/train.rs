@@ -354,7 +354,8 @@ pub fn run_seeds(
         "# DSRQN training seeds of `{}`\n\nEach checkpoint's `urbanhuro` model on the held-out \
          evaluation seeds {eval_list} (fleet sizes {:?}){layout_text}; means per run. Best: seed \
          {best} (the highest score: robot-sensed cell-hours over the best seed's), \
-         `seed-{best}/dsrqn.ckpt`.\n\n| seed | street \
+         `seed-{best}/dsrqn.ckpt`. Training wall seconds are this invocation's: after \
+         `--resume`, only the part it ran.\n\n| seed | street \
          spacing m | robot coverage (cell-hours) | robot share of the ceiling | coverage \
          (cell-hours) | overdue per hour | training wall s |\n|---|---|---|---|---|---|---|\n",
         cfg.name, cfg.sweep.rvs
