@@ -43,6 +43,11 @@ pub struct DsrqnConfig {
     /// Adam learning rate (paper: 0.01, 40-100x the usual DQN values; 0.01 diverged in our
     /// runs, 5e-4 trains: see the README).
     pub lr: f64,
+    /// Learning rate after `lr_decay_steps` gradient steps (linear from `lr`; beyond the paper).
+    pub lr_end: f64,
+    /// Gradient steps over which the learning rate falls linearly from `lr` to `lr_end`; 0 keeps
+    /// `lr` throughout (the default).
+    pub lr_decay_steps: u64,
     /// Discount `gamma` per robot move (paper: 0.9).
     pub gamma: f64,
     /// Hard copy of the online network into the target network every this many gradient steps.
@@ -161,6 +166,8 @@ impl Default for DsrqnConfig {
             replay_capacity: 1_000_000,
             batch_size: 128,
             lr: 5e-4,
+            lr_end: 5e-5,
+            lr_decay_steps: 0,
             gamma: 0.9,
             target_sync_steps: 1_000,
             huber_delta: 1.0,
@@ -209,6 +216,9 @@ impl DsrqnConfig {
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad("lr", "must be a positive number");
+        }
+        if !(self.lr_end.is_finite() && self.lr_end > 0.0) {
+            return bad("lr_end", "must be a positive number");
         }
         if !(1..=64).contains(&self.n_step) {
             return bad("n_step", "must be in 1..=64");
@@ -341,6 +351,15 @@ impl DsrqnConfig {
         self.priority_beta + (1.0 - self.priority_beta) * f
     }
 
+    /// The learning rate of the gradient step after `train_steps` steps (linear schedule).
+    pub fn lr_at(&self, train_steps: u64) -> f64 {
+        if self.lr_decay_steps == 0 {
+            return self.lr;
+        }
+        let f = (train_steps as f64 / self.lr_decay_steps as f64).min(1.0);
+        self.lr + (self.lr_end - self.lr) * f
+    }
+
     /// Epsilon after `transitions` transitions (linear schedule).
     pub fn epsilon(&self, transitions: u64) -> f64 {
         if self.eps_decay_transitions == 0 || transitions >= self.eps_decay_transitions {
@@ -363,5 +382,31 @@ impl DsrqnConfig {
         c.episodes = 0;
         c.infer_epsilon = 0.0;
         format!("{c:?}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The learning rate falls linearly from `lr` to `lr_end` over `lr_decay_steps` gradient
+    /// steps and stays there; with no decay it is `lr` throughout.
+    #[test]
+    fn learning_rate_falls_linearly_then_holds() {
+        let mut c = DsrqnConfig {
+            lr: 1e-3,
+            lr_end: 1e-4,
+            lr_decay_steps: 0,
+            ..DsrqnConfig::default()
+        };
+        assert_eq!(c.lr_at(0), 1e-3);
+        assert_eq!(c.lr_at(u64::MAX), 1e-3);
+        c.lr_decay_steps = 1_000;
+        assert_eq!(c.lr_at(0), 1e-3);
+        assert!((c.lr_at(500) - 5.5e-4).abs() < 1e-12);
+        assert!((c.lr_at(1_000) - 1e-4).abs() < 1e-12);
+        assert!((c.lr_at(50_000) - 1e-4).abs() < 1e-12);
+        c.lr_end = 0.0;
+        assert!(c.validate().is_err());
     }
 }

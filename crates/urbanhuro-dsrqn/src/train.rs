@@ -456,8 +456,9 @@ impl Learner {
         if self.cfg.max_grad_norm > 0.0 {
             clip_global_norm(&mut self.grads, self.cfg.max_grad_norm);
         }
+        let lr = self.cfg.lr_at(self.train_steps);
         self.adam
-            .step(&mut self.online.params, &self.grads, self.cfg.lr as f32);
+            .step(&mut self.online.params, &self.grads, lr as f32);
         self.step_done(loss);
     }
 
