@@ -162,7 +162,9 @@ fn meta_text(arch: &Arch, config_hash: u64) -> Vec<u8> {
 
 /// Builds the container bytes.
 fn encode(kind: u8, sections: &[(&[u8; 4], Vec<u8>)]) -> Vec<u8> {
-    let mut b = Vec::new();
+    // Sized once: a full checkpoint is hundreds of MB, and growing the buffer would copy it.
+    let payloads: usize = sections.iter().map(|(_, p)| p.len() + 20).sum();
+    let mut b = Vec::with_capacity(MAGIC.len() + 9 + payloads + 8);
     b.extend_from_slice(MAGIC);
     b.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     b.push(kind);

@@ -566,13 +566,31 @@ impl Learner {
         Some((loss, net, gp))
     }
 
-    fn state(&self, config_hash: u64, curve: &[CurveRow]) -> Result<TrainState, TrainError> {
-        Ok(TrainState {
+    /// Writes the full training state to `path`, keeping the checkpoint it replaces. The replay
+    /// buffer (575 MB at the shipped capacity) is moved into the state for the write and back,
+    /// not copied.
+    fn save(
+        &mut self,
+        config_hash: u64,
+        curve: &[CurveRow],
+        path: &std::path::Path,
+    ) -> Result<(), TrainError> {
+        // A placeholder of one slot holds no memory (the buffer allocates on first use).
+        let empty = ReplayBuffer::new(1, self.replay.state_len());
+        let replay = std::mem::replace(&mut self.replay, empty);
+        let state = self.state(config_hash, curve, replay);
+        let saved = state.save_keeping_previous(path);
+        self.replay = state.replay;
+        Ok(saved?)
+    }
+
+    fn state(&self, config_hash: u64, curve: &[CurveRow], replay: ReplayBuffer) -> TrainState {
+        TrainState {
             config_hash,
             online: self.online.clone(),
             target: self.target.clone(),
             optimizer: self.adam.clone(),
-            replay: self.replay.clone(),
+            replay,
             rng_explore: self.rng_explore.clone(),
             rng_sample: self.rng_sample.clone(),
             episodes_done: self.episode,
@@ -580,7 +598,7 @@ impl Learner {
             train_steps: self.train_steps,
             since_train: self.since_train,
             curve: curve.iter().map(CurveRow::csv).collect(),
-        })
+        }
     }
 }
 
@@ -839,12 +857,12 @@ pub fn train(
         curve.push(row);
         l.episode = e + 1;
         if (e + 1) % cfg.checkpoint_every == 0 || e + 1 == cfg.episodes {
-            l.state(hash, &curve)?.save_keeping_previous(&ckpt)?;
+            l.save(hash, &curve, &ckpt)?;
         }
     }
-    let l = learner.lock().expect("learner lock");
+    let mut l = learner.lock().expect("learner lock");
     if ep0 >= cfg.episodes && !ckpt.exists() {
-        l.state(hash, &curve)?.save_keeping_previous(&ckpt)?;
+        l.save(hash, &curve, &ckpt)?;
     }
     write_curve(&opts.out_dir, &curve)?;
     Ok(TrainOutcome {
