@@ -347,8 +347,12 @@ impl DsrqnConfig {
 
     /// Prioritized replay's importance-sampling exponent after `train_steps` gradient steps.
     pub fn priority_beta_at(&self, train_steps: u64) -> f64 {
-        let f = (train_steps as f64 / self.priority_beta_steps as f64).min(1.0);
-        self.priority_beta + (1.0 - self.priority_beta) * f
+        linear(
+            self.priority_beta,
+            1.0,
+            train_steps,
+            self.priority_beta_steps,
+        )
     }
 
     /// The learning rate of the gradient step after `train_steps` steps (linear schedule).
@@ -356,8 +360,7 @@ impl DsrqnConfig {
         if self.lr_decay_steps == 0 {
             return self.lr;
         }
-        let f = (train_steps as f64 / self.lr_decay_steps as f64).min(1.0);
-        self.lr + (self.lr_end - self.lr) * f
+        linear(self.lr, self.lr_end, train_steps, self.lr_decay_steps)
     }
 
     /// Epsilon after `transitions` transitions (linear schedule).
@@ -365,8 +368,12 @@ impl DsrqnConfig {
         if self.eps_decay_transitions == 0 || transitions >= self.eps_decay_transitions {
             return self.eps_end;
         }
-        let f = transitions as f64 / self.eps_decay_transitions as f64;
-        self.eps_start + (self.eps_end - self.eps_start) * f
+        linear(
+            self.eps_start,
+            self.eps_end,
+            transitions,
+            self.eps_decay_transitions,
+        )
     }
 
     /// The part of the configuration a training run's result depends on, as text (everything
@@ -383,6 +390,13 @@ impl DsrqnConfig {
         c.infer_epsilon = 0.0;
         format!("{c:?}")
     }
+}
+
+/// The value `done / over` of the way from `from` to `to`, held at `to` from `over` on (the
+/// linear schedules of epsilon, the learning rate and prioritized replay's beta).
+fn linear(from: f64, to: f64, done: u64, over: u64) -> f64 {
+    let f = (done as f64 / over as f64).min(1.0);
+    from + (to - from) * f
 }
 
 #[cfg(test)]
