@@ -179,7 +179,9 @@ impl SolutionRecorder {
         let n = self.couriers.len() as AgentIdx;
         for e in events {
             match *e {
-                Event::OrderAssigned { t, order, agent } if agent < n => {
+                Event::OrderAssigned {
+                    t, order, agent, ..
+                } if agent < n => {
                     let courier = self.courier_name(agent);
                     let r = self.rules.orders[order as usize].restaurant;
                     let restaurant = self.rules.restaurants[r as usize].name.clone();

@@ -12,7 +12,11 @@
 //!   paper's units: `overdue_per_hour` = `overdue` / hours of the run window (`sim.duration_min`
 //!   / 60), Table I's unit; `courier_revenue_per_hour` = couriers' Eq. (1) revenue / courier-hours,
 //!   no penalty; `coverage_ceiling_share` = `coverage_cells` / (cells open to some agent x window
-//!   hours), 1 = saturated). `wall_s` is the only non-deterministic column.
+//!   hours), 1 = saturated; `dsrqn_checkpoint`, the network a run loaded; then `assigned_late`,
+//!   assignments whose agent's plan handed the order over after its deadline from the start,
+//!   and `overdue_by_couriers_assigned_late`, `overdue_by_rvs_assigned_late`, the courier- and
+//!   robot-held overdue orders among them, the rest of each kind being lost on the way).
+//!   `wall_s` is the only non-deterministic column.
 //! * `hourly.csv`: one row per run and hour: `overdue` (deadlines passed in the hour),
 //!   `coverage_cells` (distinct cells sensed in the hour), `courier_income_per_hour` (the paper's
 //!   income in the hour: revenue minus the penalty of the hour's courier-held overdue orders, per
@@ -100,6 +104,9 @@ pub const SUMMARY_COLUMNS: &[&str] = &[
     "courier_revenue_per_hour",
     "coverage_ceiling_share",
     "dsrqn_checkpoint",
+    "assigned_late",
+    "overdue_by_couriers_assigned_late",
+    "overdue_by_rvs_assigned_late",
 ];
 
 /// Columns of `hourly.csv`, in order.
@@ -298,6 +305,9 @@ fn summary_to<W: std::io::Write>(
             r.dsrqn_checkpoint
                 .as_ref()
                 .map_or(String::new(), |p| p.display().to_string()),
+            m.assigned_late.to_string(),
+            m.overdue_by_couriers_assigned_late.to_string(),
+            m.overdue_by_rvs_assigned_late.to_string(),
         ])
         .map_err(io)?;
     }

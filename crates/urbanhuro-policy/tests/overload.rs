@@ -34,6 +34,7 @@ fn assigned_at(sc: &Scenario, sim_cfg: SimConfig, cfg: KsubmrConfig, t: u32) -> 
                 t: at,
                 order,
                 agent,
+                ..
             } = *e
             {
                 if at == t {

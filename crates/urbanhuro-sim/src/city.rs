@@ -415,6 +415,31 @@ impl City {
         self.walk_plan(a, ag.cell, t, &[], |_, _| {})
     }
 
+    /// Whether the agent's plan, as it stands now, hands its held order `o` over after the
+    /// order's deadline (under MDRP rules, the bundle's timetable; elsewhere the plan that
+    /// [`City::finish_plan`] follows). `false` if the agent does not hold `o`. The simulator marks
+    /// each assignment with it ([`crate::Event::OrderAssigned`]'s `expected_late`).
+    pub fn plan_late_for(&self, a: AgentIdx, o: OrderIdx) -> bool {
+        let deadline = self.order(o).spec.deadline as f64;
+        if self.is_mdrp_courier(a) {
+            let st = self.mdrp.as_ref().expect("MDRP rules");
+            return st.couriers[a as usize]
+                .bundle
+                .as_ref()
+                .and_then(|b| b.plan.dropoff_of(o))
+                .is_some_and(|at| at as f64 > deadline);
+        }
+        let ag = self.agent(a);
+        let t = (ag.busy_until.saturating_sub(self.now)) as f64;
+        let mut late = false;
+        self.walk_plan(a, ag.cell, t, &[], |i, done| {
+            if ag.orders[i] == o {
+                late = self.now as f64 + done > deadline + 1e-9;
+            }
+        });
+        late
+    }
+
     /// The least slack (deadline minus handover, minutes) over the agent's held orders and
     /// `new` (pending orders, not yet its own) if they were added to its plan now, following the
     /// plan as [`City::finish_plan`] does (earliest deadline first, every stop of a cell served

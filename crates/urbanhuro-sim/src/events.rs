@@ -40,11 +40,16 @@ pub enum RejectReason {
 pub enum Event {
     /// An order became known and pending.
     OrderCreated { t: u32, order: OrderIdx },
-    /// The dispatch layer assigned an order to an agent.
+    /// The dispatch layer assigned an order to an agent. `expected_late`: the agent's plan, just
+    /// after the assignment, hands the order over after its deadline ([`crate::City::plan_late_for`]),
+    /// i.e. the order was given out already late by the plan (a diagnosis: it derives from the
+    /// state the rest of the stream fixes, so [`EventHasher`] leaves it out and digests stay
+    /// comparable with those of earlier builds).
     OrderAssigned {
         t: u32,
         order: OrderIdx,
         agent: AgentIdx,
+        expected_late: bool,
     },
     /// The agent picked the order up.
     OrderPickedUp {
@@ -166,7 +171,9 @@ fn encode(e: &Event, b: &mut [u8; 40]) -> usize {
             put(&t.to_le_bytes());
             put(&order.to_le_bytes());
         }
-        Event::OrderAssigned { t, order, agent } => {
+        Event::OrderAssigned {
+            t, order, agent, ..
+        } => {
             put(&[1]);
             put(&t.to_le_bytes());
             put(&order.to_le_bytes());

@@ -109,6 +109,17 @@ pub struct RunMetrics {
     pub overdue_by_rvs: u64,
     /// Not assigned to anyone.
     pub overdue_unassigned: u64,
+    /// Assignments whose agent's plan, just after the assignment, hands the order over after
+    /// its deadline (`Event::OrderAssigned`'s `expected_late`): orders given out already late.
+    #[serde(default)]
+    pub assigned_late: u64,
+    /// Of `overdue_by_couriers`, orders that were given out already late.
+    #[serde(default)]
+    pub overdue_by_couriers_assigned_late: u64,
+    /// Of `overdue_by_rvs`, orders that were given out already late (the rest were lost on the
+    /// way, by routing or weather).
+    #[serde(default)]
+    pub overdue_by_rvs_assigned_late: u64,
     /// Sum over hours of distinct cells sensed in the hour.
     pub coverage_cells: u64,
     /// Same, robots only.
@@ -215,6 +226,8 @@ pub struct MetricsCollector {
     cell_hour_rv: Vec<u32>,
     cell_ever: Vec<bool>,
     deadline_of: Vec<u32>,
+    // Per order: the latest assignment of it was flagged `expected_late`.
+    assigned_late: Vec<bool>,
     overdue_penalty: f64,
     heat: HeatMap,
     grid_width: u32,
@@ -275,6 +288,7 @@ impl MetricsCollector {
             cell_hour: vec![0; n_cells],
             cell_hour_rv: vec![0; n_cells],
             cell_ever: vec![false; n_cells],
+            assigned_late: vec![false; deadlines.len()],
             deadline_of: deadlines,
         }
     }
@@ -339,12 +353,19 @@ impl MetricsCollector {
                         hm.courier_revenue += reward;
                     }
                 }
-                Event::OrderOverdue { t, agent, .. } => {
+                Event::OrderOverdue { t, order, agent } => {
                     let by_courier = agent.is_some_and(|a| self.is_courier(a));
+                    let late = u64::from(self.assigned_late[order as usize]);
                     match agent {
                         None => self.run.overdue_unassigned += 1,
-                        Some(_) if by_courier => self.run.overdue_by_couriers += 1,
-                        Some(_) => self.run.overdue_by_rvs += 1,
+                        Some(_) if by_courier => {
+                            self.run.overdue_by_couriers += 1;
+                            self.run.overdue_by_couriers_assigned_late += late;
+                        }
+                        Some(_) => {
+                            self.run.overdue_by_rvs += 1;
+                            self.run.overdue_by_rvs_assigned_late += late;
+                        }
                     }
                     self.run.overdue += 1;
                     let hm = self.hour(t);
@@ -385,8 +406,15 @@ impl MetricsCollector {
                     self.run.rv_idle += rv_idle as u64;
                     self.hour(t).courier_minutes += couriers_on_duty as u64;
                 }
-                Event::OrderAssigned { .. }
-                | Event::OrderPickedUp { .. }
+                Event::OrderAssigned {
+                    order,
+                    expected_late,
+                    ..
+                } => {
+                    self.assigned_late[order as usize] = expected_late;
+                    self.run.assigned_late += u64::from(expected_late);
+                }
+                Event::OrderPickedUp { .. }
                 | Event::ShiftStarted { .. }
                 | Event::ShiftEnded { .. } => {}
             }
@@ -420,6 +448,17 @@ mod tests {
         // Two couriers (agents 0 and 1), robots from agent 2 on; four orders.
         let mut m = MetricsCollector::new(2, &grid, vec![5, 5, 5, 5], &crate::SimConfig::default());
         let overdue = |order, agent| Event::OrderOverdue { t: 5, order, agent };
+        let assigned = |order, agent, expected_late| Event::OrderAssigned {
+            t: 1,
+            order,
+            agent,
+            expected_late,
+        };
+        m.observe(&[
+            assigned(0, 1, true),
+            assigned(1, 2, false),
+            assigned(3, 3, true),
+        ]);
         m.observe(&[
             overdue(0, Some(1)),
             overdue(1, Some(2)),
@@ -435,6 +474,14 @@ mod tests {
                 r.overdue_unassigned
             ),
             (1, 2, 1)
+        );
+        assert_eq!(
+            (
+                r.assigned_late,
+                r.overdue_by_couriers_assigned_late,
+                r.overdue_by_rvs_assigned_late
+            ),
+            (2, 1, 1)
         );
         assert_eq!(m.hours()[0].overdue, 4);
         assert_eq!(m.hours()[0].overdue_by_couriers, 1);

@@ -350,6 +350,7 @@ impl Simulator {
                 t,
                 order: asg.order,
                 agent: asg.agent,
+                expected_late: self.city.plan_late_for(asg.agent, asg.order),
             });
             any = true;
         }

@@ -187,3 +187,57 @@ fn mask_margin_keeps_minutes_in_hand() {
     assert!(with.iter().all(|&s| s >= 2), "spare minutes {with:?}");
     assert!(without.iter().any(|&s| s < 2), "spare minutes {without:?}");
 }
+
+/// Each assignment says whether the holder's plan already hands the order over after its
+/// deadline (`expected_late`), and the run's metrics count the overdue orders given out so: the
+/// street's two orders are on time by the plan; the hopeless one (deadline 3, about 9 minutes
+/// of work) is given out late, becomes overdue in the robot's hands and is counted as such.
+#[test]
+fn assignments_say_whether_the_plan_is_already_late() {
+    let flags = |sc: &Scenario| {
+        let mut sim = simulator(sc, 1, 60);
+        let mut model = wander(0);
+        let mut out = Vec::new();
+        let mut metrics = MetricsCollector::for_city(sim.city());
+        while !sim.is_done() {
+            sim.step(&mut model);
+            metrics.observe(sim.events());
+            for e in sim.events() {
+                if let Event::OrderAssigned {
+                    order,
+                    expected_late,
+                    ..
+                } = *e
+                {
+                    out.push((order, expected_late));
+                }
+            }
+        }
+        (out, metrics.run().clone())
+    };
+    let (on_time, m) = flags(&street());
+    assert_eq!(on_time, vec![(0, false), (1, false)]);
+    assert_eq!((m.assigned_late, m.overdue_by_rvs_assigned_late), (0, 0));
+
+    let mut sc = street();
+    sc.orders = vec![OrderSpec {
+        id: 0,
+        created: 0,
+        pickup: 21,
+        dropoff: 39,
+        deadline: 3,
+        fee: 5.0,
+        ready: 0,
+    }];
+    let (late, m) = flags(&sc);
+    assert_eq!(late, vec![(0, true)]);
+    assert_eq!(
+        (
+            m.assigned_late,
+            m.overdue_by_rvs,
+            m.overdue_by_rvs_assigned_late
+        ),
+        (1, 1, 1)
+    );
+    assert_eq!(m.overdue_by_couriers_assigned_late, 0);
+}
