@@ -27,6 +27,8 @@ use urbanhuro_dsrqn::TrainOptions;
 use urbanhuro_experiment::training_curve::plot_training_curve;
 use urbanhuro_experiment::ExperimentConfig;
 use urbanhuro_policy::ksubmr::Ksubmr;
+use urbanhuro_policy::routers::reassign::Reassign;
+use urbanhuro_sim::RoutingPolicy;
 
 struct Bar {
     pb: ProgressBar,
@@ -131,13 +133,17 @@ fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) ->
         "training DSRQN"
     );
     let ksubmr = cfg.policy.ksubmr.clone();
+    // The imitation loss's teacher (`dsrqn.imitation_weight`): REASSIGN, JointDS's router.
+    let reassign = cfg.policy.baselines.reassign.clone();
+    let teacher = move || -> Box<dyn RoutingPolicy> { Box::new(Reassign::new(reassign.clone())) };
     let t0 = std::time::Instant::now();
-    let outcome = urbanhuro_dsrqn::train(
+    let outcome = urbanhuro_dsrqn::train_with_teacher(
         d,
         &scenarios,
         &cfg.sim,
         &cfg.reward,
         &|_| Box::new(Ksubmr::new(ksubmr.clone())),
+        Some(&teacher),
         &TrainOptions {
             out_dir: out.clone(),
             resume,

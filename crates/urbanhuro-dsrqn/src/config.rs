@@ -140,6 +140,18 @@ pub struct DsrqnConfig {
     pub priority_beta: f64,
     /// Gradient steps over which `beta` rises linearly to 1.
     pub priority_beta_steps: u64,
+    /// Weight `lambda_E` of a large-margin imitation loss toward a teacher router's moves
+    /// (DQfD, Hester et al. 2018: `max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)` on every sampled
+    /// state the teacher labelled; beyond the paper). `urbanhuro train` uses REASSIGN, JointDS's
+    /// router, as the teacher, asked every sub-step for every robot while DQN acts; its moves
+    /// are labels only, never taken. 0 (the default) asks no teacher.
+    pub imitation_weight: f64,
+    /// The margin `l(a_E, a)` of that loss for every move `a` but the teacher's.
+    pub imitation_margin: f64,
+    /// Exploration moves (probability epsilon) are the teacher router's move where it has an
+    /// allowed one, instead of a uniformly random allowed move (beyond the paper; the teacher
+    /// as for `imitation_weight`).
+    pub explore_with_teacher: bool,
 }
 
 /// The default `open_checkpoint_min_share`: midway between 3/4 (the 100 m street lattice of
@@ -197,6 +209,9 @@ impl Default for DsrqnConfig {
             priority_alpha: 0.6,
             priority_beta: 0.4,
             priority_beta_steps: 500_000,
+            imitation_weight: 0.0,
+            imitation_margin: 0.8,
+            explore_with_teacher: false,
         }
     }
 }
@@ -274,6 +289,14 @@ impl DsrqnConfig {
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(k, "must be in [0, 1]");
+            }
+        }
+        for (k, v) in [
+            ("imitation_weight", self.imitation_weight),
+            ("imitation_margin", self.imitation_margin),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(k, "must be a finite number >= 0");
             }
         }
         if self.priority_beta_steps == 0 {

@@ -34,4 +34,4 @@ pub mod train;
 pub use checkpoint::{load_policy, CheckpointError};
 pub use config::DsrqnConfig;
 pub use router::Dsrqn;
-pub use train::{train, TrainError, TrainObserver, TrainOptions, TrainOutcome};
+pub use train::{train, train_with_teacher, TrainError, TrainObserver, TrainOptions, TrainOutcome};

@@ -2,7 +2,9 @@
 //! arrays: `r` the discounted rewards of the `k` moves from `s` to `s'` (`k = 1` but for
 //! `dsrqn.n_step` returns).
 //!
-//! Per transition it stores `2 * F` `f32` state values, one action byte, one `f32` reward, the
+//! Per transition it stores `2 * F` `f32` state values, one action byte (bits 0-2 the move; bit 3
+//! set when a teacher router labelled the state, for `dsrqn.imitation_weight`, and bits 4-6 the
+//! teacher's move: [`action_byte`]), one `f32` reward, the
 //! next state's allowed moves as one bit-mask byte and one byte of `done` (bit 0) and `k - 1`
 //! (the bits above; a one-step transition's byte is its `done` flag alone):
 //! `8 F + 7` bytes, so 399 bytes at `F = 49` and 399 MB at the default capacity of 10^6
@@ -41,6 +43,8 @@ pub struct Batch {
     pub state: Vec<f32>,
     /// Actions.
     pub action: Vec<i64>,
+    /// The teacher's move in each state, if a teacher labelled it.
+    pub teacher: Vec<Option<u8>>,
     /// Rewards.
     pub reward: Vec<f32>,
     /// Next states, `n * F`.
@@ -214,6 +218,7 @@ impl ReplayBuffer {
         out.state.clear();
         out.next.clear();
         out.action.clear();
+        out.teacher.clear();
         out.reward.clear();
         out.mask.clear();
         out.done.clear();
@@ -221,7 +226,9 @@ impl ReplayBuffer {
         for &i in &out.slots {
             out.state.extend_from_slice(&self.state[i * f..(i + 1) * f]);
             out.next.extend_from_slice(&self.next[i * f..(i + 1) * f]);
-            out.action.push(self.action[i] as i64);
+            let a = self.action[i];
+            out.action.push((a & 7) as i64);
+            out.teacher.push((a & 8 != 0).then_some((a >> 4) & 7));
             out.reward.push(self.reward[i]);
             out.mask.push(unpack_mask(self.mask[i]));
             out.done.push(self.done[i] & 1 != 0);
@@ -314,6 +321,14 @@ impl ReplayBuffer {
     }
 }
 
+/// The stored action byte of move `a` (0..8) with the teacher's move `teacher`, if any: bits 0-2
+/// the move, bit 3 set with a teacher, bits 4-6 its move. Without a teacher the byte is the move
+/// alone, as in buffers written before teachers existed.
+pub fn action_byte(a: u8, teacher: Option<u8>) -> u8 {
+    debug_assert!(a < 8 && teacher.is_none_or(|t| t < 8));
+    a | teacher.map_or(0, |t| 8 | (t << 4))
+}
+
 fn pack_mask(m: &[bool; 8]) -> u8 {
     m.iter()
         .enumerate()
@@ -362,5 +377,26 @@ mod tests {
             .all(|(m, &a)| m[(a as usize) % 8]));
         let bytes = rb.to_bytes();
         assert!(ReplayBuffer::from_bytes(&bytes[..bytes.len() - 1]).is_err());
+    }
+
+    /// A teacher's label rides in the action byte: a transition samples back as its move and
+    /// the teacher's, one without a teacher as its move and no label (its byte is the move).
+    #[test]
+    fn teacher_labels_ride_in_the_action_byte() {
+        let mut rb = ReplayBuffer::new(2, 1);
+        let m = [true; 8];
+        rb.push(&[0.0], action_byte(5, Some(2)), 0.0, &[0.0], &m, false);
+        rb.push(&[1.0], action_byte(7, None), 0.0, &[1.0], &m, false);
+        assert_eq!(rb.action[1], 7);
+        let mut b = Batch::default();
+        rb.sample(32, &mut ChaCha8Rng::seed_from_u64(3), &mut b);
+        for i in 0..32 {
+            let want = if b.state[i] == 0.0 {
+                (5, Some(2))
+            } else {
+                (7, None)
+            };
+            assert_eq!((b.action[i], b.teacher[i]), want);
+        }
     }
 }

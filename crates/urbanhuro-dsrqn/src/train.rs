@@ -37,7 +37,11 @@
 //!    gradients clipped by their global norm over all parameters and an Adam step, both on the
 //!    plain weights ([`crate::adam`]: burn's clipping is per tensor, and its optimizer cost a
 //!    quarter of a step at this size); the target weights are a hard copy every
-//!    `target_sync_steps` steps.
+//!    `target_sync_steps` steps. With `imitation_weight > 0` (beyond the paper; DQfD, Hester et
+//!    al. 2018) a teacher router ([`train_with_teacher`]; REASSIGN for `urbanhuro train`) is
+//!    asked every sub-step for every mover's move, which is stored with the transition as a
+//!    label (never taken), and the loss adds `imitation_weight * (max_a [Q(s, a) + l(e, a)] -
+//!    Q(s, e))` for each sampled state with a label `e` (`l` = `imitation_margin`, 0 at `e`).
 //! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
 //!    never overwritten.
@@ -61,7 +65,7 @@ use crate::curve::write_curve;
 pub use crate::curve::CurveRow;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
-use crate::replay::{Batch, ReplayBuffer};
+use crate::replay::{action_byte, Batch, ReplayBuffer};
 use crate::router::{assign_moves, late_order_step, Workspace};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -261,6 +265,10 @@ pub(crate) struct Learner {
     loss_n: u64,
     reward_sum: f64,
     reward_n: u64,
+    /// The episode's teacher router (`dsrqn.imitation_weight > 0`), asked for labels only.
+    teacher: Option<Box<dyn RoutingPolicy>>,
+    /// The teacher's move for each mover of the sub-step, where allowed.
+    labels: Vec<Option<u8>>,
 }
 
 impl Learner {
@@ -296,6 +304,8 @@ impl Learner {
             loss_n: 0,
             reward_sum: 0.0,
             reward_n: 0,
+            teacher: None,
+            labels: Vec::new(),
         }
     }
 
@@ -326,6 +336,14 @@ impl Learner {
         if !self.ws.q.iter().all(|v| v.is_finite()) {
             self.non_finite("network output");
             return vec![None; movers.len()];
+        }
+        self.labels.clear();
+        if let Some(teacher) = self.teacher.as_mut() {
+            let dirs = teacher.route(city, movers);
+            self.labels.extend(movers.iter().enumerate().map(|(i, m)| {
+                let d = dirs.get(i).copied().flatten()?.index();
+                m.mask[d].then_some(d as u8)
+            }));
         }
         let eps = self.cfg.epsilon(self.transitions);
         let mut fixed: Vec<Option<Option<usize>>> = Vec::with_capacity(movers.len());
@@ -362,8 +380,14 @@ impl Learner {
             fixed.push(if n_ok == 0 {
                 Some(None)
             } else if u < eps {
-                let want = pick % n_ok;
-                Some((0..8).filter(|&j| m.mask[j]).nth(want as usize))
+                let taught = self.cfg.explore_with_teacher;
+                match self.labels.get(i).copied().flatten().filter(|_| taught) {
+                    Some(d) => Some(Some(d as usize)),
+                    None => {
+                        let want = pick % n_ok;
+                        Some((0..8).filter(|&j| m.mask[j]).nth(want as usize))
+                    }
+                }
             } else {
                 None
             });
@@ -385,7 +409,7 @@ impl Learner {
                 let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
                 self.open[k].push_back(Open {
                     s: s.to_vec(),
-                    a: a as u8,
+                    a: action_byte(a as u8, self.labels.get(i).copied().flatten()),
                     r: 0.0,
                 });
             }
@@ -554,6 +578,33 @@ impl Learner {
             let bound = delta as f32;
             c[i * N_ACTIONS + a] = w * d.clamp(-bound, bound) / b as f32;
         }
+        // DQfD's large-margin loss on the states a teacher labelled (`imitation_weight`):
+        // lambda (max_a [Q(s, a) + l(e, a)] - Q(s, e)), l = the margin but 0 at the teacher's
+        // move e; its gradient is lambda at the maximising move and -lambda at e (nothing when
+        // e itself maximises).
+        let lambda = self.cfg.imitation_weight as f32;
+        if lambda > 0.0 {
+            let margin = self.cfg.imitation_margin as f32;
+            for i in 0..b {
+                let Some(e) = self.batch.teacher[i] else {
+                    continue;
+                };
+                let e = e as usize;
+                let row = &qv[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+                let (mut best, mut top) = (e, row[e]);
+                for (a, &q) in row.iter().enumerate() {
+                    if a != e && q + margin > top {
+                        (best, top) = (a, q + margin);
+                    }
+                }
+                if best != e {
+                    let w = self.batch.weight[i];
+                    loss += (w * lambda * (top - row[e])) as f64;
+                    c[i * N_ACTIONS + best] += w * lambda / b as f32;
+                    c[i * N_ACTIONS + e] -= w * lambda / b as f32;
+                }
+            }
+        }
         let loss = loss / b as f64;
         if !loss.is_finite() {
             self.non_finite("loss");
@@ -650,11 +701,19 @@ impl RoutingPolicy for TrainRouter {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
         self.0.lock().expect("learner lock").route(city, movers)
     }
-    fn feedback(&mut self, _city: &City, moves: &[MoveFeedback]) {
-        self.0.lock().expect("learner lock").feedback(moves)
+    fn feedback(&mut self, city: &City, moves: &[MoveFeedback]) {
+        let mut l = self.0.lock().expect("learner lock");
+        l.feedback(moves);
+        if let Some(teacher) = l.teacher.as_mut() {
+            teacher.feedback(city, moves);
+        }
     }
-    fn slot_end(&mut self, _city: &City, penalties: &[(AgentIdx, f64)]) {
-        self.0.lock().expect("learner lock").slot_end(penalties)
+    fn slot_end(&mut self, city: &City, penalties: &[(AgentIdx, f64)]) {
+        let mut l = self.0.lock().expect("learner lock");
+        l.slot_end(penalties);
+        if let Some(teacher) = l.teacher.as_mut() {
+            teacher.slot_end(city, penalties);
+        }
     }
 }
 
@@ -716,8 +775,46 @@ pub fn train(
     opts: &TrainOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome, TrainError> {
+    train_with_teacher(
+        cfg,
+        scenarios,
+        sim_cfg,
+        reward_cfg,
+        make_dispatch,
+        None,
+        opts,
+        observer,
+    )
+}
+
+/// [`train`] with a teacher router for the imitation loss (`dsrqn.imitation_weight > 0`):
+/// `make_teacher()` builds a fresh one for each episode.
+#[allow(clippy::too_many_arguments)]
+pub fn train_with_teacher(
+    cfg: &DsrqnConfig,
+    scenarios: &[Scenario],
+    sim_cfg: &SimConfig,
+    reward_cfg: &RewardConfig,
+    make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
+    make_teacher: Option<&dyn Fn() -> Box<dyn RoutingPolicy>>,
+    opts: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome, TrainError> {
     cfg.validate()
         .map_err(|(key, reason)| TrainError::Config { key, reason })?;
+    let taught = cfg.imitation_weight > 0.0 || cfg.explore_with_teacher;
+    let make_teacher = make_teacher.filter(|_| taught);
+    if taught && make_teacher.is_none() {
+        return Err(TrainError::Config {
+            key: if cfg.explore_with_teacher {
+                "dsrqn.explore_with_teacher"
+            } else {
+                "dsrqn.imitation_weight"
+            }
+            .into(),
+            reason: "needs a teacher router, and none was given".into(),
+        });
+    }
     let Some(first) = scenarios.first() else {
         return Err(TrainError::Config {
             key: "dsrqn.train_street_spacings_m".into(),
@@ -792,6 +889,7 @@ pub fn train(
             l.loss_n = 0;
             l.reward_sum = 0.0;
             l.reward_n = 0;
+            l.teacher = make_teacher.map(|f| f());
         }
         let episode_seed = xxh3_64(&[cfg.seed.to_le_bytes(), (e as u64).to_le_bytes()].concat());
         let mut model = Model {

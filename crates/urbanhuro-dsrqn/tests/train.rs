@@ -1,12 +1,15 @@
 //! Training, checkpoint and resume tests on a tiny city with a nearest-agent dispatch.
 
+use rand::SeedableRng;
 use std::path::Path;
 use urbanhuro_data::synthetic::{generate, SyntheticConfig};
 use urbanhuro_dsrqn::checkpoint::{export_weights, load_any_train_state, TrainState};
 use urbanhuro_dsrqn::train::{config_hash, NoObserver};
-use urbanhuro_dsrqn::{load_policy, train, CheckpointError, Dsrqn, DsrqnConfig, TrainOptions};
+use urbanhuro_dsrqn::{
+    load_policy, train, train_with_teacher, CheckpointError, Dsrqn, DsrqnConfig, TrainOptions,
+};
 use urbanhuro_sim::{
-    run_to_end, Assignment, City, DispatchPolicy, Model, RewardConfig, Scenario, SensingValue,
+    run_to_end, Assignment, City, Dir, DispatchPolicy, Model, RewardConfig, Scenario, SensingValue,
     SimConfig, Simulator,
 };
 
@@ -483,5 +486,93 @@ fn training_across_layouts_uses_each_scenario_in_turn() {
         err.to_string().contains("dsrqn.train_street_spacings_m")
             && err.to_string().contains("same couriers"),
         "{err}"
+    );
+}
+
+/// A teacher router that takes the first move the mask allows.
+struct FirstAllowed;
+impl SensingValue for FirstAllowed {}
+impl urbanhuro_sim::RoutingPolicy for FirstAllowed {
+    fn route(&mut self, _city: &City, movers: &[urbanhuro_sim::Mover]) -> Vec<Option<Dir>> {
+        movers
+            .iter()
+            .map(|m| Dir::ALL.into_iter().find(|d| m.mask[d.index()]))
+            .collect()
+    }
+}
+
+/// A teacher labels every stored move (`dsrqn.imitation_weight`), and with
+/// `dsrqn.explore_with_teacher` and epsilon 1 every move is the teacher's; without a teacher,
+/// training that needs one is refused with the key named.
+#[test]
+fn a_teacher_labels_the_moves_and_can_drive_exploration() {
+    let sc = scenario();
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_cfg(1);
+    cfg.imitation_weight = 1.0;
+    let err = train(
+        &cfg,
+        std::slice::from_ref(&sc),
+        &SimConfig::default(),
+        &RewardConfig::default(),
+        &|_| Box::new(Nearest),
+        &TrainOptions {
+            out_dir: dir.path().to_path_buf(),
+            resume: false,
+        },
+        &mut NoObserver,
+    )
+    .err()
+    .expect("no teacher");
+    assert!(
+        matches!(&err, urbanhuro_dsrqn::TrainError::Config { key, .. } if key == "dsrqn.imitation_weight"),
+        "{err}"
+    );
+    let moves = |explore: bool| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = DsrqnConfig {
+            imitation_weight: 0.5,
+            explore_with_teacher: explore,
+            eps_start: 1.0,
+            eps_end: 1.0,
+            ..tiny_cfg(1)
+        };
+        let out = train_with_teacher(
+            &cfg,
+            std::slice::from_ref(&sc),
+            &SimConfig::default(),
+            &RewardConfig::default(),
+            &|_| Box::new(Nearest),
+            Some(&|| Box::new(FirstAllowed)),
+            &TrainOptions {
+                out_dir: dir.path().to_path_buf(),
+                resume: false,
+            },
+            &mut NoObserver,
+        )
+        .expect("training runs");
+        assert!(out.curve[0].mean_loss.is_finite());
+        let state = load_any_train_state(&out.checkpoint).unwrap();
+        let mut batch = urbanhuro_dsrqn::replay::Batch::default();
+        state.replay.sample(
+            512,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(5),
+            &mut batch,
+        );
+        assert!(
+            batch.teacher.iter().all(Option::is_some),
+            "unlabelled moves"
+        );
+        batch
+            .action
+            .iter()
+            .zip(&batch.teacher)
+            .filter(|(&a, &t)| Some(a as u8) == t)
+            .count()
+    };
+    assert_eq!(moves(true), 512, "exploring moves are the teacher's");
+    assert!(
+        moves(false) < 256,
+        "random exploration follows the teacher as often"
     );
 }

@@ -210,3 +210,90 @@ fn n_step_chains_store_discounted_rewards_and_their_move_counts() {
     );
     assert_eq!(*replay.reward.last().unwrap(), 4.0);
 }
+
+/// The imitation loss (`dsrqn.imitation_weight`, DQfD's large margin): with every state of the
+/// buffer labelled, the step's loss grows by `lambda * mean_i (max_a [Q(s_i, a) + l(e_i, a)] -
+/// Q(s_i, e_i))`, and its gradients by burn's autodiff of that expression in tensor operations
+/// (max over the moves, gather at the teacher's move); with no weight nothing changes.
+#[test]
+fn imitation_margin_loss_matches_the_tensor_loss() {
+    let lambda = 0.5;
+    let run = |weight: f64| {
+        let mut l = random_learner(512);
+        l.cfg.imitation_weight = weight;
+        for a in l.replay.action.iter_mut() {
+            let mv = *a & 7;
+            *a = action_byte(mv, Some((mv + 3) % 8));
+        }
+        let (loss, net, gp) = l.loss_gradients().expect("finite loss");
+        (loss, net, gp, l)
+    };
+    let (plain, net0, mut gp0, _) = run(0.0);
+    let (with, net1, mut gp1, l) = run(lambda);
+    let b = l.cfg.batch_size;
+    let m = l.cfg.imitation_margin as f32;
+    let batch = &l.batch;
+    assert!(batch.teacher.iter().all(Option::is_some));
+    let mut q = Vec::new();
+    l.online
+        .forward_serial(&batch.state, b, &mut Scratch::default(), &mut q);
+    let mut expect = 0.0f64;
+    let mut margin = vec![0.0f32; b * N_ACTIONS];
+    let mut e_idx = Vec::with_capacity(b);
+    for i in 0..b {
+        let e = batch.teacher[i].unwrap() as usize;
+        e_idx.push(e as i64);
+        let row = &q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+        let top = (0..N_ACTIONS)
+            .map(|a| row[a] + if a == e { 0.0 } else { m })
+            .fold(f32::NEG_INFINITY, f32::max);
+        expect += (top - row[e]) as f64;
+        for a in 0..N_ACTIONS {
+            margin[i * N_ACTIONS + a] = if a == e { 0.0 } else { m };
+        }
+    }
+    let expect = lambda * expect / b as f64;
+    assert!(
+        expect > 0.0,
+        "the teacher's moves already win by the margin"
+    );
+    assert!(
+        (with - plain - expect).abs() <= 1e-4 * expect.max(1.0),
+        "{with} - {plain} vs {expect}"
+    );
+    let dev = &l.device;
+    let rnet = QNet::from_mlp(&l.online, dev);
+    let x = Tensor::<2>::from_data(TensorData::new(batch.state.clone(), [b, N_FEATURES]), dev);
+    let qt = rnet.forward(x);
+    let lt = Tensor::<2>::from_data(TensorData::new(margin, [b, N_ACTIONS]), dev);
+    let et = Tensor::<2, Int>::from_data(TensorData::new(e_idx, [b, 1]), dev);
+    let rloss = ((qt.clone() + lt).max_dim(1) - qt.gather(1, et))
+        .mean()
+        .mul_scalar(lambda as f32);
+    let mut rgp = GradientsParams::from_grads(rloss.backward(), &rnet);
+    let ids = (net0.param_ids(), net1.param_ids(), rnet.param_ids());
+    for i in 0..ids.0.len() {
+        let get = |gp: &mut GradientsParams, id| -> Vec<f32> {
+            let d = if i % 2 == 0 {
+                gp.remove::<2>(id).unwrap().into_data()
+            } else {
+                gp.remove::<1>(id).unwrap().into_data()
+            };
+            d.try_to_vec::<f32>().unwrap()
+        };
+        let (g0, g1, r) = (
+            get(&mut gp0, ids.0[i]),
+            get(&mut gp1, ids.1[i]),
+            get(&mut rgp, ids.2[i]),
+        );
+        let scale = r.iter().fold(0.0f32, |s, v| s.max(v.abs()));
+        assert!(scale > 0.0, "parameter {i} has no imitation gradient");
+        for (k, ((u0, u1), v)) in g0.iter().zip(&g1).zip(&r).enumerate() {
+            assert!(
+                (u1 - u0 - v).abs() <= 1e-4 * scale,
+                "parameter {i}[{k}]: {} vs {v}",
+                u1 - u0
+            );
+        }
+    }
+}
