@@ -510,7 +510,7 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = tiny_cfg(1);
     cfg.imitation_weight = 1.0;
-    let err = train(
+    let Err(err) = train(
         &cfg,
         std::slice::from_ref(&sc),
         &SimConfig::default(),
@@ -521,9 +521,9 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
             resume: false,
         },
         &mut NoObserver,
-    )
-    .err()
-    .expect("no teacher");
+    ) else {
+        panic!("trained with no teacher");
+    };
     assert!(
         matches!(&err, urbanhuro_dsrqn::TrainError::Config { key, .. } if key == "dsrqn.imitation_weight"),
         "{err}"
