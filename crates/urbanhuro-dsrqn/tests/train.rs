@@ -114,6 +114,16 @@ fn run_on(
     dir: &Path,
     resume: bool,
 ) -> urbanhuro_dsrqn::TrainOutcome {
+    try_run_on(scenarios, cfg, dir, resume).expect("training runs")
+}
+
+/// [`run_on`] that returns the training's error.
+fn try_run_on(
+    scenarios: &[Scenario],
+    cfg: &DsrqnConfig,
+    dir: &Path,
+    resume: bool,
+) -> Result<urbanhuro_dsrqn::TrainOutcome, urbanhuro_dsrqn::TrainError> {
     train(
         cfg,
         scenarios,
@@ -126,7 +136,6 @@ fn run_on(
         },
         &mut NoObserver,
     )
-    .expect("training runs")
 }
 
 #[test]
@@ -168,19 +177,7 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
         lr: 2e-3,
         ..tiny_cfg(4)
     };
-    let err = train(
-        &other,
-        std::slice::from_ref(&sc),
-        &SimConfig::default(),
-        &RewardConfig::default(),
-        &|_| Box::new(Nearest),
-        &TrainOptions {
-            out_dir: a.path().to_path_buf(),
-            resume: true,
-        },
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let err = try_run_on(std::slice::from_ref(&sc), &other, a.path(), true).unwrap_err();
     assert!(
         err.to_string().contains("another training configuration"),
         "{err}"
@@ -283,20 +280,7 @@ fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
 fn nan_in_the_network_stops_training_and_keeps_the_checkpoints() {
     let sc = scenario();
     let h = default_hash(&tiny_cfg(3), &sc);
-    let resume = |dir: &Path| {
-        train(
-            &tiny_cfg(3),
-            std::slice::from_ref(&sc),
-            &SimConfig::default(),
-            &RewardConfig::default(),
-            &|_| Box::new(Nearest),
-            &TrainOptions {
-                out_dir: dir.to_path_buf(),
-                resume: true,
-            },
-            &mut NoObserver,
-        )
-    };
+    let resume = |dir: &Path| try_run_on(std::slice::from_ref(&sc), &tiny_cfg(3), dir, true);
     {
         let dir = tempfile::tempdir().unwrap();
         run(&tiny_cfg(2), &sc, dir.path(), false);
@@ -469,19 +453,7 @@ fn training_across_layouts_uses_each_scenario_in_turn() {
 
     let mut fewer = open.clone();
     fewer.couriers.pop();
-    let err = train(
-        &cfg,
-        &[lattice, fewer],
-        &SimConfig::default(),
-        &RewardConfig::default(),
-        &|_| Box::new(Nearest),
-        &TrainOptions {
-            out_dir: dirs[0].path().to_path_buf(),
-            resume: false,
-        },
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let err = try_run_on(&[lattice, fewer], &cfg, dirs[0].path(), false).unwrap_err();
     assert!(
         err.to_string().contains("dsrqn.train_street_spacings_m")
             && err.to_string().contains("same couriers"),
@@ -510,18 +482,7 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = tiny_cfg(1);
     cfg.imitation_weight = 1.0;
-    let Err(err) = train(
-        &cfg,
-        std::slice::from_ref(&sc),
-        &SimConfig::default(),
-        &RewardConfig::default(),
-        &|_| Box::new(Nearest),
-        &TrainOptions {
-            out_dir: dir.path().to_path_buf(),
-            resume: false,
-        },
-        &mut NoObserver,
-    ) else {
+    let Err(err) = try_run_on(std::slice::from_ref(&sc), &cfg, dir.path(), false) else {
         panic!("trained with no teacher");
     };
     assert!(

@@ -79,10 +79,9 @@ fn wandering_robot_keeps_every_plan_deadline() {
     }
 }
 
-/// An order that can no longer be on time leaves no slack: the robot takes the shortest path
-/// (pick up at x = 21, 18 cells east, about 9 minutes with both services) instead of wandering.
-#[test]
-fn hopeless_order_is_delivered_by_the_shortest_path() {
+/// The street with one order that cannot be on time: picked up at x = 21 for x = 39 (18 cells,
+/// about 9 minutes with both services) by minute 3.
+fn hopeless() -> Scenario {
     let mut sc = street();
     sc.orders = vec![OrderSpec {
         id: 0,
@@ -93,6 +92,14 @@ fn hopeless_order_is_delivered_by_the_shortest_path() {
         fee: 5.0,
         ready: 0,
     }];
+    sc
+}
+
+/// An order that can no longer be on time leaves no slack: the robot takes the shortest path
+/// (pick up at x = 21, 18 cells east, about 9 minutes with both services) instead of wandering.
+#[test]
+fn hopeless_order_is_delivered_by_the_shortest_path() {
+    let sc = hopeless();
     for seed in 0..16u64 {
         let mut sim = simulator(&sc, 1, 60);
         let mut model = wander(seed);
@@ -219,16 +226,7 @@ fn assignments_say_whether_the_plan_is_already_late() {
     assert_eq!(on_time, vec![(0, false), (1, false)]);
     assert_eq!((m.assigned_late, m.overdue_by_rvs_assigned_late), (0, 0));
 
-    let mut sc = street();
-    sc.orders = vec![OrderSpec {
-        id: 0,
-        created: 0,
-        pickup: 21,
-        dropoff: 39,
-        deadline: 3,
-        fee: 5.0,
-        ready: 0,
-    }];
+    let sc = hopeless();
     let (late, m) = flags(&sc);
     assert_eq!(late, vec![(0, true)]);
     assert_eq!(
