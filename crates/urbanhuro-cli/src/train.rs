@@ -133,7 +133,8 @@ fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) ->
         "training DSRQN"
     );
     let ksubmr = cfg.policy.ksubmr.clone();
-    // The imitation loss's teacher (`dsrqn.imitation_weight`): REASSIGN, JointDS's router.
+    // The teacher of `dsrqn.imitation_weight` and `dsrqn.explore_with_teacher`: REASSIGN,
+    // JointDS's router (asked only when one of them is on).
     let reassign = cfg.policy.baselines.reassign.clone();
     let teacher = move || -> Box<dyn RoutingPolicy> { Box::new(Reassign::new(reassign.clone())) };
     let t0 = std::time::Instant::now();

@@ -144,7 +144,8 @@ pub struct DsrqnConfig {
     /// (DQfD, Hester et al. 2018: `max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)` on every sampled
     /// state the teacher labelled; beyond the paper). `urbanhuro train` uses REASSIGN, JointDS's
     /// router, as the teacher, asked every sub-step for every robot while DQN acts; its moves
-    /// are labels only, never taken. 0 (the default) asks no teacher.
+    /// are labels, taken only with `explore_with_teacher`. 0 (the default) and no
+    /// `explore_with_teacher` ask no teacher.
     pub imitation_weight: f64,
     /// The margin `l(a_E, a)` of that loss for every move `a` but the teacher's.
     pub imitation_margin: f64,

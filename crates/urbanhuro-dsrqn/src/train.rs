@@ -13,6 +13,7 @@
 //!    network, as in inference.
 //! 2. Acting: every sub-step, all movers are featurized and evaluated in one batch with the
 //!    hand-written forward of the online weights; each robot takes a uniformly random allowed move
+//!    (the teacher's move, below, with `explore_with_teacher` where it has an allowed one)
 //!    with probability epsilon (linear schedule over transitions), else the masked argmax over
 //!    the cells not claimed by robots before it in this sub-step ([`assign_moves`], as in
 //!    inference). Only the first `learn_rvs` robots store transitions.
@@ -40,7 +41,7 @@
 //!    `target_sync_steps` steps. With `imitation_weight > 0` (beyond the paper; DQfD, Hester et
 //!    al. 2018) a teacher router ([`train_with_teacher`]; REASSIGN for `urbanhuro train`) is
 //!    asked every sub-step for every mover's move, which is stored with the transition as a
-//!    label (never taken), and the loss adds `imitation_weight * (max_a [Q(s, a) + l(e, a)] -
+//!    label, and the loss adds `imitation_weight * (max_a [Q(s, a) + l(e, a)] -
 //!    Q(s, e))` for each sampled state with a label `e` (`l` = `imitation_margin`, 0 at `e`).
 //! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
@@ -265,7 +266,7 @@ pub(crate) struct Learner {
     loss_n: u64,
     reward_sum: f64,
     reward_n: u64,
-    /// The episode's teacher router (`dsrqn.imitation_weight > 0`), asked for labels only.
+    /// The episode's teacher router (`dsrqn.imitation_weight > 0` or `explore_with_teacher`).
     teacher: Option<Box<dyn RoutingPolicy>>,
     /// The teacher's move for each mover of the sub-step, where allowed.
     labels: Vec<Option<u8>>,
