@@ -410,9 +410,19 @@ impl City {
         if self.is_mdrp_courier(a) {
             return self.mdrp_finish(a);
         }
+        self.walk_own_plan(a, &[], |_, _| {})
+    }
+
+    /// [`City::walk_plan`] from where the agent is, once it is free of its current service.
+    fn walk_own_plan(
+        &self,
+        a: AgentIdx,
+        extra: &[OrderIdx],
+        delivered: impl FnMut(usize, f64),
+    ) -> (CellId, f64) {
         let ag = self.agent(a);
         let t = (ag.busy_until.saturating_sub(self.now)) as f64;
-        self.walk_plan(a, ag.cell, t, &[], |_, _| {})
+        self.walk_plan(a, ag.cell, t, extra, delivered)
     }
 
     /// Whether the agent's plan, as it stands now, hands its held order `o` over after the
@@ -423,16 +433,14 @@ impl City {
         let deadline = self.order(o).spec.deadline as f64;
         if self.is_mdrp_courier(a) {
             let st = self.mdrp.as_ref().expect("MDRP rules");
-            return st.couriers[a as usize]
-                .bundle
-                .as_ref()
-                .and_then(|b| b.plan.dropoff_of(o))
+            return st
+                .bundle(a)
+                .and_then(|p| p.dropoff_of(o))
                 .is_some_and(|at| at as f64 > deadline);
         }
         let ag = self.agent(a);
-        let t = (ag.busy_until.saturating_sub(self.now)) as f64;
         let mut late = false;
-        self.walk_plan(a, ag.cell, t, &[], |i, done| {
+        self.walk_own_plan(a, &[], |i, done| {
             if ag.orders[i] == o {
                 late = self.now as f64 + done > deadline + 1e-9;
             }
@@ -457,10 +465,9 @@ impl City {
             };
         }
         let ag = self.agent(a);
-        let t = (ag.busy_until.saturating_sub(self.now)) as f64;
         let n = ag.orders.len();
         let mut slack = f64::INFINITY;
-        self.walk_plan(a, ag.cell, t, new, |i, done| {
+        self.walk_own_plan(a, new, |i, done| {
             let oi = if i < n { ag.orders[i] } else { new[i - n] };
             let s = self.order(oi).spec.deadline as f64 - (self.now as f64 + done);
             slack = slack.min(s);
