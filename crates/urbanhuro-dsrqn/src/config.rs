@@ -14,6 +14,12 @@ pub struct DsrqnConfig {
     /// dense enough fleet `open_checkpoint` runs instead: to run this network everywhere, set
     /// `open_checkpoint_min_share` above 1 as well.
     pub checkpoint: Option<PathBuf>,
+    /// More networks whose Q-values are averaged with `checkpoint`'s at inference (an ensemble
+    /// of independently trained networks; beyond the paper). The policy is still Eq. 9's masked
+    /// argmax, of the mean Q-value, and `V_reg` is the masked max of the mean. Empty (the
+    /// default): `checkpoint` alone. Used only where `checkpoint` runs (not with
+    /// `open_checkpoint`, not by the ablations, which load their own networks).
+    pub ensemble: Vec<PathBuf>,
     /// A second network for open layouts (beyond the paper, which trains on one city): where
     /// at least `open_checkpoint_min_share` of the grid's cells are open to robots and the fleet
     /// is not too sparse (`open_checkpoint_min_density`), the
@@ -111,6 +117,11 @@ pub struct DsrqnConfig {
     /// more (ceiling share 84.8 % against 84.5 % at 1,000 robots, 90.0 % against 89.0 % at
     /// 4,000, held-out seeds 101-102, 2026-12-18), so exploration at inference is off.
     pub infer_epsilon: f64,
+    /// The `urbanhuro-guided` model's bonus (in Q-value units, cells) added at inference to the
+    /// Q-value of the move a guide router (REASSIGN) would make: each robot takes the masked
+    /// argmax of `Q(s, a) + guide_bonus [a = guide's move]`, i.e. follows the guide unless
+    /// another move is worth more than the bonus (beyond the paper; `urbanhuro` has no guide).
+    pub guide_bonus: f64,
     /// The moves of one sub-step are assigned in turn, each robot avoiding the target cells of
     /// the robots that chose before it (`router::assign_moves`), in training and inference; off,
     /// every robot takes its own argmax on the same snapshot.
@@ -153,6 +164,11 @@ pub struct DsrqnConfig {
     /// allowed one, instead of a uniformly random allowed move (beyond the paper; the teacher
     /// as for `imitation_weight`).
     pub explore_with_teacher: bool,
+    /// Training acts as the `urbanhuro-guided` model does (beyond the paper): every greedy move
+    /// is the masked argmax of the online Q-values plus this bonus on the teacher router's move
+    /// (the teacher as for `imitation_weight`), so the replay holds the states a guided fleet
+    /// visits; the learning targets are unchanged. 0 (the default): no guide in training.
+    pub train_guide_bonus: f64,
 }
 
 /// The default `open_checkpoint_min_share`: midway between 3/4 (the 100 m street lattice of
@@ -172,6 +188,7 @@ impl Default for DsrqnConfig {
     fn default() -> Self {
         DsrqnConfig {
             checkpoint: Some(PathBuf::from("models/dsrqn-default.ckpt")),
+            ensemble: Vec::new(),
             open_checkpoint: Some(PathBuf::from("models/dsrqn-open.ckpt")),
             open_checkpoint_min_share: OPEN_MIN_SHARE,
             open_checkpoint_min_density: OPEN_MIN_DENSITY,
@@ -203,6 +220,7 @@ impl Default for DsrqnConfig {
             checkpoint_every: 1,
             late_orders_shortest_path: true,
             infer_epsilon: 0.0,
+            guide_bonus: 1.0,
             claim_cells: true,
             double_dqn: true,
             n_step: 1,
@@ -213,6 +231,7 @@ impl Default for DsrqnConfig {
             imitation_weight: 0.0,
             imitation_margin: 0.8,
             explore_with_teacher: false,
+            train_guide_bonus: 0.0,
         }
     }
 }
@@ -295,6 +314,7 @@ impl DsrqnConfig {
         for (k, v) in [
             ("imitation_weight", self.imitation_weight),
             ("imitation_margin", self.imitation_margin),
+            ("train_guide_bonus", self.train_guide_bonus),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, "must be a finite number >= 0");
@@ -316,6 +336,9 @@ impl DsrqnConfig {
                 "open_checkpoint_min_density",
                 "must be a finite number of robots per 1,000 cells >= 0",
             );
+        }
+        if !(self.guide_bonus.is_finite() && self.guide_bonus >= 0.0) {
+            return bad("guide_bonus", "must be a finite number >= 0");
         }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be at least 1");
@@ -406,12 +429,14 @@ impl DsrqnConfig {
     pub fn training_identity(&self) -> String {
         let mut c = self.clone();
         c.checkpoint = None;
+        c.ensemble.clear();
         c.open_checkpoint = None;
         c.open_checkpoint_min_share = OPEN_MIN_SHARE;
         c.open_checkpoint_min_density = OPEN_MIN_DENSITY;
         c.checkpoint_every = 1;
         c.episodes = 0;
         c.infer_epsilon = 0.0;
+        c.guide_bonus = 0.0;
         format!("{c:?}")
     }
 }

@@ -25,6 +25,19 @@
 //! best allowed move if all are claimed), and claims that cell. The policy is still Eq. 9's
 //! argmax, over the moves left open by the robots that chose before it.
 //!
+//! Beyond the paper, two inference options, both off for `urbanhuro`:
+//!
+//! - **An ensemble** (`dsrqn.ensemble`): the Q-values are the mean of several independently
+//!   trained networks' ([`Mlp::forward_mean`]); the policy is the argmax of the mean, `V_reg`
+//!   its masked max.
+//! - **A guide** (the `urbanhuro-guided` model, [`Dsrqn::with_guide`], `dsrqn.guide_bonus`): a
+//!   guide router (REASSIGN, JointDS's router, with its distinct target regions across the
+//!   fleet) is asked for every robot's move, and its move's Q-value gets a bonus before the
+//!   sub-step assignment: a robot follows the guide unless the network values another move by
+//!   more than the bonus (a cell worth sensing on the way). The guide supplies the fleet-wide
+//!   coordination that one shared local policy with a 0.9 discount does not learn; the network
+//!   supplies the local detours. The value fed back to dispatch is the network's alone.
+//!
 //! A robot holding an order already past its deadline drives the shortest path to its next stop
 //! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining
 //! it there, and wandering would only make the late order later.
@@ -46,22 +59,40 @@ pub struct Workspace {
     pub claims: Claims,
     scratch: Scratch,
     spare: Vec<f32>,
+    member: Vec<f32>,
 }
 
 impl Workspace {
-    /// Featurizes every mover at its own cell into `self.x` and computes their Q-values.
-    pub fn q_of_movers(&mut self, mlp: &Mlp, city: &City, movers: &[Mover]) {
+    /// Featurizes every mover at its own cell into `self.x` and computes their Q-values (the
+    /// mean over `nets`, see [`Mlp::forward_mean`]).
+    pub fn q_of_movers(&mut self, nets: &[Mlp], city: &City, movers: &[Mover]) {
         self.states_here(city, movers.iter().map(|m| m.agent));
-        mlp.forward(&self.x, movers.len(), &mut self.scratch, &mut self.q);
+        let n = movers.len();
+        Mlp::forward_mean(
+            nets,
+            &self.x,
+            n,
+            &mut self.scratch,
+            &mut self.q,
+            &mut self.member,
+        );
     }
 
     /// Q-values of the movers listed in `rows` only (the others' rows are left 0): featurized
     /// and evaluated in one batch.
-    pub fn q_of_rows(&mut self, mlp: &Mlp, city: &City, movers: &[Mover], rows: &[usize]) {
+    pub fn q_of_rows(&mut self, nets: &[Mlp], city: &City, movers: &[Mover], rows: &[usize]) {
         self.states_here(city, rows.iter().map(|&i| movers[i].agent));
         let mut q = std::mem::take(&mut self.spare);
         if !rows.is_empty() {
-            mlp.forward(&self.x, rows.len(), &mut self.scratch, &mut q);
+            let n = rows.len();
+            Mlp::forward_mean(
+                nets,
+                &self.x,
+                n,
+                &mut self.scratch,
+                &mut q,
+                &mut self.member,
+            );
         }
         self.q.clear();
         self.q.resize(movers.len() * N_ACTIONS, 0.0);
@@ -84,11 +115,11 @@ impl Workspace {
     /// `v_s` of each `(robot, order)` pair (the gross value, see the module docs).
     pub fn sensing_values(
         &mut self,
-        mlp: &Mlp,
+        nets: &[Mlp],
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
     ) -> Vec<f64> {
-        self.values(mlp, city, pairs)
+        self.values(nets, city, pairs)
             .into_iter()
             .map(|v| v.0)
             .collect()
@@ -98,13 +129,13 @@ impl Workspace {
     /// of the pair's direct route.
     pub fn net_sensing_values(
         &mut self,
-        mlp: &Mlp,
+        nets: &[Mlp],
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
         routes: &[(f64, f64)],
         gamma: f64,
     ) -> Vec<f64> {
-        self.values(mlp, city, pairs)
+        self.values(nets, city, pairs)
             .into_iter()
             .zip(routes)
             .map(|((dv, here), &(w, n))| w - (1.0 - gamma) * here.max(0.0) * n + dv)
@@ -114,7 +145,7 @@ impl Workspace {
     /// `(V_reg(drop-off) - V_reg(current), V_reg(current))` of each pair, in one forward pass.
     fn values(
         &mut self,
-        mlp: &Mlp,
+        nets: &[Mlp],
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
     ) -> Vec<(f64, f64)> {
@@ -133,7 +164,15 @@ impl Workspace {
         agents.dedup();
         at.extend(agents.iter().map(|&a| (a, city.agent(a).cell)));
         self.feat.features_of(city, &at, &mut self.x);
-        mlp.forward(&self.x, at.len(), &mut self.scratch, &mut self.q);
+        let n = at.len();
+        Mlp::forward_mean(
+            nets,
+            &self.x,
+            n,
+            &mut self.scratch,
+            &mut self.q,
+            &mut self.member,
+        );
         let v = |r: usize| {
             let mask = open_moves(city, at[r].1);
             masked_max(&self.q[r * N_ACTIONS..(r + 1) * N_ACTIONS], &mask).unwrap_or(0.0) as f64
@@ -295,7 +334,8 @@ pub fn resolve_checkpoint(p: &std::path::Path) -> std::path::PathBuf {
 
 /// The trained router (inference only).
 pub struct Dsrqn {
-    mlp: Mlp,
+    /// The network, then the ensemble's other members (`dsrqn.ensemble`).
+    nets: Vec<Mlp>,
     ws: Workspace,
     late_orders_shortest_path: bool,
     claim_cells: bool,
@@ -303,6 +343,8 @@ pub struct Dsrqn {
     no_feedback: bool,
     epsilon: f64,
     rng: rand_chacha::ChaCha8Rng,
+    /// A guide router and the bonus its moves get (`urbanhuro-guided`).
+    guide: Option<(Box<dyn RoutingPolicy>, f32)>,
 }
 
 impl Dsrqn {
@@ -311,7 +353,7 @@ impl Dsrqn {
         assert_eq!(mlp.arch.input, N_FEATURES, "network input length");
         use rand::SeedableRng;
         Dsrqn {
-            mlp,
+            nets: vec![mlp],
             ws: Workspace::default(),
             late_orders_shortest_path,
             claim_cells: true,
@@ -319,6 +361,7 @@ impl Dsrqn {
             no_feedback: false,
             epsilon: 0.0,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
+            guide: None,
         }
     }
 
@@ -341,16 +384,24 @@ impl Dsrqn {
                 .to_string()
         })?;
         let path = resolve_checkpoint(p);
-        let mlp = crate::checkpoint::load_policy(&path).map_err(|e| e.to_string())?;
-        if mlp.arch.hidden != cfg.hidden {
-            return Err(format!(
-                "checkpoint {} has hidden width {}, `[dsrqn] hidden` is {}",
-                path.display(),
-                mlp.arch.hidden,
-                cfg.hidden
-            ));
+        let load = |path: &std::path::Path| -> Result<Mlp, String> {
+            let mlp = crate::checkpoint::load_policy(path).map_err(|e| e.to_string())?;
+            if mlp.arch.hidden != cfg.hidden {
+                return Err(format!(
+                    "checkpoint {} has hidden width {}, `[dsrqn] hidden` is {}",
+                    path.display(),
+                    mlp.arch.hidden,
+                    cfg.hidden
+                ));
+            }
+            Ok(mlp)
+        };
+        let mut d = Dsrqn::new(load(&path)?, cfg.late_orders_shortest_path);
+        if checkpoint == cfg.checkpoint.as_ref() {
+            for member in &cfg.ensemble {
+                d.nets.push(load(&resolve_checkpoint(member))?);
+            }
         }
-        let mut d = Dsrqn::new(mlp, cfg.late_orders_shortest_path);
         d.set_epsilon(cfg.infer_epsilon, cfg.seed);
         d.claim_cells = cfg.claim_cells;
         d.gamma = cfg.gamma;
@@ -372,9 +423,21 @@ impl Dsrqn {
         self
     }
 
-    /// The network.
+    /// Adds `bonus` to the Q-value of the move `guide` would make, for every robot the network
+    /// routes (see `dsrqn.guide_bonus`); the value fed back to dispatch stays the network's.
+    pub fn with_guide(mut self, guide: Box<dyn RoutingPolicy>, bonus: f64) -> Dsrqn {
+        self.guide = Some((guide, bonus as f32));
+        self
+    }
+
+    /// The network (the first of an ensemble).
     pub fn mlp(&self) -> &Mlp {
-        &self.mlp
+        &self.nets[0]
+    }
+
+    /// The networks whose mean Q-values it acts on (one unless `dsrqn.ensemble` names more).
+    pub fn nets(&self) -> &[Mlp] {
+        &self.nets
     }
 }
 
@@ -383,7 +446,7 @@ impl SensingValue for Dsrqn {
         if self.no_feedback {
             return vec![0.0; pairs.len()];
         }
-        self.ws.sensing_values(&self.mlp, city, pairs)
+        self.ws.sensing_values(&self.nets, city, pairs)
     }
 
     fn rv_net_sensing_values(
@@ -397,7 +460,7 @@ impl SensingValue for Dsrqn {
             return vec![0.0; pairs.len()];
         }
         self.ws
-            .net_sensing_values(&self.mlp, city, pairs, routes, self.gamma)
+            .net_sensing_values(&self.nets, city, pairs, routes, self.gamma)
     }
 }
 
@@ -425,7 +488,17 @@ impl RoutingPolicy for Dsrqn {
             })
             .collect();
         let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
-        self.ws.q_of_rows(&self.mlp, city, movers, &rows);
+        self.ws.q_of_rows(&self.nets, city, movers, &rows);
+        if let Some((guide, bonus)) = self.guide.as_mut() {
+            let dirs = guide.route(city, movers);
+            for &i in &rows {
+                if let Some(d) = dirs.get(i).copied().flatten() {
+                    if movers[i].mask[d.index()] {
+                        self.ws.q[i * N_ACTIONS + d.index()] += *bonus;
+                    }
+                }
+            }
+        }
         let ws = &mut self.ws;
         assign_moves(
             city,
@@ -438,5 +511,17 @@ impl RoutingPolicy for Dsrqn {
         .into_iter()
         .map(|k| k.map(|k| Dir::ALL[k]))
         .collect()
+    }
+
+    fn feedback(&mut self, city: &City, moves: &[urbanhuro_sim::MoveFeedback]) {
+        if let Some((guide, _)) = self.guide.as_mut() {
+            guide.feedback(city, moves);
+        }
+    }
+
+    fn slot_end(&mut self, city: &City, penalties: &[(AgentIdx, f64)]) {
+        if let Some((guide, _)) = self.guide.as_mut() {
+            guide.slot_end(city, penalties);
+        }
     }
 }

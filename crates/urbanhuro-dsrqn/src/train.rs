@@ -329,7 +329,8 @@ impl Learner {
         if self.error.is_some() {
             return vec![None; movers.len()];
         }
-        self.ws.q_of_movers(&self.online, city, movers);
+        self.ws
+            .q_of_movers(std::slice::from_ref(&self.online), city, movers);
         if !self.ws.x.iter().all(|v| v.is_finite()) {
             self.non_finite("observation");
             return vec![None; movers.len()];
@@ -392,6 +393,14 @@ impl Learner {
             } else {
                 None
             });
+        }
+        let bonus = self.cfg.train_guide_bonus as f32;
+        if bonus > 0.0 {
+            for (i, l) in self.labels.iter().enumerate() {
+                if let (Some(d), None) = (*l, fixed[i]) {
+                    self.ws.q[i * N_ACTIONS + d as usize] += bonus;
+                }
+            }
         }
         let ws = &mut self.ws;
         let chosen = assign_moves(
@@ -662,7 +671,7 @@ impl SensingValue for TrainRouter {
         let v = {
             let mut l = self.0.lock().expect("learner lock");
             let l = &mut *l;
-            l.ws.sensing_values(&l.online, city, pairs)
+            l.ws.sensing_values(std::slice::from_ref(&l.online), city, pairs)
         };
         self.checked(v)
     }
@@ -678,7 +687,7 @@ impl SensingValue for TrainRouter {
             let mut l = self.0.lock().expect("learner lock");
             let l = &mut *l;
             let gamma = l.cfg.gamma;
-            l.ws.net_sensing_values(&l.online, city, pairs, routes, gamma)
+            l.ws.net_sensing_values(std::slice::from_ref(&l.online), city, pairs, routes, gamma)
         };
         self.checked(v)
     }
@@ -803,12 +812,15 @@ pub fn train_with_teacher(
 ) -> Result<TrainOutcome, TrainError> {
     cfg.validate()
         .map_err(|(key, reason)| TrainError::Config { key, reason })?;
-    let taught = cfg.imitation_weight > 0.0 || cfg.explore_with_teacher;
+    let taught =
+        cfg.imitation_weight > 0.0 || cfg.explore_with_teacher || cfg.train_guide_bonus > 0.0;
     let make_teacher = make_teacher.filter(|_| taught);
     if taught && make_teacher.is_none() {
         return Err(TrainError::Config {
             key: if cfg.explore_with_teacher {
                 "dsrqn.explore_with_teacher"
+            } else if cfg.train_guide_bonus > 0.0 {
+                "dsrqn.train_guide_bonus"
             } else {
                 "dsrqn.imitation_weight"
             }

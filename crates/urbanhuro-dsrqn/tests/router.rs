@@ -169,3 +169,87 @@ fn the_no_feedback_router_feeds_back_nothing() {
         vec![0.0; 2]
     );
 }
+
+/// `dsrqn.ensemble` loads its members beside `checkpoint` (not beside another network, as the
+/// ablations load), and an ensemble of one network with itself routes and values exactly as the
+/// network alone.
+#[test]
+fn an_ensemble_of_a_network_with_itself_is_the_network() {
+    let g = Grid::open(20, 20, 50.0);
+    let sc = scenario(20, 20, vec![g.cell(3, 3).unwrap(), g.cell(15, 12).unwrap()]);
+    let s = sim(&sc);
+    let city = s.city();
+    let single_cfg = urbanhuro_dsrqn::DsrqnConfig::default();
+    let mut pair_cfg = single_cfg.clone();
+    pair_cfg.ensemble = vec![single_cfg.checkpoint.clone().unwrap()];
+    let mut single = Dsrqn::from_config(&single_cfg).unwrap();
+    let mut pair = Dsrqn::from_config(&pair_cfg).unwrap();
+    assert_eq!((single.nets().len(), pair.nets().len()), (1, 2));
+    let other = std::path::PathBuf::from("models/dsrqn-no-penalty.ckpt");
+    let ablation = Dsrqn::from_checkpoint(&pair_cfg, Some(&other)).unwrap();
+    assert_eq!(ablation.nets().len(), 1, "members join `checkpoint` only");
+    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
+    assert_eq!(single.route(city, &movers), pair.route(city, &movers));
+    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
+    assert_eq!(
+        single.rv_sensing_values(city, &pairs),
+        pair.rv_sensing_values(city, &pairs)
+    );
+    let mut bad = single_cfg.clone();
+    bad.ensemble = vec!["no/such/member.ckpt".into()];
+    assert!(
+        Dsrqn::from_config(&bad).is_err(),
+        "a missing member is an error"
+    );
+}
+
+/// A guide that always says "east".
+struct East;
+impl SensingValue for East {}
+
+impl RoutingPolicy for East {
+    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        vec![Some(Dir::E); movers.len()]
+    }
+}
+
+/// `urbanhuro-guided`'s router: with no bonus it moves as the network alone; with a bonus larger
+/// than any difference of Q-values it takes the guide's move wherever that move is allowed and
+/// its cell unclaimed; the value fed back to dispatch is the network's either way.
+#[test]
+fn a_guide_bonus_tilts_the_argmax_toward_the_guide() {
+    let g = Grid::open(20, 20, 50.0);
+    let starts = vec![
+        g.cell(3, 3).unwrap(),
+        g.cell(15, 12).unwrap(),
+        g.cell(19, 5).unwrap(),
+    ];
+    let sc = scenario(20, 20, starts);
+    let s = sim(&sc);
+    let city = s.city();
+    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
+    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
+    let mut plain = Dsrqn::from_config(&cfg).unwrap();
+    let mut zero = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide(Box::new(East), 0.0);
+    let mut strong = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide(Box::new(East), 1e6);
+    let alone = plain.route(city, &movers);
+    assert_eq!(zero.route(city, &movers), alone);
+    let guided = strong.route(city, &movers);
+    // The third robot stands on the east edge: east is not allowed, so the network decides.
+    assert_eq!(guided[..2], [Some(Dir::E), Some(Dir::E)]);
+    assert_eq!(guided[2], alone[2]);
+    assert_ne!(
+        alone[..2],
+        [Some(Dir::E), Some(Dir::E)],
+        "the network alone differs"
+    );
+    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
+    assert_eq!(
+        strong.rv_sensing_values(city, &pairs),
+        plain.rv_sensing_values(city, &pairs)
+    );
+}

@@ -474,7 +474,9 @@ impl urbanhuro_sim::RoutingPolicy for FirstAllowed {
 }
 
 /// A teacher labels every stored move (`dsrqn.imitation_weight`), and with
-/// `dsrqn.explore_with_teacher` and epsilon 1 every move is the teacher's; without a teacher,
+/// `dsrqn.explore_with_teacher` and epsilon 1 every move is the teacher's, as with
+/// `dsrqn.train_guide_bonus` above every Q-value difference, epsilon 0 and no sub-step
+/// assignment; without a teacher,
 /// training that needs one is refused with the key named.
 #[test]
 fn a_teacher_labels_the_moves_and_can_drive_exploration() {
@@ -489,13 +491,26 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
         matches!(&err, urbanhuro_dsrqn::TrainError::Config { key, .. } if key == "dsrqn.imitation_weight"),
         "{err}"
     );
-    let moves = |explore: bool| {
+    let guided = DsrqnConfig {
+        train_guide_bonus: 1.0,
+        ..tiny_cfg(1)
+    };
+    let Err(err) = try_run_on(std::slice::from_ref(&sc), &guided, dir.path(), false) else {
+        panic!("trained with no guide");
+    };
+    assert!(err.to_string().contains("dsrqn.train_guide_bonus"), "{err}");
+    let moves = |explore: bool, guide: f64| {
         let dir = tempfile::tempdir().unwrap();
+        let eps = if guide > 0.0 { 0.0 } else { 1.0 };
         let cfg = DsrqnConfig {
             imitation_weight: 0.5,
             explore_with_teacher: explore,
-            eps_start: 1.0,
-            eps_end: 1.0,
+            train_guide_bonus: guide,
+            // The sub-step assignment would send a robot whose guided cell another robot
+            // claimed elsewhere.
+            claim_cells: guide == 0.0,
+            eps_start: eps,
+            eps_end: eps,
             ..tiny_cfg(1)
         };
         let out = train_with_teacher(
@@ -531,9 +546,14 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
             .filter(|(&a, &t)| Some(a as u8) == t)
             .count()
     };
-    assert_eq!(moves(true), 512, "exploring moves are the teacher's");
+    assert_eq!(moves(true, 0.0), 512, "exploring moves are the teacher's");
     assert!(
-        moves(false) < 256,
+        moves(false, 0.0) < 256,
         "random exploration follows the teacher as often"
+    );
+    assert_eq!(
+        moves(false, 1e6),
+        512,
+        "greedy guided moves are the teacher's"
     );
 }

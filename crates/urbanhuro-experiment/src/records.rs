@@ -398,13 +398,14 @@ pub fn display_name(model: &str) -> String {
         "urbanhuro-no-neighbor" => "UrbanHuRo(-r_N)".into(),
         "urbanhuro-no-penalty" => "UrbanHuRo(-r_P)".into(),
         "urbanhuro-no-feedback" => "UrbanHuRo(no feedback)".into(),
+        "urbanhuro-guided" => "UrbanHuRo(guided)".into(),
         other => other.into(),
     }
 }
 
 /// Paper table order; unknown names sort after, alphabetically.
 pub(crate) fn model_rank(model: &str) -> (usize, String) {
-    const ORDER: [&str; 10] = [
+    const ORDER: [&str; 11] = [
         "highs",
         "fastd",
         "jointds",
@@ -415,6 +416,7 @@ pub(crate) fn model_rank(model: &str) -> (usize, String) {
         "urbanhuro-no-neighbor",
         "urbanhuro-no-penalty",
         "urbanhuro-no-feedback",
+        "urbanhuro-guided",
     ];
     (
         ORDER

@@ -67,7 +67,12 @@ impl PolicyConfig {
         let mut c = self.clone();
         if c.dsrqn.open_checkpoint.is_some() {
             let open = grid.cells_open_to_rvs();
-            c.dsrqn.checkpoint = c.dsrqn.checkpoint_for(rvs, open, grid.len()).cloned();
+            let chosen = c.dsrqn.checkpoint_for(rvs, open, grid.len()).cloned();
+            if chosen != c.dsrqn.checkpoint {
+                // The ensemble's members are lattice networks like `checkpoint`.
+                c.dsrqn.ensemble.clear();
+            }
+            c.dsrqn.checkpoint = chosen;
         }
         c
     }
@@ -111,6 +116,8 @@ pub enum ModelKind {
     KsubmrRandomWalk,
     /// Ablation: KSubMR dispatch, TSMTC robots (direct-route `v_s`).
     KsubmrTsmtc,
+    /// Ablation: KSubMR dispatch, REASSIGN robots (JointDS's router; direct-route `v_s`).
+    KsubmrReassign,
     /// Ablation: KSubMR dispatch, shortest-path robots (direct-route `v_s`): UrbanHuRo's dispatch
     /// without DSRQN.
     KsubmrShortest,
@@ -124,6 +131,10 @@ pub enum ModelKind {
     /// sensing value back (`v_s = 0` for every robot pair; couriers' `v_s` is computed by the
     /// dispatch itself and stays).
     UrbanhuroNoFeedback,
+    /// Beyond the paper: UrbanHuRo whose robots follow REASSIGN's moves unless the network values
+    /// another move more than `dsrqn.guide_bonus` above it (the same checkpoint, dispatch and
+    /// feedback).
+    UrbanhuroGuided,
 }
 
 impl ModelKind {
@@ -137,15 +148,18 @@ impl ModelKind {
         ModelKind::Urbanhuro,
     ];
 
-    /// Ablations: the paper's Eq. 2 reward ablations (Fig. 5), then routing ablations under
-    /// KSubMR dispatch (not in the paper).
+    /// Ablations and variants: the paper's Eq. 2 reward ablations (Fig. 5), the feedback
+    /// ablation, the guided variant, then routing ablations under KSubMR dispatch (not in the
+    /// paper).
     pub const ABLATIONS: &'static [ModelKind] = &[
         ModelKind::UrbanhuroNoRegional,
         ModelKind::UrbanhuroNoNeighbor,
         ModelKind::UrbanhuroNoPenalty,
         ModelKind::UrbanhuroNoFeedback,
+        ModelKind::UrbanhuroGuided,
         ModelKind::KsubmrRandomWalk,
         ModelKind::KsubmrTsmtc,
+        ModelKind::KsubmrReassign,
         ModelKind::KsubmrShortest,
     ];
 
@@ -160,11 +174,13 @@ impl ModelKind {
             ModelKind::Urbanhuro => "urbanhuro",
             ModelKind::KsubmrRandomWalk => "ksubmr-randomwalk",
             ModelKind::KsubmrTsmtc => "ksubmr-tsmtc",
+            ModelKind::KsubmrReassign => "ksubmr-reassign",
             ModelKind::KsubmrShortest => "ksubmr-shortest",
             ModelKind::UrbanhuroNoRegional => "urbanhuro-no-regional",
             ModelKind::UrbanhuroNoNeighbor => "urbanhuro-no-neighbor",
             ModelKind::UrbanhuroNoPenalty => "urbanhuro-no-penalty",
             ModelKind::UrbanhuroNoFeedback => "urbanhuro-no-feedback",
+            ModelKind::UrbanhuroGuided => "urbanhuro-guided",
         }
     }
 
@@ -198,7 +214,9 @@ pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf>
         ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
         ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
         ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
-        ModelKind::Urbanhuro | ModelKind::UrbanhuroNoFeedback => cfg.dsrqn.checkpoint.as_ref(),
+        ModelKind::Urbanhuro | ModelKind::UrbanhuroNoFeedback | ModelKind::UrbanhuroGuided => {
+            cfg.dsrqn.checkpoint.as_ref()
+        }
         ModelKind::HighS
         | ModelKind::FastD
         | ModelKind::JointDs
@@ -206,6 +224,7 @@ pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf>
         | ModelKind::Ajrp
         | ModelKind::KsubmrRandomWalk
         | ModelKind::KsubmrTsmtc
+        | ModelKind::KsubmrReassign
         | ModelKind::KsubmrShortest => None,
     }
 }
@@ -252,7 +271,8 @@ pub fn build_with_solver(
         | ModelKind::UrbanhuroNoRegional
         | ModelKind::UrbanhuroNoNeighbor
         | ModelKind::UrbanhuroNoPenalty
-        | ModelKind::UrbanhuroNoFeedback => {
+        | ModelKind::UrbanhuroNoFeedback
+        | ModelKind::UrbanhuroGuided => {
             let checkpoint = dsrqn_checkpoint(kind, cfg);
             let router = urbanhuro_dsrqn::Dsrqn::from_checkpoint(&cfg.dsrqn, checkpoint).map_err(
                 |message| BuildError {
@@ -260,10 +280,13 @@ pub fn build_with_solver(
                     message,
                 },
             )?;
-            let router = if kind == ModelKind::UrbanhuroNoFeedback {
-                router.without_feedback()
-            } else {
-                router
+            let router = match kind {
+                ModelKind::UrbanhuroNoFeedback => router.without_feedback(),
+                ModelKind::UrbanhuroGuided => router.with_guide(
+                    Box::new(Reassign::new(b.reassign.clone())),
+                    cfg.dsrqn.guide_bonus,
+                ),
+                _ => router,
             };
             (ksubmr(), Box::new(router))
         }
@@ -272,6 +295,7 @@ pub fn build_with_solver(
             Box::new(crate::routers::random_walk::RandomWalk::new(seed)),
         ),
         ModelKind::KsubmrTsmtc => (ksubmr(), Box::new(Tsmtc::new(b.tsmtc.clone()))),
+        ModelKind::KsubmrReassign => (ksubmr(), Box::new(Reassign::new(b.reassign.clone()))),
         ModelKind::KsubmrShortest => (ksubmr(), Box::new(ShortestPath)),
     };
     Ok(Model {
@@ -312,5 +336,10 @@ mod tests {
         let mut one = cfg.clone();
         one.dsrqn.open_checkpoint = None;
         assert_eq!(on(&open, &one, 4), cfg.dsrqn.checkpoint);
+        // An ensemble of lattice networks stays with the lattice network.
+        let mut ens = cfg.clone();
+        ens.dsrqn.ensemble = vec!["models/dsrqn-no-penalty.ckpt".into()];
+        assert_eq!(ens.for_grid(&half, 4).dsrqn.ensemble, ens.dsrqn.ensemble);
+        assert!(ens.for_grid(&open, 4).dsrqn.ensemble.is_empty());
     }
 }
