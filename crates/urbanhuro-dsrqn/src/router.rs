@@ -67,15 +67,13 @@ impl Workspace {
     /// mean over `nets`, see [`Mlp::forward_mean`]).
     pub fn q_of_movers(&mut self, nets: &[Mlp], city: &City, movers: &[Mover]) {
         self.states_here(city, movers.iter().map(|m| m.agent));
-        let n = movers.len();
-        Mlp::forward_mean(
-            nets,
-            &self.x,
-            n,
-            &mut self.scratch,
-            &mut self.q,
-            &mut self.member,
-        );
+        self.q_of_states(nets, movers.len());
+    }
+
+    /// The mean Q-values over `nets` of the first `n` states of `self.x` into `self.q`.
+    fn q_of_states(&mut self, nets: &[Mlp], n: usize) {
+        let (x, q) = (&self.x, &mut self.q);
+        Mlp::forward_mean(nets, x, n, &mut self.scratch, q, &mut self.member);
     }
 
     /// Q-values of the movers listed in `rows` only (the others' rows are left 0): featurized
@@ -164,15 +162,7 @@ impl Workspace {
         agents.dedup();
         at.extend(agents.iter().map(|&a| (a, city.agent(a).cell)));
         self.feat.features_of(city, &at, &mut self.x);
-        let n = at.len();
-        Mlp::forward_mean(
-            nets,
-            &self.x,
-            n,
-            &mut self.scratch,
-            &mut self.q,
-            &mut self.member,
-        );
+        self.q_of_states(nets, at.len());
         let v = |r: usize| {
             let mask = open_moves(city, at[r].1);
             masked_max(&self.q[r * N_ACTIONS..(r + 1) * N_ACTIONS], &mask).unwrap_or(0.0) as f64
