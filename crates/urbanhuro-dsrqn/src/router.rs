@@ -284,6 +284,34 @@ pub fn assign_moves(
     out
 }
 
+/// The move `router` would make for each mover, where the mover's mask allows it (a guide's
+/// moves at inference, a teacher's labels in training).
+pub fn allowed_moves_of(
+    router: &mut dyn RoutingPolicy,
+    city: &City,
+    movers: &[Mover],
+) -> Vec<Option<u8>> {
+    let dirs = router.route(city, movers);
+    movers
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let d = dirs.get(i).copied().flatten()?.index();
+            m.mask[d].then_some(d as u8)
+        })
+        .collect()
+}
+
+/// Adds `bonus` to the Q-value of `moves[i]` for every mover whose move is not `fixed` (the
+/// guided argmax: `dsrqn.guide_bonus`, `dsrqn.train_guide_bonus`).
+pub fn add_bonus(q: &mut [f32], moves: &[Option<u8>], fixed: &[Option<Option<usize>>], bonus: f32) {
+    for (i, (m, f)) in moves.iter().zip(fixed).enumerate() {
+        if let (Some(d), None) = (m, f) {
+            q[i * N_ACTIONS + *d as usize] += bonus;
+        }
+    }
+}
+
 /// The moves from `g` into robot-open cells.
 pub fn open_moves(city: &City, g: CellId) -> [bool; 8] {
     city.grid.rv_neighbours(g).map(|n| n.is_some())
@@ -480,14 +508,8 @@ impl RoutingPolicy for Dsrqn {
         let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
         self.ws.q_of_rows(&self.nets, city, movers, &rows);
         if let Some((guide, bonus)) = self.guide.as_mut() {
-            let dirs = guide.route(city, movers);
-            for &i in &rows {
-                if let Some(d) = dirs.get(i).copied().flatten() {
-                    if movers[i].mask[d.index()] {
-                        self.ws.q[i * N_ACTIONS + d.index()] += *bonus;
-                    }
-                }
-            }
+            let moves = allowed_moves_of(guide.as_mut(), city, movers);
+            add_bonus(&mut self.ws.q, &moves, &fixed, *bonus);
         }
         let ws = &mut self.ws;
         assign_moves(

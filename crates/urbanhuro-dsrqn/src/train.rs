@@ -67,7 +67,7 @@ pub use crate::curve::CurveRow;
 use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{action_byte, Batch, ReplayBuffer};
-use crate::router::{assign_moves, late_order_step, Workspace};
+use crate::router::{add_bonus, allowed_moves_of, assign_moves, late_order_step, Workspace};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
@@ -341,11 +341,7 @@ impl Learner {
         }
         self.labels.clear();
         if let Some(teacher) = self.teacher.as_mut() {
-            let dirs = teacher.route(city, movers);
-            self.labels.extend(movers.iter().enumerate().map(|(i, m)| {
-                let d = dirs.get(i).copied().flatten()?.index();
-                m.mask[d].then_some(d as u8)
-            }));
+            self.labels = allowed_moves_of(teacher.as_mut(), city, movers);
         }
         let eps = self.cfg.epsilon(self.transitions);
         let mut fixed: Vec<Option<Option<usize>>> = Vec::with_capacity(movers.len());
@@ -396,11 +392,7 @@ impl Learner {
         }
         let bonus = self.cfg.train_guide_bonus as f32;
         if bonus > 0.0 {
-            for (i, l) in self.labels.iter().enumerate() {
-                if let (Some(d), None) = (*l, fixed[i]) {
-                    self.ws.q[i * N_ACTIONS + d as usize] += bonus;
-                }
-            }
+            add_bonus(&mut self.ws.q, &self.labels, &fixed, bonus);
         }
         let ws = &mut self.ws;
         let chosen = assign_moves(
