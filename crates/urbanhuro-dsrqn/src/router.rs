@@ -36,7 +36,9 @@
 //!   sub-step assignment: a robot follows the guide unless the network values another move by
 //!   more than the bonus (a cell worth sensing on the way). The guide supplies the fleet-wide
 //!   coordination that one shared local policy with a 0.9 discount does not learn; the network
-//!   supplies the local detours. The value fed back to dispatch is the network's alone.
+//!   supplies the local detours. The value fed back to dispatch is the network's alone. The
+//!   model `urbanhuro-guided-territory` (in `urbanhuro-policy`) guides the same way with the
+//!   territory sweep router and its own bonus.
 //!
 //! A robot holding an order already past its deadline drives the shortest path to its next stop
 //! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining

@@ -7,7 +7,7 @@
 //!   minus `sim.overdue_penalty` per courier-held overdue order, per courier-hour; summary.csv's
 //!   `courier_income_per_hour`) by fleet size (Fig. 4);
 //! * `fig5_ablation_{overdue,coverage}_rv<N>`: UrbanHuRo and its ablations by hour (Fig. 5), when
-//!   ablation runs are present (not `urbanhuro-guided`, a variant);
+//!   ablation runs are present (not the `urbanhuro-guided` variants);
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
 //! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed, with
 //!   a colour scale (0 to the largest block). On the street lattice a 500 m block holds two or
@@ -361,8 +361,8 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
         )?;
         let ablation: Vec<String> = models
             .iter()
-            // The guided model is a variant, not an ablation.
-            .filter(|m| m.starts_with("urbanhuro") && *m != "urbanhuro-guided")
+            // The guided models are variants, not ablations.
+            .filter(|m| m.starts_with("urbanhuro") && !m.starts_with("urbanhuro-guided"))
             .cloned()
             .collect();
         if ablation.len() > 1 {

@@ -399,13 +399,14 @@ pub fn display_name(model: &str) -> String {
         "urbanhuro-no-penalty" => "UrbanHuRo(-r_P)".into(),
         "urbanhuro-no-feedback" => "UrbanHuRo(no feedback)".into(),
         "urbanhuro-guided" => "UrbanHuRo(guided)".into(),
+        "urbanhuro-guided-territory" => "UrbanHuRo(guided, territory)".into(),
         other => other.into(),
     }
 }
 
 /// Paper table order; unknown names sort after, alphabetically.
 pub(crate) fn model_rank(model: &str) -> (usize, String) {
-    const ORDER: [&str; 11] = [
+    const ORDER: [&str; 12] = [
         "highs",
         "fastd",
         "jointds",
@@ -417,6 +418,7 @@ pub(crate) fn model_rank(model: &str) -> (usize, String) {
         "urbanhuro-no-penalty",
         "urbanhuro-no-feedback",
         "urbanhuro-guided",
+        "urbanhuro-guided-territory",
     ];
     (
         ORDER

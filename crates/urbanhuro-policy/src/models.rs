@@ -12,6 +12,7 @@ use crate::ksubmr::{Ksubmr, KsubmrConfig, RoundSolver};
 use crate::routers::reassign::Reassign;
 use crate::routers::sdpr::Sdpr;
 use crate::routers::shortest::ShortestPath;
+use crate::routers::territory::{TerritoryConfig, TerritorySweep};
 use crate::routers::tsmtc::Tsmtc;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -30,6 +31,8 @@ pub struct PolicyConfig {
     pub dsrqn: urbanhuro_dsrqn::DsrqnConfig,
     /// Checkpoints of the Eq. 2 ablations (`[dsrqn_ablations]`).
     pub dsrqn_ablations: DsrqnAblations,
+    /// The territory sweep router (`[territory]`, beyond the paper).
+    pub territory: TerritoryConfig,
 }
 
 /// Where the three Eq. 2 ablations of UrbanHuRo (paper Fig. 5) load their Q-networks from: each
@@ -80,6 +83,7 @@ impl PolicyConfig {
     /// Rejects values no policy can use; the error names the dotted key (e.g. `ksubmr.top_n`).
     pub fn validate(&self) -> Result<(), urbanhuro_sim::ConfigError> {
         self.baselines.validate()?;
+        self.territory.validate()?;
         self.dsrqn
             .validate()
             .map_err(|(key, reason)| urbanhuro_sim::ConfigError { key, reason })?;
@@ -135,6 +139,11 @@ pub enum ModelKind {
     /// another move more than `dsrqn.guide_bonus` above it (the same checkpoint, dispatch and
     /// feedback).
     UrbanhuroGuided,
+    /// Beyond the paper: [`ModelKind::UrbanhuroGuided`] with the territory sweep as the guide
+    /// and `territory.guide_bonus` as the bonus.
+    UrbanhuroGuidedTerritory,
+    /// Beyond the paper: KSubMR dispatch, territory sweep robots (direct-route `v_s`).
+    KsubmrTerritory,
 }
 
 impl ModelKind {
@@ -157,10 +166,12 @@ impl ModelKind {
         ModelKind::UrbanhuroNoPenalty,
         ModelKind::UrbanhuroNoFeedback,
         ModelKind::UrbanhuroGuided,
+        ModelKind::UrbanhuroGuidedTerritory,
         ModelKind::KsubmrRandomWalk,
         ModelKind::KsubmrTsmtc,
         ModelKind::KsubmrReassign,
         ModelKind::KsubmrShortest,
+        ModelKind::KsubmrTerritory,
     ];
 
     /// The name used in config files and results.
@@ -181,6 +192,8 @@ impl ModelKind {
             ModelKind::UrbanhuroNoPenalty => "urbanhuro-no-penalty",
             ModelKind::UrbanhuroNoFeedback => "urbanhuro-no-feedback",
             ModelKind::UrbanhuroGuided => "urbanhuro-guided",
+            ModelKind::UrbanhuroGuidedTerritory => "urbanhuro-guided-territory",
+            ModelKind::KsubmrTerritory => "ksubmr-territory",
         }
     }
 
@@ -214,9 +227,10 @@ pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf>
         ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
         ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
         ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
-        ModelKind::Urbanhuro | ModelKind::UrbanhuroNoFeedback | ModelKind::UrbanhuroGuided => {
-            cfg.dsrqn.checkpoint.as_ref()
-        }
+        ModelKind::Urbanhuro
+        | ModelKind::UrbanhuroNoFeedback
+        | ModelKind::UrbanhuroGuided
+        | ModelKind::UrbanhuroGuidedTerritory => cfg.dsrqn.checkpoint.as_ref(),
         ModelKind::HighS
         | ModelKind::FastD
         | ModelKind::JointDs
@@ -225,7 +239,8 @@ pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf>
         | ModelKind::KsubmrRandomWalk
         | ModelKind::KsubmrTsmtc
         | ModelKind::KsubmrReassign
-        | ModelKind::KsubmrShortest => None,
+        | ModelKind::KsubmrShortest
+        | ModelKind::KsubmrTerritory => None,
     }
 }
 
@@ -272,7 +287,8 @@ pub fn build_with_solver(
         | ModelKind::UrbanhuroNoNeighbor
         | ModelKind::UrbanhuroNoPenalty
         | ModelKind::UrbanhuroNoFeedback
-        | ModelKind::UrbanhuroGuided => {
+        | ModelKind::UrbanhuroGuided
+        | ModelKind::UrbanhuroGuidedTerritory => {
             let checkpoint = dsrqn_checkpoint(kind, cfg);
             let router = urbanhuro_dsrqn::Dsrqn::from_checkpoint(&cfg.dsrqn, checkpoint).map_err(
                 |message| BuildError {
@@ -286,6 +302,10 @@ pub fn build_with_solver(
                     Box::new(Reassign::new(b.reassign.clone())),
                     cfg.dsrqn.guide_bonus,
                 ),
+                ModelKind::UrbanhuroGuidedTerritory => router.with_guide(
+                    Box::new(TerritorySweep::new(cfg.territory.clone())),
+                    cfg.territory.guide_bonus,
+                ),
                 _ => router,
             };
             (ksubmr(), Box::new(router))
@@ -297,6 +317,10 @@ pub fn build_with_solver(
         ModelKind::KsubmrTsmtc => (ksubmr(), Box::new(Tsmtc::new(b.tsmtc.clone()))),
         ModelKind::KsubmrReassign => (ksubmr(), Box::new(Reassign::new(b.reassign.clone()))),
         ModelKind::KsubmrShortest => (ksubmr(), Box::new(ShortestPath)),
+        ModelKind::KsubmrTerritory => (
+            ksubmr(),
+            Box::new(TerritorySweep::new(cfg.territory.clone())),
+        ),
     };
     Ok(Model {
         name: kind.name().into(),

@@ -1,0 +1,457 @@
+//! Territory sweep robots (beyond the paper, not one of its baselines; the guide of
+//! `urbanhuro-guided-territory` and, under KSubMR dispatch, the model `ksubmr-territory`).
+//!
+//! Coverage is counted per clock hour (distinct cells sensed in each hour, paper Sec. IV-A.2;
+//! [`urbanhuro_sim::metrics`]), so a fleet that visits every robot-open cell once in every clock
+//! hour saturates it. At 500 robots on the default city each robot has about 140 street cells to
+//! itself and makes 240 moves an hour: enough for one sweep an hour if robots do not share cells.
+//! This router gives each robot a territory of its own and sweeps it once per clock hour:
+//!
+//! - **Territories**: the robot-open cells in Hilbert-curve order ([`fast_hilbert`]) cut into as
+//!   many runs of equal length as there are robots (a run of a Hilbert curve is compact); the
+//!   robots sorted by the Hilbert index of their start cells take the runs in order, so each
+//!   robot's territory lies near its start. Built once, at the first routing call of a run.
+//! - **Sweeping**: an idle robot (no orders) steps onto a neighbouring cell of its territory that
+//!   nobody sensed in the current clock hour ("fresh"), keeping its heading where it can (long
+//!   straight runs along a street), else the fresh neighbour with the fewest fresh neighbours of
+//!   its own (so a sweep does not strand single cells). With no fresh neighbour it heads along the
+//!   shortest robot path for the nearest fresh cell of its territory, found breadth-first over
+//!   robot-open cells (at most `[territory] search_cells` cells searched; farther away, the
+//!   territory's fresh cell nearest in octile distance), and keeps that goal while it stays fresh.
+//! - **Helping**: a robot whose territory has no fresh cell left this hour sweeps the fresh cells
+//!   of other territories in the same way, taking goals within `[territory] help_radius_cells`
+//!   moves (24, chosen on seeds 101-110 from 12, 24 and 48: 12 covers 0.09 % less at 500 robots,
+//!   48 as much), else waits for the next hour (with `[territory] clock_hour = false`, "fresh" is
+//!   the sliding sensing memory the other routers use instead of the clock hour, and a waiting
+//!   robot looks again at every move).
+//! - **Robots holding orders** take the shortest path to their next stop under the simulator's
+//!   mask ([`crate::routers::shortest`]), as under REASSIGN, and return to their territory after.
+//!
+//! Breadth-first distances count moves: on the street lattice (no diagonal moves) they are the
+//! travel times; on an open grid a diagonal counts as one move though it costs sqrt(2) cells.
+//! Written by hand: the search stops at the first fresh cell and reuses one visit-stamp array
+//! across calls, which a general graph library's search does not do.
+
+use crate::routers::shortest::step_to_next_stop;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, RoutingPolicy, SensingValue};
+
+/// Territory sweep parameters (`[territory]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerritoryConfig {
+    /// Moves around it within which a robot done with its own territory for the hour looks for
+    /// fresh cells of others.
+    pub help_radius_cells: u32,
+    /// Cells one breadth-first search for the nearest fresh cell of the territory may visit.
+    pub search_cells: u32,
+    /// A cell is fresh when nobody sensed it in the current clock hour (`true`, what the
+    /// coverage metric counts) or within the sensing memory (`false`, the sliding hour every
+    /// other router and the reward use; kept to measure what the clock buys).
+    pub clock_hour: bool,
+    /// The bonus `urbanhuro-guided-territory` adds to the Q-value of this router's move (the
+    /// role `dsrqn.guide_bonus` has for `urbanhuro-guided`). 100, chosen on seeds 101-110 from
+    /// 1, 3 and 100 (total coverage at 500 robots 1,675,377, 1,676,747 and 1,677,061 cell-hours
+    /// a run, every one at the ceiling at 2,000): the sweep's move whenever it has one; the
+    /// network moves the robots it leaves waiting.
+    pub guide_bonus: f64,
+}
+
+impl Default for TerritoryConfig {
+    fn default() -> Self {
+        TerritoryConfig {
+            help_radius_cells: 24,
+            search_cells: 4_096,
+            clock_hour: true,
+            guide_bonus: 100.0,
+        }
+    }
+}
+
+impl TerritoryConfig {
+    /// Rejects values the router cannot use; the error names the dotted key.
+    pub fn validate(&self) -> Result<(), urbanhuro_sim::ConfigError> {
+        if !(self.guide_bonus.is_finite() && self.guide_bonus >= 0.0) {
+            return Err(urbanhuro_sim::ConfigError {
+                key: "territory.guide_bonus".into(),
+                reason: "must be a finite number >= 0".into(),
+            });
+        }
+        if self.search_cells == 0 {
+            return Err(urbanhuro_sim::ConfigError {
+                key: "territory.search_cells".into(),
+                reason: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// No territory (a cell closed to robots, or an agent that is not a robot).
+const NONE: u32 = u32::MAX;
+
+/// The territory sweep router (see the module doc).
+#[derive(Default)]
+pub struct TerritorySweep {
+    cfg: TerritoryConfig,
+    /// Territory per cell.
+    territory: Vec<u32>,
+    /// Cells of territory `t`: `cells[start[t]..start[t + 1]]`, in curve order.
+    cells: Vec<CellId>,
+    start: Vec<usize>,
+    /// Territory per agent index.
+    owner: Vec<u32>,
+    /// Per agent: 1 + the clock hour in which it found nothing left to sense (0 = none).
+    idle_in_hour: Vec<u32>,
+    /// Per agent: 1 + the clock hour in which its own territory had nothing left to sense.
+    helping_in_hour: Vec<u32>,
+    /// Per agent: its last move.
+    heading: Vec<Option<Dir>>,
+    /// Per agent: the fresh cell it is heading for when no neighbour is fresh.
+    goal: Vec<Option<CellId>>,
+    /// Breadth-first search scratch: visit stamps per cell and the queue.
+    stamp: Vec<u32>,
+    round: u32,
+    queue: VecDeque<(CellId, u8, u32)>,
+}
+
+impl SensingValue for TerritorySweep {}
+
+impl TerritorySweep {
+    /// A territory sweep router.
+    pub fn new(cfg: TerritoryConfig) -> TerritorySweep {
+        TerritorySweep {
+            cfg,
+            ..Default::default()
+        }
+    }
+
+    /// The territory of agent `a` (`None` before the first routing call or for a courier).
+    pub fn territory_of(&self, a: AgentIdx) -> Option<u32> {
+        self.owner.get(a as usize).copied().filter(|&t| t != NONE)
+    }
+
+    /// The cells of territory `t`.
+    pub fn cells_of(&self, t: u32) -> &[CellId] {
+        &self.cells[self.start[t as usize]..self.start[t as usize + 1]]
+    }
+
+    /// Cuts the robot-open cells into one territory per robot (see the module doc).
+    fn build(&mut self, city: &City) {
+        let g = &city.grid;
+        let side = g.width.max(g.height).max(1);
+        let order = (u32::BITS - (side - 1).leading_zeros()).max(1) as u8;
+        let key = |c: CellId| {
+            let (x, y) = g.xy(c);
+            fast_hilbert::xy2h(x as u32, y as u32, order)
+        };
+        let mut open: Vec<(u64, CellId)> = (0..g.len() as CellId)
+            .filter(|&c| g.rv_accessible(c))
+            .map(|c| (key(c), c))
+            .collect();
+        open.sort_unstable();
+        let mut robots: Vec<(u64, AgentIdx)> = city
+            .robots()
+            .map(|a| (key(city.agent(a).cell), a))
+            .collect();
+        robots.sort_unstable();
+        let k = robots.len().max(1);
+        let n = open.len();
+        self.territory = vec![NONE; g.len()];
+        self.cells = open.iter().map(|&(_, c)| c).collect();
+        // Territory t holds curve positions [t * n / k, (t + 1) * n / k).
+        self.start = (0..=k).map(|t| t * n / k).collect();
+        for t in 0..k {
+            for &c in &self.cells[self.start[t]..self.start[t + 1]] {
+                self.territory[c as usize] = t as u32;
+            }
+        }
+        self.owner = vec![NONE; city.agents.len()];
+        for (t, &(_, a)) in robots.iter().enumerate() {
+            self.owner[a as usize] = t as u32;
+        }
+        self.idle_in_hour = vec![0; city.agents.len()];
+        self.helping_in_hour = vec![0; city.agents.len()];
+        self.heading = vec![None; city.agents.len()];
+        self.goal = vec![None; city.agents.len()];
+        self.stamp = vec![0; g.len()];
+        self.round = 0;
+    }
+
+    /// The first move of a breadth-first path from the mover's cell to the nearest cell that
+    /// `goal` accepts, and that cell, searching at most `max_cells` cells and `max_moves` moves;
+    /// the first move obeys the mask.
+    fn search(
+        &mut self,
+        city: &City,
+        m: &Mover,
+        max_cells: u32,
+        max_moves: u32,
+        goal: impl Fn(CellId) -> bool,
+    ) -> Option<(Dir, CellId)> {
+        let g = &city.grid;
+        self.round = self.round.wrapping_add(1);
+        if self.round == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.round = 1;
+        }
+        let from = city.agent(m.agent).cell;
+        self.stamp[from as usize] = self.round;
+        self.queue.clear();
+        let mut visited = 1u32;
+        for d in Dir::ALL {
+            if !m.mask[d.index()] {
+                continue;
+            }
+            if let Some(n) = g.rv_neighbours(from)[d.index()] {
+                self.stamp[n as usize] = self.round;
+                self.queue.push_back((n, d.index() as u8, 1));
+            }
+        }
+        while let Some((c, first, moves)) = self.queue.pop_front() {
+            if goal(c) {
+                return Dir::from_index(first as usize).map(|d| (d, c));
+            }
+            if moves >= max_moves || visited >= max_cells {
+                continue;
+            }
+            for n in g.rv_neighbours(c).into_iter().flatten() {
+                if self.stamp[n as usize] != self.round {
+                    self.stamp[n as usize] = self.round;
+                    visited += 1;
+                    self.queue.push_back((n, first, moves + 1));
+                }
+            }
+        }
+        None
+    }
+
+    fn step(&mut self, city: &City, m: &Mover) -> Option<Dir> {
+        let a = m.agent as usize;
+        if !city.agent(m.agent).orders.is_empty() {
+            self.heading[a] = None;
+            self.goal[a] = None;
+            return step_to_next_stop(city, m);
+        }
+        let hour = city.now / 60;
+        // Under the clock a sensed cell stays sensed until the hour ends, so "nothing left" holds
+        // for the rest of the hour; under the sliding memory it does not.
+        let clock = self.cfg.clock_hour;
+        if clock && self.idle_in_hour[a] == hour + 1 {
+            return None;
+        }
+        let fresh = |c: CellId| {
+            if clock {
+                city.last_sensed_at(c).is_none_or(|t| t / 60 < hour)
+            } else {
+                city.is_unsensed(c)
+            }
+        };
+        let own = self.owner[a];
+        let mut helping = clock && self.helping_in_hour[a] == hour + 1;
+        let here = city.agent(m.agent).cell;
+        let pick = self
+            .neighbour_pick(city, m, here, |c, t| fresh(c) && (helping || t == own))
+            .or_else(|| self.towards_goal(city, m, here, |c, t| fresh(c) && (helping || t == own)));
+        let pick = pick.or_else(|| {
+            if helping {
+                return None;
+            }
+            let territory = std::mem::take(&mut self.territory);
+            let found = self.search(city, m, self.cfg.search_cells, u32::MAX, |c| {
+                territory[c as usize] == own && fresh(c)
+            });
+            self.territory = territory;
+            if let Some((d, c)) = found {
+                self.goal[a] = Some(c);
+                return Some(d);
+            }
+            // Nothing fresh of its own within the search: far from home, or done for the hour.
+            let g = &city.grid;
+            let nearest = (own != NONE)
+                .then(|| self.cells_of(own))
+                .into_iter()
+                .flatten()
+                .copied()
+                .filter(|&c| fresh(c))
+                .min_by(|&p, &q| {
+                    g.octile(here, p)
+                        .total_cmp(&g.octile(here, q))
+                        .then(p.cmp(&q))
+                });
+            match nearest {
+                Some(c) => {
+                    self.goal[a] = Some(c);
+                    g.rv_next_step(here, c).filter(|d| m.mask[d.index()])
+                }
+                None => {
+                    helping = true;
+                    if clock {
+                        self.helping_in_hour[a] = hour + 1;
+                    }
+                    None
+                }
+            }
+        });
+        let pick = pick.or_else(|| {
+            if !helping {
+                return None;
+            }
+            let found = self.search(city, m, u32::MAX, self.cfg.help_radius_cells, |c| fresh(c));
+            match found {
+                Some((d, c)) => {
+                    self.goal[a] = Some(c);
+                    Some(d)
+                }
+                None => {
+                    self.idle_in_hour[a] = hour + 1;
+                    None
+                }
+            }
+        });
+        self.heading[a] = pick;
+        pick
+    }
+
+    /// The heading if it leads onto a cell `ok` accepts (given the cell and its territory), else
+    /// the accepted neighbour with the fewest accepted onward cells, so that a sweep does not
+    /// strand single cells (ties to the lower direction index).
+    fn neighbour_pick(
+        &self,
+        city: &City,
+        m: &Mover,
+        here: CellId,
+        ok: impl Fn(CellId, u32) -> bool,
+    ) -> Option<Dir> {
+        let accept = |c: CellId| ok(c, self.territory[c as usize]);
+        let near = city.grid.rv_neighbours(here);
+        let mut fewest: Option<(usize, Dir)> = None;
+        for d in Dir::ALL {
+            let Some(n) = near[d.index()].filter(|&n| m.mask[d.index()] && accept(n)) else {
+                continue;
+            };
+            if self.heading[m.agent as usize] == Some(d) {
+                return Some(d);
+            }
+            let onward = city
+                .grid
+                .rv_neighbours(n)
+                .into_iter()
+                .flatten()
+                .filter(|&x| x != here && accept(x))
+                .count();
+            if fewest.is_none_or(|(k, _)| onward < k) {
+                fewest = Some((onward, d));
+            }
+        }
+        fewest.map(|(_, d)| d)
+    }
+
+    /// The shortest-path move toward the robot's remembered goal while `ok` still accepts it.
+    fn towards_goal(
+        &mut self,
+        city: &City,
+        m: &Mover,
+        here: CellId,
+        ok: impl Fn(CellId, u32) -> bool,
+    ) -> Option<Dir> {
+        let a = m.agent as usize;
+        let g = self.goal[a].filter(|&c| c != here && ok(c, self.territory[c as usize]));
+        self.goal[a] = g;
+        g.and_then(|c| city.grid.rv_next_step(here, c))
+            .filter(|d| m.mask[d.index()])
+    }
+}
+
+impl RoutingPolicy for TerritorySweep {
+    fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        if self.owner.len() != city.agents.len() {
+            self.build(city);
+        }
+        movers.iter().map(|m| self.step(city, m)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baselines::fastd::FastD;
+    use crate::baselines::testkit::{with_router, Toy};
+    use urbanhuro_sim::Event;
+
+    #[test]
+    fn territories_partition_the_open_cells_evenly_and_lie_near_their_robots() {
+        let toy = Toy::new(16, 16)
+            .robot(1, 1)
+            .robot(14, 14)
+            .robot(1, 14)
+            .robot(14, 1);
+        let sim = toy.sim(1);
+        let mut r = TerritorySweep::default();
+        r.build(sim.city());
+        let mut all: Vec<CellId> = (0..4).flat_map(|t| r.cells_of(t).to_vec()).collect();
+        assert!((0..4).all(|t| r.cells_of(t).len() == 64));
+        all.sort_unstable();
+        assert_eq!(all, (0..256).collect::<Vec<CellId>>());
+        // A Hilbert curve of order 4 visits the quadrants one after another: each robot gets the
+        // quadrant it starts in.
+        for (a, (x, y)) in [(0, (1, 1)), (1, (14, 14)), (2, (1, 14)), (3, (14, 1))] {
+            let t = r.territory_of(a).expect("a robot has a territory");
+            assert!(r.cells_of(t).contains(&toy.at(x, y)), "robot {a}");
+        }
+    }
+
+    #[test]
+    fn one_robot_senses_its_whole_territory_within_the_hour() {
+        // 12 x 12 = 144 cells, one robot of 4 moves a minute: one sweep takes about 36 minutes.
+        let toy = Toy::new(12, 12).robot(5, 5);
+        let mut sim = toy.sim(70);
+        let mut model = with_router(FastD::default(), TerritorySweep::default());
+        for _ in 0..55 {
+            sim.step(&mut model);
+        }
+        let city = sim.city();
+        let seen = (0..144)
+            .filter(|&c| city.last_sensed_at(c).is_some())
+            .count();
+        assert_eq!(seen, 144, "every cell sensed in the first hour");
+        // Done before the hour ends: the robot waits (no move in the last minutes).
+        let moves_late = sim
+            .events()
+            .iter()
+            .filter(|e| matches!(e, Event::Sensed { t, agent: 0, .. } if *t >= 54))
+            .count();
+        assert_eq!(moves_late, 0);
+        // A new clock hour makes every cell fresh again: the sweep starts over.
+        for _ in 0..8 {
+            sim.step(&mut model);
+        }
+        let moves_next_hour = sim
+            .events()
+            .iter()
+            .filter(|e| matches!(e, Event::Sensed { t, agent: 0, .. } if *t >= 60))
+            .count();
+        assert!(moves_next_hour > 0);
+    }
+
+    #[test]
+    fn robots_stay_in_their_own_territories() {
+        let toy = Toy::new(20, 10).robot(2, 5).robot(17, 5);
+        let mut sim = toy.sim(20);
+        let mut model = with_router(FastD::default(), TerritorySweep::default());
+        let mut r = TerritorySweep::default();
+        r.build(sim.city());
+        for _ in 0..16 {
+            sim.step(&mut model);
+        }
+        for e in sim.events() {
+            if let Event::Sensed { agent, cell, t, .. } = e {
+                if *t > 0 && *agent < 2 {
+                    let t_of = r.territory_of(*agent).unwrap();
+                    assert!(r.cells_of(t_of).contains(cell), "agent {agent} left at {t}");
+                }
+            }
+        }
+    }
+}
