@@ -110,7 +110,13 @@ pub struct TerritorySweep {
     heading: Vec<Option<Dir>>,
     /// Per agent: the fresh cell it is heading for when no neighbour is fresh.
     goal: Vec<Option<CellId>>,
-    /// Breadth-first search scratch: visit stamps per cell and the queue.
+    /// Breadth-first search scratch.
+    scratch: Search,
+}
+
+/// Breadth-first search scratch: visit stamps per cell and the queue.
+#[derive(Default)]
+struct Search {
     stamp: Vec<u32>,
     round: u32,
     queue: VecDeque<(CellId, u8, u32)>,
@@ -175,56 +181,11 @@ impl TerritorySweep {
         self.helping_in_hour = vec![0; city.agents.len()];
         self.heading = vec![None; city.agents.len()];
         self.goal = vec![None; city.agents.len()];
-        self.stamp = vec![0; g.len()];
-        self.round = 0;
-    }
-
-    /// The first move of a breadth-first path from the mover's cell to the nearest cell that
-    /// `goal` accepts, and that cell, searching at most `max_cells` cells and `max_moves` moves;
-    /// the first move obeys the mask.
-    fn search(
-        &mut self,
-        city: &City,
-        m: &Mover,
-        max_cells: u32,
-        max_moves: u32,
-        goal: impl Fn(CellId) -> bool,
-    ) -> Option<(Dir, CellId)> {
-        let g = &city.grid;
-        self.round = self.round.wrapping_add(1);
-        if self.round == 0 {
-            self.stamp.iter_mut().for_each(|s| *s = 0);
-            self.round = 1;
-        }
-        let from = city.agent(m.agent).cell;
-        self.stamp[from as usize] = self.round;
-        self.queue.clear();
-        let mut visited = 1u32;
-        for d in Dir::ALL {
-            if !m.mask[d.index()] {
-                continue;
-            }
-            if let Some(n) = g.rv_neighbours(from)[d.index()] {
-                self.stamp[n as usize] = self.round;
-                self.queue.push_back((n, d.index() as u8, 1));
-            }
-        }
-        while let Some((c, first, moves)) = self.queue.pop_front() {
-            if goal(c) {
-                return Dir::from_index(first as usize).map(|d| (d, c));
-            }
-            if moves >= max_moves || visited >= max_cells {
-                continue;
-            }
-            for n in g.rv_neighbours(c).into_iter().flatten() {
-                if self.stamp[n as usize] != self.round {
-                    self.stamp[n as usize] = self.round;
-                    visited += 1;
-                    self.queue.push_back((n, first, moves + 1));
-                }
-            }
-        }
-        None
+        self.scratch = Search {
+            stamp: vec![0; g.len()],
+            round: 0,
+            queue: VecDeque::new(),
+        };
     }
 
     fn step(&mut self, city: &City, m: &Mover) -> Option<Dir> {
@@ -258,21 +219,35 @@ impl TerritorySweep {
             if helping {
                 return None;
             }
-            let territory = std::mem::take(&mut self.territory);
-            let found = self.search(city, m, self.cfg.search_cells, u32::MAX, |c| {
-                territory[c as usize] == own && fresh(c)
-            });
-            self.territory = territory;
-            if let Some((d, c)) = found {
-                self.goal[a] = Some(c);
-                return Some(d);
+            // A territory no larger than one search is scanned first: when nothing in it is
+            // fresh, the search would visit all its cells for nothing.
+            let cells = if own == NONE {
+                &[][..]
+            } else {
+                self.cells_of(own)
+            };
+            let small = cells.len() <= self.cfg.search_cells as usize;
+            if !(small && !cells.iter().any(|&c| fresh(c))) {
+                let territory = &self.territory;
+                let found = self
+                    .scratch
+                    .run(city, m, self.cfg.search_cells, u32::MAX, |c| {
+                        territory[c as usize] == own && fresh(c)
+                    });
+                if let Some((d, c)) = found {
+                    self.goal[a] = Some(c);
+                    return Some(d);
+                }
             }
             // Nothing fresh of its own within the search: far from home, or done for the hour.
             let g = &city.grid;
-            let nearest = (own != NONE)
-                .then(|| self.cells_of(own))
-                .into_iter()
-                .flatten()
+            let cells = if own == NONE {
+                &[][..]
+            } else {
+                self.cells_of(own)
+            };
+            let nearest = cells
+                .iter()
                 .copied()
                 .filter(|&c| fresh(c))
                 .min_by(|&p, &q| {
@@ -298,7 +273,9 @@ impl TerritorySweep {
             if !helping {
                 return None;
             }
-            let found = self.search(city, m, u32::MAX, self.cfg.help_radius_cells, |c| fresh(c));
+            let found = self
+                .scratch
+                .run(city, m, u32::MAX, self.cfg.help_radius_cells, fresh);
             match found {
                 Some((d, c)) => {
                     self.goal[a] = Some(c);
@@ -361,6 +338,56 @@ impl TerritorySweep {
         self.goal[a] = g;
         g.and_then(|c| city.grid.rv_next_step(here, c))
             .filter(|d| m.mask[d.index()])
+    }
+}
+
+impl Search {
+    /// The first move of a breadth-first path from the mover's cell to the nearest cell that
+    /// `goal` accepts, and that cell, searching at most `max_cells` cells and `max_moves` moves;
+    /// the first move obeys the mask.
+    fn run(
+        &mut self,
+        city: &City,
+        m: &Mover,
+        max_cells: u32,
+        max_moves: u32,
+        goal: impl Fn(CellId) -> bool,
+    ) -> Option<(Dir, CellId)> {
+        let g = &city.grid;
+        self.round = self.round.wrapping_add(1);
+        if self.round == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.round = 1;
+        }
+        let from = city.agent(m.agent).cell;
+        self.stamp[from as usize] = self.round;
+        self.queue.clear();
+        let mut visited = 1u32;
+        for d in Dir::ALL {
+            if !m.mask[d.index()] {
+                continue;
+            }
+            if let Some(n) = g.rv_neighbours(from)[d.index()] {
+                self.stamp[n as usize] = self.round;
+                self.queue.push_back((n, d.index() as u8, 1));
+            }
+        }
+        while let Some((c, first, moves)) = self.queue.pop_front() {
+            if goal(c) {
+                return Dir::from_index(first as usize).map(|d| (d, c));
+            }
+            if moves >= max_moves || visited >= max_cells {
+                continue;
+            }
+            for n in g.rv_neighbours(c).into_iter().flatten() {
+                if self.stamp[n as usize] != self.round {
+                    self.stamp[n as usize] = self.round;
+                    visited += 1;
+                    self.queue.push_back((n, first, moves + 1));
+                }
+            }
+        }
+        None
     }
 }
 
