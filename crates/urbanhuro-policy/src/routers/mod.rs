@@ -8,3 +8,18 @@ pub mod sdpr;
 pub mod shortest;
 pub mod territory;
 pub mod tsmtc;
+
+use urbanhuro_sim::{CellId, City};
+
+/// Whether cell `c` is worth sensing now: nobody sensed it in the current clock hour (`clock_hour`,
+/// what the coverage metric counts, [`urbanhuro_sim::metrics`]) or within the sliding sensing
+/// memory (the paper's "unsensed", [`City::is_unsensed`]).
+#[inline]
+pub fn unsensed(city: &City, c: CellId, clock_hour: bool) -> bool {
+    if clock_hour {
+        let hour = city.now / 60;
+        city.last_sensed_at(c).is_none_or(|t| t / 60 < hour)
+    } else {
+        city.is_unsensed(c)
+    }
+}

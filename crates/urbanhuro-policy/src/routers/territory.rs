@@ -27,12 +27,20 @@
 //! - **Robots holding orders** take the shortest path to their next stop under the simulator's
 //!   mask ([`crate::routers::shortest`]), as under REASSIGN, and return to their territory after.
 //!
+//! Freshness by the clock hour ([`crate::routers::unsensed`]) is not the paper's: REASSIGN as
+//! JointDS runs it, TSMTC, DSRQN and Eq. 2's `r_reg` use the sliding hour of the sensing memory.
+//! On the sliding hour this router covers 95.4 % of the ceiling at 500 robots against 99.9 % on
+//! the clock, and REASSIGN on the clock hour (`baselines.reassign.clock_hour`, off by default)
+//! 95.3 % against 93.6 % (README, "Territory sweep robots"): the territories and the clock
+//! together make the gain.
+//!
 //! Breadth-first distances count moves: on the street lattice (no diagonal moves) they are the
 //! travel times; on an open grid a diagonal counts as one move though it costs sqrt(2) cells.
 //! Written by hand: the search stops at the first fresh cell and reuses one visit-stamp array
 //! across calls, which a general graph library's search does not do.
 
 use crate::routers::shortest::step_to_next_stop;
+use crate::routers::unsensed;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, RoutingPolicy, SensingValue};
@@ -202,13 +210,7 @@ impl TerritorySweep {
         if clock && self.idle_in_hour[a] == hour + 1 {
             return None;
         }
-        let fresh = |c: CellId| {
-            if clock {
-                city.last_sensed_at(c).is_none_or(|t| t / 60 < hour)
-            } else {
-                city.is_unsensed(c)
-            }
-        };
+        let fresh = |c: CellId| unsensed(city, c, clock);
         let own = self.owner[a];
         let mut helping = clock && self.helping_in_hour[a] == hour + 1;
         let here = city.agent(m.agent).cell;
@@ -227,7 +229,7 @@ impl TerritorySweep {
                 self.cells_of(own)
             };
             let small = cells.len() <= self.cfg.search_cells as usize;
-            if !(small && !cells.iter().any(|&c| fresh(c))) {
+            if !small || cells.iter().any(|&c| fresh(c)) {
                 let territory = &self.territory;
                 let found = self
                     .scratch
