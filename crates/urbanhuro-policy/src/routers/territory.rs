@@ -365,11 +365,12 @@ impl Search {
         self.stamp[from as usize] = self.round;
         self.queue.clear();
         let mut visited = 1u32;
+        let near = g.rv_neighbours(from);
         for d in Dir::ALL {
             if !m.mask[d.index()] {
                 continue;
             }
-            if let Some(n) = g.rv_neighbours(from)[d.index()] {
+            if let Some(n) = near[d.index()] {
                 self.stamp[n as usize] = self.round;
                 self.queue.push_back((n, d.index() as u8, 1));
             }
