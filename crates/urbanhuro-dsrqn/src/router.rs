@@ -36,9 +36,15 @@
 //!   sub-step assignment: a robot follows the guide unless the network values another move by
 //!   more than the bonus (a cell worth sensing on the way). The guide supplies the fleet-wide
 //!   coordination that one shared local policy with a 0.9 discount does not learn; the network
-//!   supplies the local detours. The value fed back to dispatch is the network's alone. The
-//!   model `urbanhuro-guided-territory` (in `urbanhuro-policy`) guides the same way with the
-//!   territory sweep router and its own bonus.
+//!   supplies the local detours. The value fed back to dispatch is the network's alone.
+//! - **A guide that goes first** (the `urbanhuro-guided-territory` model, in `urbanhuro-policy`,
+//!   with the territory sweep as its guide; [`Dsrqn::with_guide_first`]): after the fixed moves,
+//!   every robot the guide has an allowed move for takes it, in mover order, unless a robot before
+//!   it claimed that cell ([`take_guide_moves`]); the network is evaluated for, and assigns, only
+//!   the robots left (no guide move, or a claimed one). It is the limit of a guide bonus above
+//!   every Q-value difference, which the sweep's bonus of 100 was (chosen on seeds 101-110
+//!   from 1, 3 and 100), without the forward passes the bonus made useless; the robots the bonus
+//!   left to the guide were ordered by their Q-values, here by mover index.
 //!
 //! A robot holding an order already past its deadline drives the shortest path to its next stop
 //! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining
@@ -304,6 +310,43 @@ pub fn allowed_moves_of(
         .collect()
 }
 
+/// Makes `moves[i]`, the guide's allowed move, the fixed move of every mover not yet `fixed`,
+/// in mover order, unless its target cell is claimed by a fixed mover or a guided one before it
+/// (with `claim = false`, always): the guide-first assignment ([`Dsrqn::with_guide_first`]).
+pub fn take_guide_moves(
+    city: &City,
+    movers: &[Mover],
+    moves: &[Option<u8>],
+    fixed: &mut [Option<Option<usize>>],
+    claim: bool,
+    claims: &mut Claims,
+) {
+    let g = &city.grid;
+    let target = |i: usize, k: usize| {
+        g.neighbour(city.agent(movers[i].agent).cell, Dir::ALL[k])
+            .expect("an allowed move stays on the grid")
+    };
+    claims.begin(g.len());
+    for (i, f) in fixed.iter().enumerate() {
+        if let Some(Some(k)) = *f {
+            claims.claim(target(i, k));
+        }
+    }
+    for (i, m) in moves.iter().enumerate() {
+        let Some(k) = m.map(usize::from) else {
+            continue;
+        };
+        if fixed[i].is_some() {
+            continue;
+        }
+        let t = target(i, k);
+        if !claim || !claims.is_claimed(t) {
+            claims.claim(t);
+            fixed[i] = Some(Some(k));
+        }
+    }
+}
+
 /// Adds `bonus` to the Q-value of `moves[i]` for every mover whose move is not `fixed` (the
 /// guided argmax: `dsrqn.guide_bonus`, `dsrqn.train_guide_bonus`).
 pub fn add_bonus(q: &mut [f32], moves: &[Option<u8>], fixed: &[Option<Option<usize>>], bonus: f32) {
@@ -363,8 +406,17 @@ pub struct Dsrqn {
     no_feedback: bool,
     epsilon: f64,
     rng: rand_chacha::ChaCha8Rng,
-    /// A guide router and the bonus its moves get (`urbanhuro-guided`).
-    guide: Option<(Box<dyn RoutingPolicy>, f32)>,
+    /// A guide router and how its moves are used.
+    guide: Option<(Box<dyn RoutingPolicy>, Guide)>,
+}
+
+/// How a guide's moves enter the argmax.
+#[derive(Clone, Copy, Debug)]
+enum Guide {
+    /// Added to the Q-value of the guide's move (`urbanhuro-guided`, `dsrqn.guide_bonus`).
+    Bonus(f32),
+    /// Taken before the network is asked ([`take_guide_moves`]).
+    First,
 }
 
 impl Dsrqn {
@@ -446,7 +498,15 @@ impl Dsrqn {
     /// Adds `bonus` to the Q-value of the move `guide` would make, for every robot the network
     /// routes (see `dsrqn.guide_bonus`); the value fed back to dispatch stays the network's.
     pub fn with_guide(mut self, guide: Box<dyn RoutingPolicy>, bonus: f64) -> Dsrqn {
-        self.guide = Some((guide, bonus as f32));
+        self.guide = Some((guide, Guide::Bonus(bonus as f32)));
+        self
+    }
+
+    /// Takes the move `guide` would make for every robot it has an allowed, unclaimed one for,
+    /// and lets the network route the others (see the module docs); the value fed back to
+    /// dispatch stays the network's.
+    pub fn with_guide_first(mut self, guide: Box<dyn RoutingPolicy>) -> Dsrqn {
+        self.guide = Some((guide, Guide::First));
         self
     }
 
@@ -507,11 +567,26 @@ impl RoutingPolicy for Dsrqn {
                 (!m.mask.iter().any(|&b| b)).then_some(None)
             })
             .collect();
+        let mut fixed = fixed;
+        let mut bonus_moves = None;
+        if let Some((guide, mode)) = self.guide.as_mut() {
+            let moves = allowed_moves_of(guide.as_mut(), city, movers);
+            match *mode {
+                Guide::First => take_guide_moves(
+                    city,
+                    movers,
+                    &moves,
+                    &mut fixed,
+                    self.claim_cells,
+                    &mut self.ws.claims,
+                ),
+                Guide::Bonus(b) => bonus_moves = Some((moves, b)),
+            }
+        }
         let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
         self.ws.q_of_rows(&self.nets, city, movers, &rows);
-        if let Some((guide, bonus)) = self.guide.as_mut() {
-            let moves = allowed_moves_of(guide.as_mut(), city, movers);
-            add_bonus(&mut self.ws.q, &moves, &fixed, *bonus);
+        if let Some((moves, bonus)) = bonus_moves {
+            add_bonus(&mut self.ws.q, &moves, &fixed, bonus);
         }
         let ws = &mut self.ws;
         assign_moves(

@@ -253,3 +253,73 @@ fn a_guide_bonus_tilts_the_argmax_toward_the_guide() {
         plain.rv_sensing_values(city, &pairs)
     );
 }
+
+/// A guide that heads for one cell (no move once there).
+struct Toward(CellId);
+impl SensingValue for Toward {}
+
+impl RoutingPolicy for Toward {
+    fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
+        movers
+            .iter()
+            .map(|m| city.grid.rv_next_step(city.agent(m.agent).cell, self.0))
+            .collect()
+    }
+}
+
+/// `urbanhuro-guided-territory`'s router: the guide's allowed moves are taken first, in mover
+/// order, unless a robot before claimed the cell; the network routes the robots left. Where no
+/// two guided moves meet, that is the limit of a bonus above every Q-value difference.
+#[test]
+fn a_guide_that_goes_first_takes_every_allowed_unclaimed_move() {
+    let g = Grid::open(20, 20, 50.0);
+    let goal = g.cell(5, 5).unwrap();
+    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
+    // Robots west and east of the goal both head into it; the third stands on it.
+    let sc = scenario(
+        20,
+        20,
+        vec![g.cell(4, 5).unwrap(), g.cell(6, 5).unwrap(), goal],
+    );
+    let s = sim(&sc);
+    let city = s.city();
+    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
+    let mut first = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide_first(Box::new(Toward(goal)));
+    let out = first.route(city, &movers);
+    assert_eq!(
+        out[0],
+        Some(Dir::E),
+        "the first robot takes the guide's move"
+    );
+    assert!(
+        out[1].is_some() && out[1] != Some(Dir::W),
+        "the second robot's guided cell is claimed: the network moves it elsewhere"
+    );
+    assert!(out[2].is_some(), "no guide move: the network moves it");
+    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
+    let mut plain = Dsrqn::from_config(&cfg).unwrap();
+    assert_eq!(
+        first.rv_sensing_values(city, &pairs),
+        plain.rv_sensing_values(city, &pairs)
+    );
+    // Robots far apart: the same moves as a bonus no Q-value difference can beat.
+    let sc = scenario(
+        20,
+        20,
+        vec![g.cell(1, 1).unwrap(), g.cell(15, 12).unwrap(), goal],
+    );
+    let s = sim(&sc);
+    let city = s.city();
+    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
+    let mut first = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide_first(Box::new(Toward(goal)));
+    let mut strong = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide(Box::new(Toward(goal)), 1e6);
+    let out = first.route(city, &movers);
+    assert_eq!(out[..2], [Some(Dir::NE), Some(Dir::SW)]);
+    assert_eq!(out, strong.route(city, &movers));
+}

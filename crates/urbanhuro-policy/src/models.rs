@@ -139,8 +139,9 @@ pub enum ModelKind {
     /// another move more than `dsrqn.guide_bonus` above it (the same checkpoint, dispatch and
     /// feedback).
     UrbanhuroGuided,
-    /// Beyond the paper: [`ModelKind::UrbanhuroGuided`] with the territory sweep as the guide
-    /// and `territory.guide_bonus` as the bonus.
+    /// Beyond the paper: UrbanHuRo whose robots take the territory sweep's moves first (robots
+    /// with nothing left to sense head home) and the network's where the sweep has none
+    /// (`Dsrqn::with_guide_first`; the same checkpoint, dispatch and feedback).
     UrbanhuroGuidedTerritory,
     /// Beyond the paper: KSubMR dispatch, territory sweep robots (direct-route `v_s`).
     KsubmrTerritory,
@@ -302,10 +303,9 @@ pub fn build_with_solver(
                     Box::new(Reassign::new(b.reassign.clone())),
                     cfg.dsrqn.guide_bonus,
                 ),
-                ModelKind::UrbanhuroGuidedTerritory => router.with_guide(
-                    Box::new(TerritorySweep::new(cfg.territory.clone())),
-                    cfg.territory.guide_bonus,
-                ),
+                ModelKind::UrbanhuroGuidedTerritory => router.with_guide_first(Box::new(
+                    TerritorySweep::new(cfg.territory.clone()).homing(),
+                )),
                 _ => router,
             };
             (ksubmr(), Box::new(router))

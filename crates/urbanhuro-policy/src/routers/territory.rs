@@ -58,12 +58,6 @@ pub struct TerritoryConfig {
     /// coverage metric counts) or within the sensing memory (`false`, the sliding hour every
     /// other router and the reward use; kept to measure what the clock buys).
     pub clock_hour: bool,
-    /// The bonus `urbanhuro-guided-territory` adds to the Q-value of this router's move (the
-    /// role `dsrqn.guide_bonus` has for `urbanhuro-guided`). 100, chosen on seeds 101-110 from
-    /// 1, 3 and 100 (total coverage at 500 robots 1,675,377, 1,676,747 and 1,677,061 cell-hours
-    /// a run, every one at the ceiling at 2,000): the sweep's move whenever it has one; the
-    /// network moves the robots it leaves waiting.
-    pub guide_bonus: f64,
 }
 
 impl Default for TerritoryConfig {
@@ -72,7 +66,6 @@ impl Default for TerritoryConfig {
             help_radius_cells: 24,
             search_cells: 4_096,
             clock_hour: true,
-            guide_bonus: 100.0,
         }
     }
 }
@@ -80,12 +73,6 @@ impl Default for TerritoryConfig {
 impl TerritoryConfig {
     /// Rejects values the router cannot use; the error names the dotted key.
     pub fn validate(&self) -> Result<(), urbanhuro_sim::ConfigError> {
-        if !(self.guide_bonus.is_finite() && self.guide_bonus >= 0.0) {
-            return Err(urbanhuro_sim::ConfigError {
-                key: "territory.guide_bonus".into(),
-                reason: "must be a finite number >= 0".into(),
-            });
-        }
         if self.search_cells == 0 {
             return Err(urbanhuro_sim::ConfigError {
                 key: "territory.search_cells".into(),
@@ -118,6 +105,10 @@ pub struct TerritorySweep {
     heading: Vec<Option<Dir>>,
     /// Per agent: the fresh cell it is heading for when no neighbour is fresh.
     goal: Vec<Option<CellId>>,
+    /// Per agent: the cell of its territory it returns to when it has nothing left to sense.
+    home: Vec<Option<CellId>>,
+    /// Whether robots with nothing left to sense return to their territories ([`Self::homing`]).
+    homing: bool,
     /// Breadth-first search scratch.
     scratch: Search,
 }
@@ -139,6 +130,19 @@ impl TerritorySweep {
             cfg,
             ..Default::default()
         }
+    }
+
+    /// The sweep as a guide ([`urbanhuro_dsrqn::Dsrqn::with_guide_first`]): a robot with nothing
+    /// left to sense this hour heads back into its own territory instead of waiting, since the
+    /// network would move it and it would start the next hour far from home. On seeds 101-110
+    /// under `urbanhuro-guided-territory` it covered 1,677,665 cell-hours a run at 500 robots
+    /// against 1,677,061 without, with 1.32 overdue orders per hour against 1.46, and halved the
+    /// run's time; alone (`ksubmr-territory`, whose robots wait where they are) it covered
+    /// 1,678,424 against 1,678,485 with 1.45 overdue orders per hour against 1.29, so the sweep
+    /// alone keeps waiting.
+    pub fn homing(mut self) -> TerritorySweep {
+        self.homing = true;
+        self
     }
 
     /// The territory of agent `a` (`None` before the first routing call or for a courier).
@@ -189,6 +193,7 @@ impl TerritorySweep {
         self.helping_in_hour = vec![0; city.agents.len()];
         self.heading = vec![None; city.agents.len()];
         self.goal = vec![None; city.agents.len()];
+        self.home = vec![None; city.agents.len()];
         self.scratch = Search {
             stamp: vec![0; g.len()],
             round: 0,
@@ -208,7 +213,7 @@ impl TerritorySweep {
         // for the rest of the hour; under the sliding memory it does not.
         let clock = self.cfg.clock_hour;
         if clock && self.idle_in_hour[a] == hour + 1 {
-            return None;
+            return self.homeward(city, m);
         }
         let fresh = |c: CellId| unsensed(city, c, clock);
         let own = self.owner[a];
@@ -285,12 +290,39 @@ impl TerritorySweep {
                 }
                 None => {
                     self.idle_in_hour[a] = hour + 1;
-                    None
+                    self.home[a] = None;
+                    self.homeward(city, m)
                 }
             }
         });
         self.heading[a] = pick;
         pick
+    }
+
+    /// The move of a robot with nothing left to sense this hour: when [homing](Self::homing),
+    /// the shortest robot path toward the cell of its territory nearest (octile) to where it ran
+    /// out of cells, kept until it next runs out; inside its territory, or not homing, none.
+    fn homeward(&mut self, city: &City, m: &Mover) -> Option<Dir> {
+        let a = m.agent as usize;
+        let own = self.owner[a];
+        let here = city.agent(m.agent).cell;
+        if !self.homing || own == NONE || self.territory[here as usize] == own {
+            return None;
+        }
+        let g = &city.grid;
+        let home = match self.home[a] {
+            Some(c) => c,
+            None => {
+                let c = self.cells_of(own).iter().copied().min_by(|&p, &q| {
+                    g.octile(here, p)
+                        .total_cmp(&g.octile(here, q))
+                        .then(p.cmp(&q))
+                })?;
+                self.home[a] = Some(c);
+                c
+            }
+        };
+        g.rv_next_step(here, home).filter(|d| m.mask[d.index()])
     }
 
     /// The heading if it leads onto a cell `ok` accepts (given the cell and its territory), else
@@ -407,7 +439,7 @@ impl RoutingPolicy for TerritorySweep {
 mod tests {
     use super::*;
     use crate::baselines::fastd::FastD;
-    use crate::baselines::testkit::{with_router, Toy};
+    use crate::baselines::testkit::{mover, with_router, Toy};
     use urbanhuro_sim::Event;
 
     #[test]
@@ -481,6 +513,41 @@ mod tests {
                     let t_of = r.territory_of(*agent).unwrap();
                     assert!(r.cells_of(t_of).contains(cell), "agent {agent} left at {t}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_homing_robot_with_nothing_left_heads_back_to_its_territory() {
+        // Territories from robots in the west and the east half; then robot 0 stands in the
+        // east half with nothing left to sense this hour.
+        let home = Toy::new(20, 10).robot(2, 5).robot(17, 5);
+        let away = Toy::new(20, 10).robot(15, 5).robot(17, 5);
+        let sim = away.sim(5);
+        let city = sim.city();
+        let movers = [mover(city, 0)];
+        for homing in [false, true] {
+            let mut r = TerritorySweep::default();
+            if homing {
+                r = r.homing();
+            }
+            r.build(home.sim(5).city());
+            assert!(r
+                .cells_of(r.territory_of(0).unwrap())
+                .contains(&home.at(2, 5)));
+            r.idle_in_hour[0] = city.now / 60 + 1;
+            let step = r.route(city, &movers)[0];
+            assert_eq!(step.is_some(), homing, "homing {homing}");
+            if let Some(d) = step {
+                let g = &city.grid;
+                let own = r.cells_of(r.territory_of(0).unwrap());
+                let dist = |c: CellId| own.iter().map(|&o| g.octile(c, o)).fold(f64::MAX, f64::min);
+                let here = city.agent(0).cell;
+                let next = g.neighbour(here, d).unwrap();
+                assert!(
+                    dist(here) > 0.0 && dist(next) < dist(here),
+                    "a step toward home"
+                );
             }
         }
     }
