@@ -588,10 +588,16 @@ impl City {
         )
     }
 
-    /// Whether nobody sensed `c` within the sensing memory.
+    /// Whether nobody sensed `c` within the sensing memory (or, with `sim.sensing_clock_hour`,
+    /// in the current clock hour).
     #[inline]
     pub fn is_unsensed(&self, c: CellId) -> bool {
-        self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
+        let now = self.now as i64;
+        if self.cfg.sensing_clock_hour {
+            self.last_sensed[c as usize] < now - now % 60
+        } else {
+            now - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
+        }
     }
 
     /// Minute `c` was last sensed, if ever.
