@@ -23,7 +23,8 @@
 //!   moves (24, chosen on seeds 101-110 from 12, 24 and 48: 12 covers 0.09 % less at 500 robots,
 //!   48 as much), else waits for the next hour (with `[territory] clock_hour = false`, "fresh" is
 //!   the sliding sensing memory the other routers use instead of the clock hour, and a waiting
-//!   robot looks again at every move).
+//!   robot looks again at every move). As the guide of `urbanhuro-guided-territory`
+//!   ([`TerritorySweep::homing`]) a robot with nothing left heads back into its territory instead.
 //! - **Robots holding orders** take the shortest path to their next stop under the simulator's
 //!   mask ([`crate::routers::shortest`]), as under REASSIGN, and return to their territory after.
 //!
@@ -135,11 +136,12 @@ impl TerritorySweep {
     /// The sweep as a guide ([`urbanhuro_dsrqn::Dsrqn::with_guide_first`]): a robot with nothing
     /// left to sense this hour heads back into its own territory instead of waiting, since the
     /// network would move it and it would start the next hour far from home. On seeds 101-110
-    /// under `urbanhuro-guided-territory` it covered 1,677,665 cell-hours a run at 500 robots
-    /// against 1,677,061 without, with 1.32 overdue orders per hour against 1.46, and halved the
-    /// run's time; alone (`ksubmr-territory`, whose robots wait where they are) it covered
-    /// 1,678,424 against 1,678,485 with 1.45 overdue orders per hour against 1.29, so the sweep
-    /// alone keeps waiting.
+    /// under `urbanhuro-guided-territory` (then with the guide bonus of 100 and the home cell
+    /// recomputed at every move) it covered 1,677,665 cell-hours a run at 500 robots against
+    /// 1,677,061 without, with 1.32 overdue orders per hour against 1.46, and halved the run's
+    /// time; alone (`ksubmr-territory`, whose robots wait where they are) it covered 1,678,424
+    /// against 1,678,485 with 1.45 overdue orders per hour against 1.29, so the sweep alone keeps
+    /// waiting (`results/territory/README.md`).
     pub fn homing(mut self) -> TerritorySweep {
         self.homing = true;
         self
