@@ -267,6 +267,17 @@ impl RoutingPolicy for Toward {
     }
 }
 
+/// A 20 x 20 open city with robots at `starts`, and a router that goes first with a guide
+/// toward `goal`.
+fn guided_first(starts: Vec<CellId>, goal: CellId) -> (Simulator, Dsrqn) {
+    let s = sim(&scenario(20, 20, starts));
+    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
+    let router = Dsrqn::from_config(&cfg)
+        .unwrap()
+        .with_guide_first(Box::new(Toward(goal)));
+    (s, router)
+}
+
 /// `urbanhuro-guided-territory`'s router: the guide's allowed moves are taken first, in mover
 /// order, unless a robot before claimed the cell; the network routes the robots left. Where no
 /// two guided moves meet, that is the limit of a bonus above every Q-value difference.
@@ -276,17 +287,10 @@ fn a_guide_that_goes_first_takes_every_allowed_unclaimed_move() {
     let goal = g.cell(5, 5).unwrap();
     let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
     // Robots west and east of the goal both head into it; the third stands on it.
-    let sc = scenario(
-        20,
-        20,
-        vec![g.cell(4, 5).unwrap(), g.cell(6, 5).unwrap(), goal],
-    );
-    let s = sim(&sc);
+    let starts = vec![g.cell(4, 5).unwrap(), g.cell(6, 5).unwrap(), goal];
+    let (s, mut first) = guided_first(starts, goal);
     let city = s.city();
     let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    let mut first = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide_first(Box::new(Toward(goal)));
     let out = first.route(city, &movers);
     assert_eq!(
         out[0],
@@ -305,17 +309,10 @@ fn a_guide_that_goes_first_takes_every_allowed_unclaimed_move() {
         plain.rv_sensing_values(city, &pairs)
     );
     // Robots far apart: the same moves as a bonus no Q-value difference can beat.
-    let sc = scenario(
-        20,
-        20,
-        vec![g.cell(1, 1).unwrap(), g.cell(15, 12).unwrap(), goal],
-    );
-    let s = sim(&sc);
+    let starts = vec![g.cell(1, 1).unwrap(), g.cell(15, 12).unwrap(), goal];
+    let (s, mut first) = guided_first(starts, goal);
     let city = s.city();
     let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    let mut first = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide_first(Box::new(Toward(goal)));
     let mut strong = Dsrqn::from_config(&cfg)
         .unwrap()
         .with_guide(Box::new(Toward(goal)), 1e6);
