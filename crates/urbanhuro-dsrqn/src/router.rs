@@ -546,7 +546,7 @@ impl SensingValue for Dsrqn {
 
 impl RoutingPolicy for Dsrqn {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        let fixed: Vec<Option<Option<usize>>> = movers
+        let mut fixed: Vec<Option<Option<usize>>> = movers
             .iter()
             .map(|m| {
                 if self.late_orders_shortest_path {
@@ -567,7 +567,6 @@ impl RoutingPolicy for Dsrqn {
                 (!m.mask.iter().any(|&b| b)).then_some(None)
             })
             .collect();
-        let mut fixed = fixed;
         let mut bonus_moves = None;
         if let Some((guide, mode)) = self.guide.as_mut() {
             let moves = allowed_moves_of(guide.as_mut(), city, movers);

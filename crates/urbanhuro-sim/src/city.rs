@@ -592,12 +592,19 @@ impl City {
     /// in the current clock hour).
     #[inline]
     pub fn is_unsensed(&self, c: CellId) -> bool {
-        let now = self.now as i64;
         if self.cfg.sensing_clock_hour {
-            self.last_sensed[c as usize] < now - now % 60
+            self.is_unsensed_this_hour(c)
         } else {
-            now - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
+            self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
         }
+    }
+
+    /// Whether nobody sensed `c` in the current clock hour (the hour the coverage metric counts,
+    /// [`crate::metrics`]), whatever the sensing memory.
+    #[inline]
+    pub fn is_unsensed_this_hour(&self, c: CellId) -> bool {
+        let now = self.now as i64;
+        self.last_sensed[c as usize] < now - now % 60
     }
 
     /// Minute `c` was last sensed, if ever.

@@ -12,13 +12,12 @@ pub mod tsmtc;
 use urbanhuro_sim::{CellId, City};
 
 /// Whether cell `c` is worth sensing now: nobody sensed it in the current clock hour (`clock_hour`,
-/// what the coverage metric counts, [`urbanhuro_sim::metrics`]) or within the sliding sensing
-/// memory (the paper's "unsensed", [`City::is_unsensed`]).
+/// what the coverage metric counts, [`City::is_unsensed_this_hour`]) or within the sensing memory
+/// (the paper's "unsensed", [`City::is_unsensed`]).
 #[inline]
 pub fn unsensed(city: &City, c: CellId, clock_hour: bool) -> bool {
     if clock_hour {
-        let hour = city.now / 60;
-        city.last_sensed_at(c).is_none_or(|t| t / 60 < hour)
+        city.is_unsensed_this_hour(c)
     } else {
         city.is_unsensed(c)
     }

@@ -87,6 +87,15 @@ impl TerritoryConfig {
 /// No territory (a cell closed to robots, or an agent that is not a robot).
 const NONE: u32 = u32::MAX;
 
+/// The cells of territory `t` from the curve-ordered `cells` and the runs' `start`s; none for
+/// [`NONE`]. A free function so that callers can hold it beside a mutable borrow of the scratch.
+fn territory_cells<'a>(cells: &'a [CellId], start: &[usize], t: u32) -> &'a [CellId] {
+    if t == NONE {
+        return &[];
+    }
+    &cells[start[t as usize]..start[t as usize + 1]]
+}
+
 /// The territory sweep router (see the module doc).
 #[derive(Default)]
 pub struct TerritorySweep {
@@ -154,7 +163,7 @@ impl TerritorySweep {
 
     /// The cells of territory `t`.
     pub fn cells_of(&self, t: u32) -> &[CellId] {
-        &self.cells[self.start[t as usize]..self.start[t as usize + 1]]
+        territory_cells(&self.cells, &self.start, t)
     }
 
     /// Cuts the robot-open cells into one territory per robot (see the module doc).
@@ -230,11 +239,7 @@ impl TerritorySweep {
             }
             // A territory no larger than one search is scanned first: when nothing in it is
             // fresh, the search would visit all its cells for nothing.
-            let cells = if own == NONE {
-                &[][..]
-            } else {
-                self.cells_of(own)
-            };
+            let cells = territory_cells(&self.cells, &self.start, own);
             let small = cells.len() <= self.cfg.search_cells as usize;
             if !small || cells.iter().any(|&c| fresh(c)) {
                 let territory = &self.territory;
@@ -250,11 +255,6 @@ impl TerritorySweep {
             }
             // Nothing fresh of its own within the search: far from home, or done for the hour.
             let g = &city.grid;
-            let cells = if own == NONE {
-                &[][..]
-            } else {
-                self.cells_of(own)
-            };
             let nearest = cells
                 .iter()
                 .copied()
