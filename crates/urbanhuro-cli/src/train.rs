@@ -23,11 +23,12 @@ use std::path::Path;
 use std::path::PathBuf;
 use urbanhuro_dsrqn::checkpoint::{export_weights, load_any_train_state};
 use urbanhuro_dsrqn::train::{CurveRow, Progress, TrainObserver};
-use urbanhuro_dsrqn::TrainOptions;
+use urbanhuro_dsrqn::{Teacher, TrainOptions};
 use urbanhuro_experiment::training_curve::plot_training_curve;
 use urbanhuro_experiment::ExperimentConfig;
 use urbanhuro_policy::ksubmr::Ksubmr;
 use urbanhuro_policy::routers::reassign::Reassign;
+use urbanhuro_policy::routers::territory::TerritorySweep;
 use urbanhuro_sim::RoutingPolicy;
 
 struct Bar {
@@ -133,10 +134,18 @@ fn train_into(cfg: &ExperimentConfig, out: &Path, resume: bool, bar_on: bool) ->
         "training DSRQN"
     );
     let ksubmr = cfg.policy.ksubmr.clone();
-    // The teacher of `dsrqn.imitation_weight` and `dsrqn.explore_with_teacher`: REASSIGN,
-    // JointDS's router (asked only when one of them is on).
+    // The teacher of `dsrqn.imitation_weight`, `explore_with_teacher` and `train_guide_bonus`
+    // (asked only when one of them is on): `dsrqn.teacher`, REASSIGN (JointDS's router) or the
+    // territory sweep as `urbanhuro-guided-territory`'s guide (homing).
     let reassign = cfg.policy.baselines.reassign.clone();
-    let teacher = move || -> Box<dyn RoutingPolicy> { Box::new(Reassign::new(reassign.clone())) };
+    let territory = cfg.policy.territory.clone();
+    let kind = d.teacher;
+    let teacher = move || -> Box<dyn RoutingPolicy> {
+        match kind {
+            Teacher::Reassign => Box::new(Reassign::new(reassign.clone())),
+            Teacher::Territory => Box::new(TerritorySweep::new(territory.clone()).homing()),
+        }
+    };
     let t0 = std::time::Instant::now();
     let outcome = urbanhuro_dsrqn::train_with_teacher(
         d,

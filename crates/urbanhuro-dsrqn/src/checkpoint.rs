@@ -25,7 +25,7 @@
 //! what is wrong; nothing is ever partially loaded.
 
 use crate::adam::AdamState;
-use crate::features::{FEATURES_VERSION, N_FEATURES};
+use crate::features::{Layout, FEATURES_VERSION, N_FEATURES};
 use crate::network::{Arch, Mlp};
 use crate::replay::ReplayBuffer;
 use rand_chacha::ChaCha8Rng;
@@ -153,8 +153,9 @@ fn rng_from(b: &[u8]) -> ChaCha8Rng {
 }
 
 fn meta_text(arch: &Arch, config_hash: u64) -> Vec<u8> {
+    let version = Layout::of_input(arch.input).map_or(0, Layout::version);
     format!(
-        "features_version={FEATURES_VERSION}\nn_features={}\nhidden={}\nconfig_hash={config_hash:016x}\n",
+        "features_version={version}\nn_features={}\nhidden={}\nconfig_hash={config_hash:016x}\n",
         arch.input, arch.hidden
     )
     .into_bytes()
@@ -288,9 +289,10 @@ fn parse_meta(b: &[u8]) -> Result<Meta, String> {
     };
     let fv = num("features_version")?;
     let nf = num("n_features")?;
-    if fv != FEATURES_VERSION as usize || nf != N_FEATURES {
+    if Layout::from_meta(fv, nf).is_none() {
         return Err(format!(
-            "MISMATCH:network was trained on feature layout v{fv} with {nf} features; this build uses v{FEATURES_VERSION} with {N_FEATURES}"
+            "MISMATCH:network was trained on feature layout v{fv} with {nf} features; this build knows v{FEATURES_VERSION} with {N_FEATURES} and v3 with {}",
+            Layout::Territory.len()
         ));
     }
     let hidden = num("hidden")?;

@@ -169,6 +169,26 @@ pub struct DsrqnConfig {
     /// (the teacher as for `imitation_weight`), so the replay holds the states a guided fleet
     /// visits; the learning targets are unchanged. 0 (the default): no guide in training.
     pub train_guide_bonus: f64,
+    /// Train on feature layout 3 (beyond the paper; [`crate::features::Layout::Territory`]): the
+    /// state of layout 2 and 14 features of the robot's own territory
+    /// ([`urbanhuro_sim::Territories`]), so that a shared policy can tell its share of the city
+    /// from the others'. A trained network carries its layout; inference follows it.
+    pub territory_features: bool,
+    /// The teacher router of `imitation_weight`, `explore_with_teacher` and `train_guide_bonus`
+    /// for `urbanhuro train`: `"reassign"` (JointDS's router, the default) or `"territory"` (the
+    /// territory sweep of `ksubmr-territory`, whose moves layout 3's state can represent).
+    pub teacher: Teacher,
+}
+
+/// The teacher router of a training (`dsrqn.teacher`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Teacher {
+    /// REASSIGN, JointDS's router.
+    #[default]
+    Reassign,
+    /// The territory sweep (`urbanhuro_policy::routers::territory`).
+    Territory,
 }
 
 /// The default `open_checkpoint_min_share`: midway between 3/4 (the 100 m street lattice of
@@ -232,6 +252,8 @@ impl Default for DsrqnConfig {
             imitation_margin: 0.8,
             explore_with_teacher: false,
             train_guide_bonus: 0.0,
+            territory_features: false,
+            teacher: Teacher::Reassign,
         }
     }
 }

@@ -44,13 +44,77 @@
 //! offsets and slack, neighbours, blocks and robots around `g`; time and availability unchanged):
 //! the input of `V_reg(g | s)`.
 
-use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState};
+use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState, Territories, NO_TERRITORY};
 
-/// Length of a state vector.
+/// Length of a state vector of layout 2 (the default, [`Layout::Base`]).
 pub const N_FEATURES: usize = 71;
-/// Version of the feature layout, stored in checkpoints: a network trained on another layout is
-/// refused.
+/// Version of the default feature layout.
 pub const FEATURES_VERSION: u32 = 2;
+/// Features layout 3 appends to layout 2's ([`Layout::Territory`]).
+pub const N_TERRITORY_FEATURES: usize = 14;
+
+/// A feature layout. Its version and length are stored in checkpoints; a network is run on the
+/// layout it was trained on, and a layout this build does not know is refused.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Layout {
+    /// Layout 2 ([`N_FEATURES`] values, the table above).
+    #[default]
+    Base,
+    /// Layout 3: layout 2 and, from index 71, the robot's own territory (beyond the paper; the
+    /// territory of [`urbanhuro_sim::Territories`], built at the first featurization of a run):
+    ///
+    /// | index | feature |
+    /// |---|---|
+    /// | 71 | the cell is in the robot's territory |
+    /// | 72..80 | the 8 neighbours in action order: 1 if in the robot's territory, open and unsensed |
+    /// | 80, 81 | offset (dx, dy) to the mean cell of the territory's unsensed cells, in units of 10 cells, clamped to `[-2, 2]`; 0 when none is left |
+    /// | 82 | unsensed fraction of the territory's cells |
+    /// | 83, 84 | offset (dx, dy) to the territory's mean cell, in units of 10 cells, clamped |
+    ///
+    /// Territory statistics are counted once per slot, like the block fractions.
+    Territory,
+}
+
+impl Layout {
+    /// The layout of a network with `version` and `n_features` in its checkpoint.
+    pub fn from_meta(version: usize, n_features: usize) -> Option<Layout> {
+        [Layout::Base, Layout::Territory]
+            .into_iter()
+            .find(|l| l.version() as usize == version && l.len() == n_features)
+    }
+
+    /// The layout whose states have `n` values (the input width of a network).
+    pub fn of_input(n: usize) -> Option<Layout> {
+        [Layout::Base, Layout::Territory]
+            .into_iter()
+            .find(|l| l.len() == n)
+    }
+
+    /// The layout `dsrqn.territory_features` asks training for.
+    pub fn for_training(territory_features: bool) -> Layout {
+        if territory_features {
+            Layout::Territory
+        } else {
+            Layout::Base
+        }
+    }
+
+    /// The version stored in checkpoints.
+    pub fn version(self) -> u32 {
+        match self {
+            Layout::Base => FEATURES_VERSION,
+            Layout::Territory => 3,
+        }
+    }
+
+    /// Values per state.
+    pub fn len(self) -> usize {
+        match self {
+            Layout::Base => N_FEATURES,
+            Layout::Territory => N_FEATURES + N_TERRITORY_FEATURES,
+        }
+    }
+}
 
 /// Batches of at least this many states are featurized on several threads
 /// ([`Featurizer::features_of`]).
@@ -264,24 +328,155 @@ impl Fleet {
     }
 }
 
+/// The robots' territories and, per slot, what is left unsensed in each (layout 3).
+#[derive(Default, Clone, Debug)]
+struct Turf {
+    parts: Territories,
+    /// The slot the unsensed counts are for.
+    key: Option<u32>,
+    /// Per territory: cells and their mean cell.
+    size: Vec<u32>,
+    home: Vec<(f32, f32)>,
+    /// Per territory: unsensed cells and the sums of their x and y.
+    unsensed: Vec<u32>,
+    sum: Vec<(u64, u64)>,
+}
+
+impl Turf {
+    fn reset(&mut self) {
+        *self = Turf::default();
+    }
+
+    /// Builds the territories at a run's first call and recounts the unsensed cells once per
+    /// slot.
+    fn refresh(&mut self, city: &City) {
+        let g = &city.grid;
+        if !self.parts.fits(city.agents.len()) {
+            self.parts = Territories::build(city);
+            let k = self.parts.len();
+            self.size = (0..k as u32)
+                .map(|t| self.parts.cells_of(t).len() as u32)
+                .collect();
+            self.home = (0..k as u32)
+                .map(|t| mean_xy(g, self.parts.cells_of(t).iter().copied()))
+                .collect();
+            self.key = None;
+        }
+        if self.key != Some(city.now) {
+            let k = self.parts.len();
+            self.unsensed.clear();
+            self.unsensed.resize(k, 0);
+            self.sum.clear();
+            self.sum.resize(k, (0, 0));
+            for t in 0..k {
+                for &c in self.parts.cells_of(t as u32) {
+                    if city.is_unsensed(c) {
+                        let (x, y) = g.xy(c);
+                        self.unsensed[t] += 1;
+                        self.sum[t].0 += x as u64;
+                        self.sum[t].1 += y as u64;
+                    }
+                }
+            }
+            self.key = Some(city.now);
+        }
+    }
+
+    /// Layout 3's territory features of robot `a` as if it stood in `cell`.
+    fn features(&self, city: &City, a: AgentIdx, cell: CellId, out: &mut Vec<f32>) {
+        let own = self.parts.of_agent(a);
+        if own == NO_TERRITORY {
+            out.extend_from_slice(&[0.0; N_TERRITORY_FEATURES]);
+            return;
+        }
+        let g = &city.grid;
+        let t = own as usize;
+        out.push((self.parts.of_cell(cell) == own) as u8 as f32);
+        for n in g.rv_neighbours(cell) {
+            out.push(match n {
+                Some(n) => (self.parts.of_cell(n) == own && city.is_unsensed(n)) as u8 as f32,
+                None => 0.0,
+            });
+        }
+        let (x, y) = g.xy(cell);
+        let offset = |(px, py): (f32, f32)| {
+            [
+                clamp2((px - x as f32) / 10.0),
+                clamp2((py - y as f32) / 10.0),
+            ]
+        };
+        let u = self.unsensed[t];
+        if u == 0 {
+            out.extend_from_slice(&[0.0, 0.0]);
+        } else {
+            let (sx, sy) = self.sum[t];
+            out.extend_from_slice(&offset((sx as f32 / u as f32, sy as f32 / u as f32)));
+        }
+        out.push(if self.size[t] == 0 {
+            0.0
+        } else {
+            u as f32 / self.size[t] as f32
+        });
+        out.extend_from_slice(&offset(self.home[t]));
+    }
+}
+
+/// The mean (x, y) of `cells`; (0, 0) for none.
+fn mean_xy(g: &urbanhuro_sim::Grid, cells: impl Iterator<Item = CellId>) -> (f32, f32) {
+    let (mut n, mut sx, mut sy) = (0u64, 0u64, 0u64);
+    for c in cells {
+        let (x, y) = g.xy(c);
+        n += 1;
+        sx += x as u64;
+        sy += y as u64;
+    }
+    if n == 0 {
+        (0.0, 0.0)
+    } else {
+        (sx as f32 / n as f32, sy as f32 / n as f32)
+    }
+}
+
 /// Builds state vectors; owns the block cache and the fleet counts.
 #[derive(Default, Clone, Debug)]
 pub struct Featurizer {
+    layout: Layout,
     blocks: BlockCache,
     fleet: Fleet,
+    /// Territories (layout 3 only).
+    turf: Turf,
     /// The minute of the last [`Featurizer::prepare`] and its time-of-day features.
     time: Option<(u32, [f32; 2])>,
 }
 
 impl Featurizer {
-    /// A featurizer with an empty cache.
+    /// A featurizer of layout 2 with an empty cache.
     pub fn new() -> Featurizer {
         Featurizer::default()
     }
 
-    /// Forgets cached block statistics.
+    /// A featurizer of `layout` with an empty cache.
+    pub fn with_layout(layout: Layout) -> Featurizer {
+        Featurizer {
+            layout,
+            ..Featurizer::default()
+        }
+    }
+
+    /// The layout it writes.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// Values per state.
+    pub fn len(&self) -> usize {
+        self.layout.len()
+    }
+
+    /// Forgets cached block statistics and territories (call at a new episode or run).
     pub fn reset(&mut self) {
         self.blocks.reset();
+        self.turf.reset();
     }
 
     /// Brings the block cache to the city's current slot and recounts the robots (call once
@@ -289,6 +484,9 @@ impl Featurizer {
     pub fn prepare(&mut self, city: &City) {
         self.blocks.refresh(city);
         self.fleet.recount(city, &self.blocks);
+        if self.layout == Layout::Territory {
+            self.turf.refresh(city);
+        }
         self.time = Some((city.now, time_of_day(city.now)));
     }
 
@@ -312,7 +510,8 @@ impl Featurizer {
     pub fn features_of(&self, city: &City, at: &[(AgentIdx, CellId)], out: &mut Vec<f32>) {
         use rayon::prelude::*;
         let start = out.len();
-        out.resize(start + at.len() * N_FEATURES, 0.0);
+        let width = self.len();
+        out.resize(start + at.len() * width, 0.0);
         let rows = &mut out[start..];
         let one = |buf: &mut Vec<f32>, (row, &(a, c)): (&mut [f32], &(AgentIdx, CellId))| {
             buf.clear();
@@ -320,19 +519,20 @@ impl Featurizer {
             row.copy_from_slice(buf);
         };
         if at.len() >= PAR_MIN_STATES && rayon::current_num_threads() > 1 {
-            rows.par_chunks_mut(N_FEATURES)
+            rows.par_chunks_mut(width)
                 .zip(at)
                 .with_min_len(PAR_MIN_STATES / 2)
-                .for_each_init(|| Vec::with_capacity(N_FEATURES), one);
+                .for_each_init(|| Vec::with_capacity(width), one);
         } else {
-            let mut buf = Vec::with_capacity(N_FEATURES);
-            rows.chunks_mut(N_FEATURES)
+            let mut buf = Vec::with_capacity(width);
+            rows.chunks_mut(width)
                 .zip(at)
                 .for_each(|r| one(&mut buf, r));
         }
     }
 
-    /// The state of robot `a` as if it stood in `cell`, appended to `out` ([`N_FEATURES`] values).
+    /// The state of robot `a` as if it stood in `cell`, appended to `out` ([`Featurizer::len`]
+    /// values).
     /// Call [`Featurizer::prepare`] for this sub-step first.
     pub fn features_at(&self, city: &City, a: AgentIdx, cell: CellId, out: &mut Vec<f32>) {
         let g = &city.grid;
@@ -418,6 +618,10 @@ impl Featurizer {
             out.push(fleet.density(&b.large, bi, &fleet.large, (bx, by) == own_large));
         }
         debug_assert_eq!(out.len() - start, N_FEATURES);
+        if self.layout == Layout::Territory {
+            self.turf.features(city, a, cell, out);
+        }
+        debug_assert_eq!(out.len() - start, self.len());
     }
 }
 

@@ -32,6 +32,6 @@ pub mod router;
 pub mod train;
 
 pub use checkpoint::{load_policy, CheckpointError};
-pub use config::DsrqnConfig;
+pub use config::{DsrqnConfig, Teacher};
 pub use router::Dsrqn;
 pub use train::{train, train_with_teacher, TrainError, TrainObserver, TrainOptions, TrainOutcome};

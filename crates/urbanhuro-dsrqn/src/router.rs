@@ -50,7 +50,7 @@
 //! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining
 //! it there, and wandering would only make the late order later.
 
-use crate::features::{Featurizer, N_FEATURES};
+use crate::features::{Featurizer, Layout};
 use crate::network::{masked_argmax, masked_max, Mlp, Scratch, N_ACTIONS};
 use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, OrderIdx, RoutingPolicy, SensingValue};
 
@@ -59,7 +59,7 @@ use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, OrderIdx, RoutingPolicy,
 pub struct Workspace {
     /// Featurizer with its block cache.
     pub feat: Featurizer,
-    /// States, `rows * N_FEATURES`.
+    /// States, `rows * feat.len()`.
     pub x: Vec<f32>,
     /// Q-values, `rows * 8`.
     pub q: Vec<f32>,
@@ -71,6 +71,14 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Empty buffers and a featurizer of `layout`.
+    pub fn with_layout(layout: Layout) -> Workspace {
+        Workspace {
+            feat: Featurizer::with_layout(layout),
+            ..Workspace::default()
+        }
+    }
+
     /// Featurizes every mover at its own cell into `self.x` and computes their Q-values (the
     /// mean over `nets`, see [`Mlp::forward_mean`]).
     pub fn q_of_movers(&mut self, nets: &[Mlp], city: &City, movers: &[Mover]) {
@@ -422,11 +430,11 @@ enum Guide {
 impl Dsrqn {
     /// A router with these weights.
     pub fn new(mlp: Mlp, late_orders_shortest_path: bool) -> Dsrqn {
-        assert_eq!(mlp.arch.input, N_FEATURES, "network input length");
+        let layout = Layout::of_input(mlp.arch.input).expect("network input length of a layout");
         use rand::SeedableRng;
         Dsrqn {
             nets: vec![mlp],
-            ws: Workspace::default(),
+            ws: Workspace::with_layout(layout),
             late_orders_shortest_path,
             claim_cells: true,
             gamma: crate::DsrqnConfig::default().gamma,
@@ -471,7 +479,18 @@ impl Dsrqn {
         let mut d = Dsrqn::new(load(&path)?, cfg.late_orders_shortest_path);
         if checkpoint == cfg.checkpoint.as_ref() {
             for member in &cfg.ensemble {
-                d.nets.push(load(&resolve_checkpoint(member))?);
+                let path = resolve_checkpoint(member);
+                let m = load(&path)?;
+                if m.arch.input != d.nets[0].arch.input {
+                    return Err(format!(
+                        "ensemble member {} takes {} features, `[dsrqn] checkpoint` {}: \
+                         members must share one feature layout",
+                        path.display(),
+                        m.arch.input,
+                        d.nets[0].arch.input
+                    ));
+                }
+                d.nets.push(m);
             }
         }
         d.set_epsilon(cfg.infer_epsilon, cfg.seed);

@@ -64,7 +64,7 @@ use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
 use crate::config::DsrqnConfig;
 use crate::curve::write_curve;
 pub use crate::curve::CurveRow;
-use crate::features::{FEATURES_VERSION, N_FEATURES};
+use crate::features::Layout;
 use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
 use crate::replay::{action_byte, Batch, ReplayBuffer};
 use crate::router::{add_bonus, allowed_moves_of, assign_moves, late_order_step, Workspace};
@@ -188,7 +188,8 @@ pub fn config_hash(
     reward: &RewardConfig,
 ) -> u64 {
     let mut text = format!(
-        "features v{FEATURES_VERSION}\n{}\n{sim:?}\n{reward:?}",
+        "features v{}\n{}\n{sim:?}\n{reward:?}",
+        Layout::for_training(cfg.territory_features).version(),
         cfg.training_identity()
     );
     for scenario in scenarios {
@@ -277,6 +278,7 @@ impl Learner {
     /// its networks, optimizer, replay buffer, random streams and counters; no open
     /// transitions and no robots yet (`train` sets them per scenario).
     pub(crate) fn resume(cfg: DsrqnConfig, device: Device, state: TrainState) -> Learner {
+        let layout = Layout::for_training(cfg.territory_features);
         Learner {
             arch: arch_of(&cfg),
             cfg,
@@ -294,7 +296,7 @@ impl Learner {
             episode: state.episodes_done,
             n_couriers: 0,
             open: Vec::new(),
-            ws: Workspace::default(),
+            ws: Workspace::with_layout(layout),
             batch: Batch::default(),
             tq: Vec::new(),
             tscratch: Scratch::default(),
@@ -344,11 +346,12 @@ impl Learner {
             self.labels = allowed_moves_of(teacher.as_mut(), city, movers);
         }
         let eps = self.cfg.epsilon(self.transitions);
+        let width = self.ws.feat.len();
         let mut fixed: Vec<Option<Option<usize>>> = Vec::with_capacity(movers.len());
         // Moves that open a transition: not a late order's shortest path.
         let mut store: Vec<bool> = Vec::with_capacity(movers.len());
         for (i, m) in movers.iter().enumerate() {
-            let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
+            let s = &self.ws.x[i * width..(i + 1) * width];
             let k = self.slot_of(m.agent);
             let late = if self.cfg.late_orders_shortest_path {
                 late_order_step(city, m)
@@ -408,7 +411,7 @@ impl Learner {
             let a = chosen[i];
             let k = self.slot_of(m.agent);
             if let (Some(a), true, true) = (a, store[i], k < self.open.len()) {
-                let s = &self.ws.x[i * N_FEATURES..(i + 1) * N_FEATURES];
+                let s = &self.ws.x[i * width..(i + 1) * width];
                 self.open[k].push_back(Open {
                     s: s.to_vec(),
                     a: action_byte(a as u8, self.labels.get(i).copied().flatten()),
@@ -511,7 +514,7 @@ impl Learner {
         let dev = &self.device;
         let net = QNet::from_mlp(&self.online, dev);
         let x = Tensor::<2>::from_data(
-            TensorData::new(self.batch.state.clone(), [b, N_FEATURES]),
+            TensorData::new(self.batch.state.clone(), [b, self.arch.input]),
             dev,
         );
         // Targets from the target network (no gradient, hand-written forward) on a pool thread
@@ -734,7 +737,7 @@ pub fn training_device() -> Device {
 /// The network layout of `cfg`.
 fn arch_of(cfg: &DsrqnConfig) -> Arch {
     Arch {
-        input: N_FEATURES,
+        input: Layout::for_training(cfg.territory_features).len(),
         hidden: cfg.hidden,
     }
 }
@@ -744,7 +747,7 @@ fn arch_of(cfg: &DsrqnConfig) -> Arch {
 /// on streams 1 and 2, every counter 0.
 fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
     let online = Mlp::init(arch_of(cfg), &mut stream(cfg.seed, 0));
-    let replay = ReplayBuffer::new(cfg.replay_capacity, N_FEATURES);
+    let replay = ReplayBuffer::new(cfg.replay_capacity, arch_of(cfg).input);
     TrainState {
         config_hash,
         target: online.clone(),

@@ -23,6 +23,7 @@ pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod streets;
+pub mod territories;
 
 pub use city::{Agent, AgentKind, City, Nearby, Order, OrderState};
 pub use config::{ConfigError, RewardConfig, SimConfig};
@@ -37,3 +38,4 @@ pub use route_table::RouteTable;
 pub use run::{check_conservation, run_to_end, run_until, ConservationError, RunOutcome};
 pub use scenario::{CourierSpec, Environment, OrderSpec, Scenario, ScenarioError};
 pub use sim::{OrderCounts, SimError, Simulator, SlotTiming};
+pub use territories::{Territories, NO_TERRITORY};

@@ -7,10 +7,11 @@
 //! itself and makes 240 moves an hour: enough for one sweep an hour if robots do not share cells.
 //! This router gives each robot a territory of its own and sweeps it once per clock hour:
 //!
-//! - **Territories**: the robot-open cells in Hilbert-curve order ([`fast_hilbert`]) cut into as
-//!   many runs of equal length as there are robots (a run of a Hilbert curve is compact); the
-//!   robots sorted by the Hilbert index of their start cells take the runs in order, so each
-//!   robot's territory lies near its start. Built once, at the first routing call of a run.
+//! - **Territories** ([`urbanhuro_sim::Territories`]): the robot-open cells in Hilbert-curve
+//!   order cut into as many runs of equal length as there are robots (a run of a Hilbert curve
+//!   is compact); the robots sorted by the Hilbert index of their start cells take the runs in
+//!   order, so each robot's territory lies near its start. Built once, at the first routing call
+//!   of a run.
 //! - **Sweeping**: an idle robot (no orders) steps onto a neighbouring cell of its territory that
 //!   nobody sensed in the current clock hour ("fresh"), keeping its heading where it can (long
 //!   straight runs along a street), else the fresh neighbour with the fewest fresh neighbours of
@@ -44,7 +45,10 @@ use crate::routers::shortest::step_to_next_stop;
 use crate::routers::unsensed;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, RoutingPolicy, SensingValue};
+use urbanhuro_sim::{
+    AgentIdx, CellId, City, Dir, Mover, RoutingPolicy, SensingValue, Territories,
+    NO_TERRITORY as NONE,
+};
 
 /// Territory sweep parameters (`[territory]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -84,29 +88,12 @@ impl TerritoryConfig {
     }
 }
 
-/// No territory (a cell closed to robots, or an agent that is not a robot).
-const NONE: u32 = u32::MAX;
-
-/// The cells of territory `t` from the curve-ordered `cells` and the runs' `start`s; none for
-/// [`NONE`]. A free function so that callers can hold it beside a mutable borrow of the scratch.
-fn territory_cells<'a>(cells: &'a [CellId], start: &[usize], t: u32) -> &'a [CellId] {
-    if t == NONE {
-        return &[];
-    }
-    &cells[start[t as usize]..start[t as usize + 1]]
-}
-
 /// The territory sweep router (see the module doc).
 #[derive(Default)]
 pub struct TerritorySweep {
     cfg: TerritoryConfig,
-    /// Territory per cell.
-    territory: Vec<u32>,
-    /// Cells of territory `t`: `cells[start[t]..start[t + 1]]`, in curve order.
-    cells: Vec<CellId>,
-    start: Vec<usize>,
-    /// Territory per agent index.
-    owner: Vec<u32>,
+    /// One territory per robot.
+    parts: Territories,
     /// Per agent: 1 + the clock hour in which it found nothing left to sense (0 = none).
     idle_in_hour: Vec<u32>,
     /// Per agent: 1 + the clock hour in which its own territory had nothing left to sense.
@@ -158,48 +145,18 @@ impl TerritorySweep {
 
     /// The territory of agent `a` (`None` before the first routing call or for a courier).
     pub fn territory_of(&self, a: AgentIdx) -> Option<u32> {
-        self.owner.get(a as usize).copied().filter(|&t| t != NONE)
+        Some(self.parts.of_agent(a)).filter(|&t| t != NONE)
     }
 
     /// The cells of territory `t`.
     pub fn cells_of(&self, t: u32) -> &[CellId] {
-        territory_cells(&self.cells, &self.start, t)
+        self.parts.cells_of(t)
     }
 
     /// Cuts the robot-open cells into one territory per robot (see the module doc).
     fn build(&mut self, city: &City) {
         let g = &city.grid;
-        let side = g.width.max(g.height).max(1);
-        let order = (u32::BITS - (side - 1).leading_zeros()).max(1) as u8;
-        let key = |c: CellId| {
-            let (x, y) = g.xy(c);
-            fast_hilbert::xy2h(x as u32, y as u32, order)
-        };
-        let mut open: Vec<(u64, CellId)> = (0..g.len() as CellId)
-            .filter(|&c| g.rv_accessible(c))
-            .map(|c| (key(c), c))
-            .collect();
-        open.sort_unstable();
-        let mut robots: Vec<(u64, AgentIdx)> = city
-            .robots()
-            .map(|a| (key(city.agent(a).cell), a))
-            .collect();
-        robots.sort_unstable();
-        let k = robots.len().max(1);
-        let n = open.len();
-        self.territory = vec![NONE; g.len()];
-        self.cells = open.iter().map(|&(_, c)| c).collect();
-        // Territory t holds curve positions [t * n / k, (t + 1) * n / k).
-        self.start = (0..=k).map(|t| t * n / k).collect();
-        for t in 0..k {
-            for &c in &self.cells[self.start[t]..self.start[t + 1]] {
-                self.territory[c as usize] = t as u32;
-            }
-        }
-        self.owner = vec![NONE; city.agents.len()];
-        for (t, &(_, a)) in robots.iter().enumerate() {
-            self.owner[a as usize] = t as u32;
-        }
+        self.parts = Territories::build(city);
         self.idle_in_hour = vec![0; city.agents.len()];
         self.helping_in_hour = vec![0; city.agents.len()];
         self.heading = vec![None; city.agents.len()];
@@ -227,7 +184,7 @@ impl TerritorySweep {
             return self.homeward(city, m);
         }
         let fresh = |c: CellId| unsensed(city, c, clock);
-        let own = self.owner[a];
+        let own = self.parts.of_agent(m.agent);
         let mut helping = clock && self.helping_in_hour[a] == hour + 1;
         let here = city.agent(m.agent).cell;
         let pick = self
@@ -239,14 +196,14 @@ impl TerritorySweep {
             }
             // A territory no larger than one search is scanned first: when nothing in it is
             // fresh, the search would visit all its cells for nothing.
-            let cells = territory_cells(&self.cells, &self.start, own);
+            let cells = self.parts.cells_of(own);
             let small = cells.len() <= self.cfg.search_cells as usize;
             if !small || cells.iter().any(|&c| fresh(c)) {
-                let territory = &self.territory;
+                let parts = &self.parts;
                 let found = self
                     .scratch
                     .run(city, m, self.cfg.search_cells, u32::MAX, |c| {
-                        territory[c as usize] == own && fresh(c)
+                        parts.of_cell(c) == own && fresh(c)
                     });
                 if let Some((d, c)) = found {
                     self.goal[a] = Some(c);
@@ -306,9 +263,9 @@ impl TerritorySweep {
     /// out of cells, kept until it next runs out; inside its territory, or not homing, none.
     fn homeward(&mut self, city: &City, m: &Mover) -> Option<Dir> {
         let a = m.agent as usize;
-        let own = self.owner[a];
+        let own = self.parts.of_agent(m.agent);
         let here = city.agent(m.agent).cell;
-        if !self.homing || own == NONE || self.territory[here as usize] == own {
+        if !self.homing || own == NONE || self.parts.of_cell(here) == own {
             return None;
         }
         let g = &city.grid;
@@ -337,7 +294,7 @@ impl TerritorySweep {
         here: CellId,
         ok: impl Fn(CellId, u32) -> bool,
     ) -> Option<Dir> {
-        let accept = |c: CellId| ok(c, self.territory[c as usize]);
+        let accept = |c: CellId| ok(c, self.parts.of_cell(c));
         let near = city.grid.rv_neighbours(here);
         let mut fewest: Option<(usize, Dir)> = None;
         for d in Dir::ALL {
@@ -370,7 +327,7 @@ impl TerritorySweep {
         ok: impl Fn(CellId, u32) -> bool,
     ) -> Option<Dir> {
         let a = m.agent as usize;
-        let g = self.goal[a].filter(|&c| c != here && ok(c, self.territory[c as usize]));
+        let g = self.goal[a].filter(|&c| c != here && ok(c, self.parts.of_cell(c)));
         self.goal[a] = g;
         g.and_then(|c| city.grid.rv_next_step(here, c))
             .filter(|d| m.mask[d.index()])
@@ -430,7 +387,7 @@ impl Search {
 
 impl RoutingPolicy for TerritorySweep {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        if self.owner.len() != city.agents.len() {
+        if !self.parts.fits(city.agents.len()) {
             self.build(city);
         }
         movers.iter().map(|m| self.step(city, m)).collect()
