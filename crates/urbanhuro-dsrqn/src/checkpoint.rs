@@ -629,19 +629,17 @@ mod tests {
     use rand::SeedableRng;
 
     fn state() -> TrainState {
-        let online = Mlp::init(
-            Arch {
-                input: N_FEATURES,
-                hidden: 8,
-            },
-            &mut ChaCha8Rng::seed_from_u64(1),
-        );
+        state_of(N_FEATURES)
+    }
+
+    fn state_of(input: usize) -> TrainState {
+        let online = Mlp::init(Arch { input, hidden: 8 }, &mut ChaCha8Rng::seed_from_u64(1));
         TrainState {
             config_hash: 7,
             target: online.clone(),
             optimizer: AdamState::new(&online),
             online,
-            replay: ReplayBuffer::new(4, N_FEATURES),
+            replay: ReplayBuffer::new(4, input),
             rng_explore: ChaCha8Rng::seed_from_u64(2),
             rng_sample: ChaCha8Rng::seed_from_u64(3),
             episodes_done: 1,
@@ -673,5 +671,24 @@ mod tests {
             err.starts_with("MISMATCH:") && err.contains("OPTM"),
             "{err}"
         );
+    }
+
+    /// A weights-only export records its network's feature layout: layouts 2 and 3 load back as
+    /// themselves, a network of no known layout is refused with both layouts named.
+    #[test]
+    fn exports_record_their_feature_layout() {
+        let dir = std::env::temp_dir().join(format!("uh-layout-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for layout in [Layout::Base, Layout::Territory] {
+            let path = dir.join(format!("v{}.ckpt", layout.version()));
+            export_weights(&state_of(layout.len()), &path).unwrap();
+            let back = load_policy(&path).unwrap();
+            assert_eq!(Layout::of_input(back.arch.input), Some(layout));
+        }
+        let path = dir.join("odd.ckpt");
+        export_weights(&state_of(N_FEATURES + 1), &path).unwrap();
+        let err = load_policy(&path).unwrap_err().to_string();
+        assert!(err.contains("v2") && err.contains("v3"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -34,7 +34,12 @@
 //! for the block (robots x the block's open cells / all open cells), so the feature means the
 //! same at 500 and at 4,000 robots; it is 0 where a block has no open cell.
 //!
-//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] and cached by
+//! Layout 3 ([`Layout::Territory`], beyond the paper; `dsrqn.territory_features`) appends 14
+//! features of the robot's own territory ([`urbanhuro_sim::Territories`]) and counts every
+//! unsensed cell by the current clock hour; see [`Layout`].
+//!
+//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] (layout 3:
+//! [`City::is_unsensed_this_hour`]) and cached by
 //! `(city.now, grid size)` ([`BlockCache`]): within a slot they are up to one slot stale, the
 //! neighbour cells (20..28) are always live. Robot positions (28..36, 61..71) are recounted at
 //! every [`Featurizer::prepare`], i.e. every sub-step: they are live. A featurization costs a few
@@ -71,7 +76,12 @@ pub enum Layout {
     /// | 82 | unsensed fraction of the territory's cells |
     /// | 83, 84 | offset (dx, dy) to the territory's mean cell, in units of 10 cells, clamped |
     ///
-    /// Territory statistics are counted once per slot, like the block fractions.
+    /// Territory statistics are counted once per slot, like the block fractions. Every
+    /// "unsensed" of layout 3 (features 17, 20..28, the blocks and the territory) means "not
+    /// sensed in the current clock hour", the hour the coverage metric counts, whatever the
+    /// simulation's sensing memory: the network is trained under `sim.sensing_clock_hour`, and
+    /// runs in the paper's simulation (sliding memory) as the territory sweep does
+    /// (`territory.clock_hour`).
     Territory,
 }
 
@@ -114,6 +124,22 @@ impl Layout {
             Layout::Territory => N_FEATURES + N_TERRITORY_FEATURES,
         }
     }
+
+    /// Whether "unsensed" means "not sensed in the current clock hour" (layout 3) rather than
+    /// the simulation's [`City::is_unsensed`].
+    pub fn clock_hour(self) -> bool {
+        self == Layout::Territory
+    }
+}
+
+/// Whether `c` counts as unsensed for a layout with [`Layout::clock_hour`] `clock`.
+#[inline]
+fn unsensed(city: &City, c: CellId, clock: bool) -> bool {
+    if clock {
+        city.is_unsensed_this_hour(c)
+    } else {
+        city.is_unsensed(c)
+    }
 }
 
 /// Batches of at least this many states are featurized on several threads
@@ -155,12 +181,12 @@ impl Blocks {
     #[cfg(test)]
     fn rebuild(&mut self, city: &City, size: i32) {
         let open = open_cells(city, size);
-        self.count(city, size, &open);
+        self.count(city, size, &open, false);
     }
 
     /// The tiling of `size x size` blocks from the grid's open cells `open` (each with its
-    /// block index at this size, from [`open_cells`]).
-    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)]) {
+    /// block index at this size, from [`open_cells`]), unsensed as [`unsensed`] with `clock`.
+    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)], clock: bool) {
         let g = &city.grid;
         self.size = size;
         self.bw = (g.width as i32 + size - 1) / size;
@@ -172,7 +198,7 @@ impl Blocks {
         self.unsensed.resize(n, 0);
         for &(c, b) in open {
             self.open[b as usize] += 1;
-            self.unsensed[b as usize] += city.is_unsensed(c) as u32;
+            self.unsensed[b as usize] += unsensed(city, c, clock) as u32;
         }
         self.fractions();
     }
@@ -249,8 +275,9 @@ impl BlockCache {
     }
 
     /// Recomputes the block statistics if `city` is at another slot or grid than the cache:
-    /// one pass over the grid's open cells (listed once per grid).
-    pub fn refresh(&mut self, city: &City) {
+    /// one pass over the grid's open cells (listed once per grid). `clock`: unsensed by the
+    /// clock hour ([`Layout::clock_hour`]).
+    pub fn refresh(&mut self, city: &City, clock: bool) {
         let size = (city.grid.width, city.grid.height);
         if self.open_key != Some(size) {
             self.open_cells = open_cells(city, SMALL);
@@ -259,7 +286,7 @@ impl BlockCache {
         }
         let key = (city.now, size.0, size.1);
         if self.key != Some(key) {
-            self.small.count(city, SMALL, &self.open_cells);
+            self.small.count(city, SMALL, &self.open_cells, clock);
             self.large.coarsen(&self.small, LARGE / SMALL);
             self.coarse.coarsen(&self.large, COARSE / LARGE);
             self.key = Some(key);
@@ -370,7 +397,7 @@ impl Turf {
             self.sum.resize(k, (0, 0));
             for t in 0..k {
                 for &c in self.parts.cells_of(t as u32) {
-                    if city.is_unsensed(c) {
+                    if city.is_unsensed_this_hour(c) {
                         let (x, y) = g.xy(c);
                         self.unsensed[t] += 1;
                         self.sum[t].0 += x as u64;
@@ -394,7 +421,9 @@ impl Turf {
         out.push((self.parts.of_cell(cell) == own) as u8 as f32);
         for n in g.rv_neighbours(cell) {
             out.push(match n {
-                Some(n) => (self.parts.of_cell(n) == own && city.is_unsensed(n)) as u8 as f32,
+                Some(n) => {
+                    (self.parts.of_cell(n) == own && city.is_unsensed_this_hour(n)) as u8 as f32
+                }
                 None => 0.0,
             });
         }
@@ -482,7 +511,7 @@ impl Featurizer {
     /// Brings the block cache to the city's current slot and recounts the robots (call once
     /// before featurizing a batch).
     pub fn prepare(&mut self, city: &City) {
-        self.blocks.refresh(city);
+        self.blocks.refresh(city, self.layout.clock_hour());
         self.fleet.recount(city, &self.blocks);
         if self.layout == Layout::Territory {
             self.turf.refresh(city);
@@ -573,8 +602,17 @@ impl Featurizer {
             }
         }
         // `neigh_t^i` (`City::sensed_neighbours`) from the neighbours found once.
+        let clock = self.layout.clock_hour();
         let near = g.neighbours(cell);
-        out.push(city.sensed_among(&near) as f32 / 8.0);
+        let sensed = if clock {
+            near.iter()
+                .flatten()
+                .filter(|&&n| !city.is_unsensed_this_hour(n))
+                .count() as u32
+        } else {
+            city.sensed_among(&near)
+        };
+        out.push(sensed as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
         out.push(g.weight(cell));
         let fleet = &self.fleet;
@@ -582,7 +620,7 @@ impl Featurizer {
         let mut occupied = [0.0f32; 8];
         for i in 0..8 {
             out.push(match open[i] {
-                Some(n) => city.is_unsensed(n) as u8 as f32,
+                Some(n) => unsensed(city, n, clock) as u8 as f32,
                 None => -1.0,
             });
             if let Some(n) = near[i] {
@@ -737,5 +775,81 @@ mod tests {
             small.unsensed.iter().sum::<u32>() < w * h,
             "nothing was sensed"
         );
+    }
+
+    /// Layout 3's row is layout 2's row and then the robot's territory: whether the cell is its
+    /// own, its own unsensed neighbours, the offsets to its unsensed and all cells, and the
+    /// unsensed share, at its own cell and as if it stood elsewhere.
+    #[test]
+    fn layout_3_is_layout_2_and_the_robots_territory() {
+        let (w, h) = (16u32, 16u32);
+        let sim = east_bound(w, h, 4, 64, 3);
+        let city = sim.city();
+        let mut base = Featurizer::new();
+        base.prepare(city);
+        let mut terr = Featurizer::with_layout(Layout::Territory);
+        terr.prepare(city);
+        assert_eq!(terr.len(), N_FEATURES + N_TERRITORY_FEATURES);
+        let parts = &terr.turf.parts;
+        assert_eq!(parts.len(), 4);
+        for a in city.robots() {
+            let own = parts.of_agent(a);
+            for cell in [city.agent(a).cell, 0, 200, 255] {
+                let (mut b, mut t) = (Vec::new(), Vec::new());
+                base.features_at(city, a, cell, &mut b);
+                terr.features_at(city, a, cell, &mut t);
+                assert_eq!(t.len(), terr.len());
+                assert_eq!(&t[..N_FEATURES], &b[..], "robot {a} at {cell}");
+                let x = &t[N_FEATURES..];
+                assert_eq!(x[0], (parts.of_cell(cell) == own) as u8 as f32);
+                for (i, n) in city.grid.rv_neighbours(cell).into_iter().enumerate() {
+                    let want =
+                        n.is_some_and(|n| parts.of_cell(n) == own && city.is_unsensed_this_hour(n));
+                    assert_eq!(x[1 + i], want as u8 as f32, "neighbour {i}");
+                }
+                let cells = parts.cells_of(own);
+                let fresh: Vec<CellId> = cells
+                    .iter()
+                    .copied()
+                    .filter(|&c| city.is_unsensed_this_hour(c))
+                    .collect();
+                assert!(!fresh.is_empty() && fresh.len() < cells.len());
+                assert_eq!(x[11], fresh.len() as f32 / cells.len() as f32);
+                let (cx, cy) = city.grid.xy(cell);
+                let off = |(mx, my): (f32, f32)| {
+                    [
+                        ((mx - cx as f32) / 10.0).clamp(-2.0, 2.0),
+                        ((my - cy as f32) / 10.0).clamp(-2.0, 2.0),
+                    ]
+                };
+                let fresh_mean = mean_xy(&city.grid, fresh.iter().copied());
+                assert_eq!(&x[9..11], &off(fresh_mean));
+                assert_eq!(&x[12..14], &off(mean_xy(&city.grid, cells.iter().copied())));
+            }
+        }
+    }
+
+    /// Layout 3 counts a cell as unsensed when nobody sensed it in the current clock hour, in a
+    /// simulation on the paper's sliding memory: a cell a robot passed at minute 30 is sensed
+    /// for layout 2 at minute 62 and unsensed for layout 3.
+    #[test]
+    fn layout_3_counts_unsensed_by_the_clock_hour() {
+        let sim = east_bound(120, 1, 1, 1, 63);
+        let city = sim.city();
+        let a = city.robots().next().unwrap();
+        let here = city.agent(a).cell;
+        assert_eq!(here, 119, "the robot waits at the east end");
+        let west = here - 1;
+        let passed = city.last_sensed_at(west).unwrap();
+        assert!(passed < 60 && city.now - passed < city.cfg.sensing_memory_min);
+        let mut rows = Vec::new();
+        for layout in [Layout::Base, Layout::Territory] {
+            let mut f = Featurizer::with_layout(layout);
+            f.prepare(city);
+            let mut x = Vec::new();
+            f.features(city, a, &mut x);
+            rows.push(x[20 + Dir::W.index()]);
+        }
+        assert_eq!(rows, vec![0.0, 1.0]);
     }
 }

@@ -823,6 +823,15 @@ pub fn train_with_teacher(
             reason: "needs a teacher router, and none was given".into(),
         });
     }
+    if cfg.territory_features && !sim_cfg.sensing_clock_hour {
+        // Layout 3's state counts unsensed cells by the clock hour; the reward must too.
+        return Err(TrainError::Config {
+            key: "dsrqn.territory_features".into(),
+            reason: "layout 3 sees cells unsensed in the current clock hour and learns the \
+                     reward of that memory: set `sim.sensing_clock_hour = true` for training"
+                .into(),
+        });
+    }
     let Some(first) = scenarios.first() else {
         return Err(TrainError::Config {
             key: "dsrqn.train_street_spacings_m".into(),

@@ -557,3 +557,64 @@ fn a_teacher_labels_the_moves_and_can_drive_exploration() {
         "greedy guided moves are the teacher's"
     );
 }
+
+/// Layout 3 trains only on the clock-hour memory (its state counts the clock hour), and its
+/// network, which carries the layout, routes robots in the paper's sliding-memory simulation.
+#[test]
+fn territory_features_train_on_the_clock_hour_and_run_on_the_sliding_memory() {
+    let sc = scenario();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = DsrqnConfig {
+        territory_features: true,
+        ..tiny_cfg(1)
+    };
+    let Err(err) = try_run_on(std::slice::from_ref(&sc), &cfg, dir.path(), false) else {
+        panic!("layout 3 trained on the sliding memory");
+    };
+    assert!(
+        err.to_string().contains("dsrqn.territory_features"),
+        "{err}"
+    );
+    let clock = SimConfig {
+        sensing_clock_hour: true,
+        ..Default::default()
+    };
+    let out = train(
+        &cfg,
+        std::slice::from_ref(&sc),
+        &clock,
+        &RewardConfig::default(),
+        &|_| Box::new(Nearest),
+        &TrainOptions {
+            out_dir: dir.path().to_path_buf(),
+            resume: false,
+        },
+        &mut NoObserver,
+    )
+    .expect("training runs");
+    assert!(out.curve[0].mean_loss.is_finite());
+    let mlp = load_policy(&out.checkpoint).unwrap();
+    assert_eq!(
+        mlp.arch.input,
+        urbanhuro_dsrqn::features::Layout::Territory.len()
+    );
+    let mut sim = Simulator::new(
+        &sc,
+        20,
+        SimConfig {
+            start_minute: 600,
+            duration_min: 30,
+            ..Default::default()
+        },
+        RewardConfig::default(),
+    )
+    .unwrap();
+    let mut model = Model {
+        name: "urbanhuro".into(),
+        dispatch: Box::new(Nearest),
+        routing: Box::new(Dsrqn::new(mlp, true)),
+    };
+    let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
+    assert_eq!(out.metrics.rejected, 0);
+    assert!(out.metrics.rv_moves > 0);
+}

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::bench::random_learner;
+use crate::features::N_FEATURES;
 use burn::tensor::Int;
 
 /// The closed-form Huber gradient back-propagated as `sum(Q * C)` gives burn's gradients of
