@@ -153,10 +153,10 @@ pub struct DsrqnConfig {
     pub priority_beta_steps: u64,
     /// Weight `lambda_E` of a large-margin imitation loss toward a teacher router's moves
     /// (DQfD, Hester et al. 2018: `max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)` on every sampled
-    /// state the teacher labelled; beyond the paper). `urbanhuro train` uses REASSIGN, JointDS's
-    /// router, as the teacher, asked every sub-step for every robot while DQN acts; its moves
-    /// are labels, taken only with `explore_with_teacher`. 0 (the default) and no
-    /// `explore_with_teacher` ask no teacher.
+    /// state the teacher labelled; beyond the paper). `urbanhuro train` uses the router of
+    /// `teacher` (REASSIGN, JointDS's router, by default), asked every sub-step for every
+    /// robot while DQN acts; its moves are labels, taken only with `explore_with_teacher`. 0
+    /// (the default) and no `explore_with_teacher` ask no teacher.
     pub imitation_weight: f64,
     /// The margin `l(a_E, a)` of that loss for every move `a` but the teacher's.
     pub imitation_margin: f64,

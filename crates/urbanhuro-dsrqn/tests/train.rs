@@ -138,6 +138,30 @@ fn try_run_on(
     )
 }
 
+/// The router of `mlp` runs a 30-minute window of `sc` with 20 robots in the paper's
+/// (sliding-memory) simulation, moves robots and never makes a rejected move.
+fn routes_a_window(sc: &Scenario, mlp: urbanhuro_dsrqn::network::Mlp) {
+    let mut sim = Simulator::new(
+        sc,
+        20,
+        SimConfig {
+            start_minute: 600,
+            duration_min: 30,
+            ..Default::default()
+        },
+        RewardConfig::default(),
+    )
+    .unwrap();
+    let mut model = Model {
+        name: "urbanhuro".into(),
+        dispatch: Box::new(Nearest),
+        routing: Box::new(Dsrqn::new(mlp, true)),
+    };
+    let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
+    assert_eq!(out.metrics.rejected, 0);
+    assert!(out.metrics.rv_moves > 0);
+}
+
 #[test]
 fn resume_is_bit_identical_and_checkpoints_are_checked() {
     let sc = scenario();
@@ -220,25 +244,7 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert!(a.path().join("curve.csv").exists() && !a.path().join("curve.svg").exists());
 
     // The trained router runs a window and never makes a rejected move.
-    let mut sim = Simulator::new(
-        &sc,
-        20,
-        SimConfig {
-            start_minute: 600,
-            duration_min: 30,
-            ..Default::default()
-        },
-        RewardConfig::default(),
-    )
-    .unwrap();
-    let mut model = Model {
-        name: "urbanhuro".into(),
-        dispatch: Box::new(Nearest),
-        routing: Box::new(Dsrqn::new(mlp, true)),
-    };
-    let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
-    assert_eq!(out.metrics.rejected, 0);
-    assert!(out.metrics.rv_moves > 0);
+    routes_a_window(&sc, mlp);
 }
 
 /// Prioritized replay: the priorities travel in the checkpoint, so an interrupted run resumes
@@ -598,23 +604,5 @@ fn territory_features_train_on_the_clock_hour_and_run_on_the_sliding_memory() {
         mlp.arch.input,
         urbanhuro_dsrqn::features::Layout::Territory.len()
     );
-    let mut sim = Simulator::new(
-        &sc,
-        20,
-        SimConfig {
-            start_minute: 600,
-            duration_min: 30,
-            ..Default::default()
-        },
-        RewardConfig::default(),
-    )
-    .unwrap();
-    let mut model = Model {
-        name: "urbanhuro".into(),
-        dispatch: Box::new(Nearest),
-        routing: Box::new(Dsrqn::new(mlp, true)),
-    };
-    let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
-    assert_eq!(out.metrics.rejected, 0);
-    assert!(out.metrics.rv_moves > 0);
+    routes_a_window(&sc, mlp);
 }
