@@ -292,7 +292,7 @@ fn parse_meta(b: &[u8]) -> Result<Meta, String> {
     if Layout::from_meta(fv, nf).is_none() {
         return Err(format!(
             "MISMATCH:network was trained on feature layout v{fv} with {nf} features; this build knows v{FEATURES_VERSION} with {N_FEATURES} and v3 with {}",
-            Layout::Territory.len()
+            Layout::Territory.n_features()
         ));
     }
     let hidden = num("hidden")?;
@@ -681,7 +681,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         for layout in [Layout::Base, Layout::Territory] {
             let path = dir.join(format!("v{}.ckpt", layout.version()));
-            export_weights(&state_of(layout.len()), &path).unwrap();
+            export_weights(&state_of(layout.n_features()), &path).unwrap();
             let back = load_policy(&path).unwrap();
             assert_eq!(Layout::of_input(back.arch.input), Some(layout));
         }

@@ -90,14 +90,14 @@ impl Layout {
     pub fn from_meta(version: usize, n_features: usize) -> Option<Layout> {
         [Layout::Base, Layout::Territory]
             .into_iter()
-            .find(|l| l.version() as usize == version && l.len() == n_features)
+            .find(|l| l.version() as usize == version && l.n_features() == n_features)
     }
 
     /// The layout whose states have `n` values (the input width of a network).
     pub fn of_input(n: usize) -> Option<Layout> {
         [Layout::Base, Layout::Territory]
             .into_iter()
-            .find(|l| l.len() == n)
+            .find(|l| l.n_features() == n)
     }
 
     /// The layout `dsrqn.territory_features` asks training for.
@@ -118,7 +118,7 @@ impl Layout {
     }
 
     /// Values per state.
-    pub fn len(self) -> usize {
+    pub fn n_features(self) -> usize {
         match self {
             Layout::Base => N_FEATURES,
             Layout::Territory => N_FEATURES + N_TERRITORY_FEATURES,
@@ -498,8 +498,8 @@ impl Featurizer {
     }
 
     /// Values per state.
-    pub fn len(&self) -> usize {
-        self.layout.len()
+    pub fn n_features(&self) -> usize {
+        self.layout.n_features()
     }
 
     /// Forgets cached block statistics and territories (call at a new episode or run).
@@ -539,7 +539,7 @@ impl Featurizer {
     pub fn features_of(&self, city: &City, at: &[(AgentIdx, CellId)], out: &mut Vec<f32>) {
         use rayon::prelude::*;
         let start = out.len();
-        let width = self.len();
+        let width = self.n_features();
         out.resize(start + at.len() * width, 0.0);
         let rows = &mut out[start..];
         let one = |buf: &mut Vec<f32>, (row, &(a, c)): (&mut [f32], &(AgentIdx, CellId))| {
@@ -659,7 +659,7 @@ impl Featurizer {
         if self.layout == Layout::Territory {
             self.turf.features(city, a, cell, out);
         }
-        debug_assert_eq!(out.len() - start, self.len());
+        debug_assert_eq!(out.len() - start, self.n_features());
     }
 }
 
@@ -789,7 +789,7 @@ mod tests {
         base.prepare(city);
         let mut terr = Featurizer::with_layout(Layout::Territory);
         terr.prepare(city);
-        assert_eq!(terr.len(), N_FEATURES + N_TERRITORY_FEATURES);
+        assert_eq!(terr.n_features(), N_FEATURES + N_TERRITORY_FEATURES);
         let parts = &terr.turf.parts;
         assert_eq!(parts.len(), 4);
         for a in city.robots() {
@@ -798,7 +798,7 @@ mod tests {
                 let (mut b, mut t) = (Vec::new(), Vec::new());
                 base.features_at(city, a, cell, &mut b);
                 terr.features_at(city, a, cell, &mut t);
-                assert_eq!(t.len(), terr.len());
+                assert_eq!(t.len(), terr.n_features());
                 assert_eq!(&t[..N_FEATURES], &b[..], "robot {a} at {cell}");
                 let x = &t[N_FEATURES..];
                 assert_eq!(x[0], (parts.of_cell(cell) == own) as u8 as f32);

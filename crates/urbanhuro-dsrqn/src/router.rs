@@ -59,7 +59,7 @@ use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, OrderIdx, RoutingPolicy,
 pub struct Workspace {
     /// Featurizer with its block cache.
     pub feat: Featurizer,
-    /// States, `rows * feat.len()`.
+    /// States, `rows * feat.n_features()`.
     pub x: Vec<f32>,
     /// Q-values, `rows * 8`.
     pub q: Vec<f32>,

@@ -346,7 +346,7 @@ impl Learner {
             self.labels = allowed_moves_of(teacher.as_mut(), city, movers);
         }
         let eps = self.cfg.epsilon(self.transitions);
-        let width = self.ws.feat.len();
+        let width = self.ws.feat.n_features();
         let mut fixed: Vec<Option<Option<usize>>> = Vec::with_capacity(movers.len());
         // Moves that open a transition: not a late order's shortest path.
         let mut store: Vec<bool> = Vec::with_capacity(movers.len());
@@ -737,7 +737,7 @@ pub fn training_device() -> Device {
 /// The network layout of `cfg`.
 fn arch_of(cfg: &DsrqnConfig) -> Arch {
     Arch {
-        input: Layout::for_training(cfg.territory_features).len(),
+        input: Layout::for_training(cfg.territory_features).n_features(),
         hidden: cfg.hidden,
     }
 }

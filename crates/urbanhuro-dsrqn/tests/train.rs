@@ -602,7 +602,7 @@ fn territory_features_train_on_the_clock_hour_and_run_on_the_sliding_memory() {
     let mlp = load_policy(&out.checkpoint).unwrap();
     assert_eq!(
         mlp.arch.input,
-        urbanhuro_dsrqn::features::Layout::Territory.len()
+        urbanhuro_dsrqn::features::Layout::Territory.n_features()
     );
     routes_a_window(&sc, mlp);
 }
