@@ -86,18 +86,19 @@ pub enum Layout {
 }
 
 impl Layout {
+    /// Every layout this build knows.
+    pub const ALL: [Layout; 2] = [Layout::Base, Layout::Territory];
+
     /// The layout of a network with `version` and `n_features` in its checkpoint.
     pub fn from_meta(version: usize, n_features: usize) -> Option<Layout> {
-        [Layout::Base, Layout::Territory]
+        Layout::ALL
             .into_iter()
             .find(|l| l.version() as usize == version && l.n_features() == n_features)
     }
 
     /// The layout whose states have `n` values (the input width of a network).
     pub fn of_input(n: usize) -> Option<Layout> {
-        [Layout::Base, Layout::Territory]
-            .into_iter()
-            .find(|l| l.n_features() == n)
+        Layout::ALL.into_iter().find(|l| l.n_features() == n)
     }
 
     /// The layout `dsrqn.territory_features` asks training for.
@@ -129,16 +130,6 @@ impl Layout {
     /// the simulation's [`City::is_unsensed`].
     pub fn clock_hour(self) -> bool {
         self == Layout::Territory
-    }
-}
-
-/// Whether `c` counts as unsensed for a layout with [`Layout::clock_hour`] `clock`.
-#[inline]
-fn unsensed(city: &City, c: CellId, clock: bool) -> bool {
-    if clock {
-        city.is_unsensed_this_hour(c)
-    } else {
-        city.is_unsensed(c)
     }
 }
 
@@ -185,7 +176,7 @@ impl Blocks {
     }
 
     /// The tiling of `size x size` blocks from the grid's open cells `open` (each with its
-    /// block index at this size, from [`open_cells`]), unsensed as [`unsensed`] with `clock`.
+    /// block index at this size, from [`open_cells`]), unsensed as [`City::is_unsensed_by`] with `clock`.
     fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)], clock: bool) {
         let g = &city.grid;
         self.size = size;
@@ -198,7 +189,7 @@ impl Blocks {
         self.unsensed.resize(n, 0);
         for &(c, b) in open {
             self.open[b as usize] += 1;
-            self.unsensed[b as usize] += unsensed(city, c, clock) as u32;
+            self.unsensed[b as usize] += city.is_unsensed_by(c, clock) as u32;
         }
         self.fractions();
     }
@@ -560,8 +551,8 @@ impl Featurizer {
         }
     }
 
-    /// The state of robot `a` as if it stood in `cell`, appended to `out` ([`Featurizer::len`]
-    /// values).
+    /// The state of robot `a` as if it stood in `cell`, appended to `out`
+    /// ([`Featurizer::n_features`] values).
     /// Call [`Featurizer::prepare`] for this sub-step first.
     pub fn features_at(&self, city: &City, a: AgentIdx, cell: CellId, out: &mut Vec<f32>) {
         let g = &city.grid;
@@ -604,14 +595,11 @@ impl Featurizer {
         // `neigh_t^i` (`City::sensed_neighbours`) from the neighbours found once.
         let clock = self.layout.clock_hour();
         let near = g.neighbours(cell);
-        let sensed = if clock {
-            near.iter()
-                .flatten()
-                .filter(|&&n| !city.is_unsensed_this_hour(n))
-                .count() as u32
-        } else {
-            city.sensed_among(&near)
-        };
+        let sensed = near
+            .iter()
+            .flatten()
+            .filter(|&&n| !city.is_unsensed_by(n, clock))
+            .count();
         out.push(sensed as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
         out.push(g.weight(cell));
@@ -620,7 +608,7 @@ impl Featurizer {
         let mut occupied = [0.0f32; 8];
         for i in 0..8 {
             out.push(match open[i] {
-                Some(n) => unsensed(city, n, clock) as u8 as f32,
+                Some(n) => city.is_unsensed_by(n, clock) as u8 as f32,
                 None => -1.0,
             });
             if let Some(n) = near[i] {

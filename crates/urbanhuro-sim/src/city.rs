@@ -607,6 +607,18 @@ impl City {
         self.last_sensed[c as usize] < now - now % 60
     }
 
+    /// Whether `c` is unsensed by the clock hour (`clock_hour`: [`City::is_unsensed_this_hour`],
+    /// what the coverage metric counts) or by the simulation's memory ([`City::is_unsensed`]):
+    /// for routers and DSRQN state layouts that count the clock hour whatever the simulation does.
+    #[inline]
+    pub fn is_unsensed_by(&self, c: CellId, clock_hour: bool) -> bool {
+        if clock_hour {
+            self.is_unsensed_this_hour(c)
+        } else {
+            self.is_unsensed(c)
+        }
+    }
+
     /// Minute `c` was last sensed, if ever.
     pub fn last_sensed_at(&self, c: CellId) -> Option<u32> {
         let v = self.last_sensed[c as usize];

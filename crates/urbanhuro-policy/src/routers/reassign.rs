@@ -28,7 +28,6 @@
 //! paper: "unsensed" by the clock hour, off for JointDS as the paper states it).
 
 use crate::routers::shortest::step_to_next_stop;
-use crate::routers::unsensed;
 use serde::{Deserialize, Serialize};
 use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Grid, Mover, RoutingPolicy, SensingValue};
 
@@ -122,7 +121,7 @@ impl Reassign {
 
     fn block_value(&self, city: &City, bx: i32, by: i32) -> f64 {
         self.block_cells(city, bx, by)
-            .filter(|&c| city.grid.rv_accessible(c) && unsensed(city, c, self.cfg.clock_hour))
+            .filter(|&c| city.grid.rv_accessible(c) && city.is_unsensed_by(c, self.cfg.clock_hour))
             .map(|c| city.grid.weight(c) as f64)
             .sum()
     }
@@ -207,7 +206,7 @@ impl Reassign {
             .filter(|&c| {
                 c != ag.cell
                     && city.grid.rv_accessible(c)
-                    && unsensed(city, c, self.cfg.clock_hour)
+                    && city.is_unsensed_by(c, self.cfg.clock_hour)
                     && city.grid.weight(c) > 0.0
             })
             .map(|c| (city.grid.octile(ag.cell, c), c))

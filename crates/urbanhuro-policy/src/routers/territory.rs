@@ -29,7 +29,7 @@
 //! - **Robots holding orders** take the shortest path to their next stop under the simulator's
 //!   mask ([`crate::routers::shortest`]), as under REASSIGN, and return to their territory after.
 //!
-//! Freshness by the clock hour ([`crate::routers::unsensed`]) is not the paper's: REASSIGN as
+//! Freshness by the clock hour ([`City::is_unsensed_by`]) is not the paper's: REASSIGN as
 //! JointDS runs it, TSMTC, DSRQN and Eq. 2's `r_reg` use the sliding hour of the sensing memory.
 //! On the sliding hour this router covers 95.4 % of the ceiling at 500 robots against 99.9 % on
 //! the clock, and REASSIGN on the clock hour (`baselines.reassign.clock_hour`, off by default)
@@ -42,7 +42,6 @@
 //! across calls, which a general graph library's search does not do.
 
 use crate::routers::shortest::step_to_next_stop;
-use crate::routers::unsensed;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use urbanhuro_sim::{
@@ -183,7 +182,7 @@ impl TerritorySweep {
         if clock && self.idle_in_hour[a] == hour + 1 {
             return self.homeward(city, m);
         }
-        let fresh = |c: CellId| unsensed(city, c, clock);
+        let fresh = |c: CellId| city.is_unsensed_by(c, clock);
         let own = self.parts.of_agent(m.agent);
         let mut helping = clock && self.helping_in_hour[a] == hour + 1;
         let here = city.agent(m.agent).cell;
