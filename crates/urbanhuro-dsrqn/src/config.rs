@@ -22,20 +22,21 @@ pub struct DsrqnConfig {
     pub ensemble: Vec<PathBuf>,
     /// A second network for open layouts (beyond the paper, which trains on one city): where
     /// at least `open_checkpoint_min_share` of the grid's cells are open to robots and the fleet
-    /// is not too sparse (`open_checkpoint_min_density`), the
+    /// has at least `open_checkpoint_min_density` robots per 1,000 open cells, the
     /// `urbanhuro` and `urbanhuro-no-feedback` models load this checkpoint instead of
     /// `checkpoint` ([`DsrqnConfig::checkpoint_for`]). A network learns the layout it was trained
     /// on and transfers neither from the street lattice to the open grid nor back, and one
-    /// network trained across both layouts learned each worse than these two
-    /// (`results/layouts/README.md`). `None`: `checkpoint` everywhere.
+    /// network trained across both layouts learned the lattice worse than a lattice-only one
+    /// (`results/layouts/README.md`, `results/territory-state/README.md`). Default: the shipped
+    /// `models/dsrqn-open.ckpt`. `None`: `checkpoint` everywhere.
     pub open_checkpoint: Option<PathBuf>,
     /// The share of robot-open cells from which `open_checkpoint` is used (default
     /// [`OPEN_MIN_SHARE`], 0.875, chosen on the synthetic layouts only); above 1, never (e.g.
     /// `--set dsrqn.open_checkpoint_min_share=2` runs `checkpoint` on every layout).
     pub open_checkpoint_min_share: f64,
     /// The fewest robots per 1,000 robot-open cells for `open_checkpoint` (default
-    /// [`OPEN_MIN_DENSITY`]): below it the fleet is too sparse for the open network, and
-    /// `checkpoint` covers more.
+    /// [`OPEN_MIN_DENSITY`], 0: any fleet). A floor for networks that, unlike the shipped
+    /// pair, cover less than `checkpoint` with a sparse fleet on the open grid.
     pub open_checkpoint_min_density: f64,
     /// Width of the two hidden layers (`[state -> 64 -> 64 -> 8]`; the paper gives no size).
     /// 64 since 2026-12-18: a third of 128's multiply-adds, and on the held-out seeds 101-110
@@ -195,14 +196,19 @@ pub enum Teacher {
 /// 50 m cells, the most open layout on which the lattice network covers more than the open one:
 /// 67 % and 91 % of the ceiling against 33 % and 56 % at 500 and 2,000 robots, seeds 101-110)
 /// and 1 (the open grid, where the open network covers 78 % against 39 %, means of 500 and
-/// 2,000 robots).
+/// 2,000 robots). Measured for the layout-2 pair shipped until 2026-12-24; the layout-3 pair
+/// shipped since keeps the same order (seeds 101-110, robot cell-hours at 500 and 2,000 robots:
+/// 100 m lattice 1.04x and 1.16x for the lattice network, 400 m 1.42x and 1.33x, open grid
+/// 2.08x and 1.42x for the open network; `results/territory-state/`).
 pub const OPEN_MIN_SHARE: f64 = (3.0 / 4.0 + 1.0) / 2.0;
 
-/// The default `open_checkpoint_min_density`, robots per 1,000 robot-open cells: midway between
-/// 200 and 500 robots on the open synthetic grid (160,000 cells: 1.25 and 3.125), the fleets
-/// between which the open network starts to cover more than the lattice one (seeds 101-110:
-/// at 50 and 200 robots the lattice network covers 1.15x and 1.15x the open one's cell-hours).
-pub const OPEN_MIN_DENSITY: f64 = (1.25 + 3.125) / 2.0;
+/// The default `open_checkpoint_min_density`, robots per 1,000 robot-open cells: 0, the open
+/// network at any density. For the shipped pair of layout-3 networks the open network covers
+/// more on the open synthetic grid at every fleet measured (seeds 101-110, 160,000 cells: 1.07x
+/// the lattice network's cell-hours at 50 robots, 1.51x at 200, 1.92x at 500, 1.39x at 2,000;
+/// `results/territory-state/`). The layout-2 pair shipped before needed 2.19 (the lattice
+/// network covered 1.15x the open one's at 50 and 200 robots; `results/layouts/`).
+pub const OPEN_MIN_DENSITY: f64 = 0.0;
 
 impl Default for DsrqnConfig {
     fn default() -> Self {
@@ -453,8 +459,10 @@ impl DsrqnConfig {
         c.checkpoint = None;
         c.ensemble.clear();
         c.open_checkpoint = None;
-        c.open_checkpoint_min_share = OPEN_MIN_SHARE;
-        c.open_checkpoint_min_density = OPEN_MIN_DENSITY;
+        // Inference-only keys, pinned to the defaults they had when this identity was defined
+        // (not to today's defaults), so that a checkpoint's hash does not move with them.
+        c.open_checkpoint_min_share = 0.875;
+        c.open_checkpoint_min_density = 2.1875;
         c.checkpoint_every = 1;
         c.episodes = 0;
         c.infer_epsilon = 0.0;

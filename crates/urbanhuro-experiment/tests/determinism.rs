@@ -52,8 +52,9 @@ fn different_seed_different_event_hash() {
 }
 
 /// The runner builds UrbanHuRo with the network of the run's layout and fleet: on the open grid
-/// with a dense enough fleet it loads `dsrqn.open_checkpoint` (here a file that does not exist,
-/// so the run fails naming it), on the street lattice or with a sparse fleet `dsrqn.checkpoint`.
+/// it loads `dsrqn.open_checkpoint` (here a file that does not exist, so the run fails naming
+/// it); on the street lattice, or with a fleet below `dsrqn.open_checkpoint_min_density`,
+/// `dsrqn.checkpoint`.
 #[test]
 fn urbanhuro_loads_the_network_of_the_layout() {
     let run = |set: &[&str]| {
@@ -77,8 +78,17 @@ fn urbanhuro_loads_the_network_of_the_layout() {
         .expect("tiny.toml names a network");
     let ran = |set: &[&str]| run(set).expect("runs")[0].dsrqn_checkpoint.clone();
     assert_eq!(ran(&["sweep.rvs=[20]"]).as_ref(), Some(&lattice));
+    // The shipped pair has no density floor: a sparse fleet on the open grid gets the open
+    // network too; with a floor above its density, the lattice one.
     let sparse = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[10]"];
-    assert_eq!(ran(&sparse).as_ref(), Some(&lattice));
+    let err = run(&sparse).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
+    let floored = [
+        "scenario.synthetic.street_spacing_m=0",
+        "sweep.rvs=[10]",
+        "dsrqn.open_checkpoint_min_density=2.0",
+    ];
+    assert_eq!(ran(&floored).as_ref(), Some(&lattice));
 }
 
 /// `summary.csv` names the network each run's DSRQN robots loaded, and nothing for models

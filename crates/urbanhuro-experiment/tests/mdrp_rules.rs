@@ -2,7 +2,8 @@
 //! existed: the six models on `0o100t100s1p100` with 50 robots give the event-log hashes that
 //! commit d729146 (the last without MDRP rules) gave, except UrbanHuRo's, whose model changed by
 //! design since (DSRQN state layout 2, the net sensing value, the 64-wide double-DQN
-//! checkpoint of 48 training episodes, 2026-12-18): its hash is the one this build gives, so that
+//! checkpoint of 48 training episodes, 2026-12-18; the layout-3 networks and no density floor
+//! for the open one, 2026-12-24): its hash is the one this build gives, so that
 //! any later change of the grid path still shows. Skips without `../shared/data` outside CI.
 
 use std::path::Path;
@@ -10,14 +11,14 @@ use urbanhuro_experiment::runner::{run_sweep, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 
 /// `event_hash` of `experiments/mdrplib.toml` at d729146 (UrbanHuRo: after the 2026-12-18 model
-/// and checkpoint changes), in the file's model order.
+/// and checkpoint changes, then the 2026-12-24 networks), in the file's model order.
 const BEFORE: &[(&str, &str)] = &[
     ("highs", "fd5eab6629c992d3"),
     ("fastd", "82f3aa8c1049a9f8"),
     ("jointds", "08115a584ecaba64"),
     ("lstalloc", "832f094cf0638595"),
     ("ajrp", "5035045183da2080"),
-    ("urbanhuro", "9249ed7d969a7509"),
+    ("urbanhuro", "bf9f99a5d938912e"),
 ];
 
 #[test]

@@ -349,8 +349,13 @@ mod tests {
         assert_eq!(on(&open, &cfg, 4), cfg.dsrqn.open_checkpoint);
         assert_eq!(on(&half, &cfg, 4), cfg.dsrqn.checkpoint);
         assert_ne!(cfg.dsrqn.open_checkpoint, cfg.dsrqn.checkpoint);
-        // Too sparse a fleet keeps the lattice network on the open grid.
-        assert_eq!(on(&open, &cfg, 1), cfg.dsrqn.checkpoint);
+        // The shipped pair runs the open network at any density; a density floor keeps the
+        // lattice network where the fleet is sparser.
+        assert_eq!(on(&open, &cfg, 1), cfg.dsrqn.open_checkpoint);
+        let mut floor = cfg.clone();
+        floor.dsrqn.open_checkpoint_min_density = 2.0;
+        assert_eq!(on(&open, &floor, 1), cfg.dsrqn.checkpoint);
+        assert_eq!(on(&open, &floor, 4), cfg.dsrqn.open_checkpoint);
         let mut at_half = cfg.clone();
         at_half.dsrqn.open_checkpoint_min_share = 0.5;
         assert_eq!(on(&half, &at_half, 4), cfg.dsrqn.open_checkpoint);
