@@ -9,7 +9,9 @@
 //! the same seed and the same actions give the same observations and the same records.
 //!
 //! Layout of a [`FleetStep`] for `n` robots (robot `i` is agent `couriers + i` of the run):
-//! `obs` is `n x N_FEATURES` `f32` (DSRQN's features, [`urbanhuro_dsrqn::features`]), `mask` is
+//! `obs` is `n x F` `f32` (DSRQN's features, [`urbanhuro_dsrqn::features`]; `F` is
+//! [`observation_width`]: [`N_FEATURES`], layout 2, by default, layout 3's 85 with
+//! `dsrqn.territory_features = true`, the state of the shipped networks), `mask` is
 //! `n x 9` (moves N, NE, E, SE, S, SW, W, NW allowed, then stay, always allowed: the simulator
 //! replaces an unsafe stay by the shortest path), `active` says which robots await a move this
 //! sub-step (the others are serving, or the sub-step is not theirs; their actions are ignored),
@@ -20,8 +22,8 @@ use crate::config::ExperimentConfig;
 use crate::runner::{RunError, SweepRunner};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
-use urbanhuro_dsrqn::features::Featurizer;
 pub use urbanhuro_dsrqn::features::N_FEATURES;
+use urbanhuro_dsrqn::features::{Featurizer, Layout};
 use urbanhuro_policy::ModelKind;
 use urbanhuro_sim::{
     run_until, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
@@ -36,7 +38,7 @@ pub const STAY: usize = 8;
 /// What the environment shows after a step (or a reset).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FleetStep {
-    /// Robots' state vectors, `robots x N_FEATURES`.
+    /// Robots' state vectors, `robots x` [`observation_width`].
     pub obs: Vec<f32>,
     /// Allowed actions, `robots x N_ACTIONS`.
     pub mask: Vec<bool>,
@@ -296,6 +298,17 @@ impl Last for FleetStep {
     }
 }
 
+/// The state layout of `cfg`'s observations: DSRQN's `dsrqn.territory_features` picks layout 3
+/// (the robot's own territory, freshness by the clock hour), else layout 2.
+fn layout(cfg: &ExperimentConfig) -> Layout {
+    Layout::for_training(cfg.policy.dsrqn.territory_features)
+}
+
+/// Values per robot in `cfg`'s observations: 71 (layout 2) or 85 (layout 3).
+pub fn observation_width(cfg: &ExperimentConfig) -> usize {
+    layout(cfg).n_features()
+}
+
 /// One run of `cfg`'s scenario with `model`'s dispatch and the caller's robot moves.
 pub struct FleetEnv {
     run: Driven<FleetStep, Vec<i64>>,
@@ -317,18 +330,19 @@ impl FleetEnv {
         let (step_tx, step_rx) = channel();
         let (act_tx, act_rx) = channel();
         let reward = Arc::new(Mutex::new(vec![0.0; robots]));
+        let width = observation_width(cfg);
         model.routing = Box::new(External {
             out: step_tx.clone(),
             actions: act_rx,
-            featurizer: Featurizer::new(),
+            featurizer: Featurizer::with_layout(layout(cfg)),
             couriers,
             robots,
             reward: Arc::clone(&reward),
-            buf: Vec::with_capacity(robots * N_FEATURES),
+            buf: Vec::with_capacity(robots * width),
         });
         // The end, with the rewards of the moves and slots after the last sub-step.
         let last = move |sim: &Simulator| FleetStep {
-            obs: vec![0.0; robots * N_FEATURES],
+            obs: vec![0.0; robots * width],
             mask: vec![false; robots * N_ACTIONS],
             active: vec![false; robots],
             reward: take(&reward),

@@ -14,7 +14,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::{Path, PathBuf};
 use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
-use urbanhuro_experiment::fleet_env::{FleetEnv, FleetStep, N_ACTIONS, N_FEATURES};
+use urbanhuro_experiment::fleet_env::{
+    observation_width, FleetEnv, FleetStep, N_ACTIONS, N_FEATURES,
+};
 use urbanhuro_experiment::{records, runner, ExperimentConfig};
 use urbanhuro_sim::CourierPay;
 
@@ -120,10 +122,11 @@ impl FleetCore {
         self.robots
     }
 
-    /// State-vector length.
+    /// State-vector length: 71 (layout 2) or, with `dsrqn.territory_features = true`, 85
+    /// (layout 3, the shipped networks' state).
     #[getter]
     fn features(&self) -> usize {
-        N_FEATURES
+        observation_width(&self.cfg)
     }
 
     /// Actions per robot (8 moves, then stay).

@@ -57,7 +57,10 @@ def _overrides(set: Optional[Mapping[str, Any]]) -> List[str]:
 class RobotFleetEnv(ParallelEnv):
     """The robots of one run as PettingZoo agents ``robot_0 .. robot_{n-1}``.
 
-    Observation of a robot: ``{"observation": float32[N_FEATURES], "action_mask": int8[9]}``;
+    Observation of a robot: ``{"observation": float32[F], "action_mask": int8[9]}``, ``F`` =
+    ``env.n_features``: ``N_FEATURES`` (71, DSRQN's state layout 2) by default, 85 (layout 3, the
+    robot's own territory too, the shipped networks' state) with
+    ``set={"dsrqn.territory_features": True}``;
     actions ``Discrete(9)``: the 8 moves, then stay (always allowed). A robot that is not
     awaiting a move in this sub-step (serving a stop, or not its sub-step) has only stay
     allowed and its action is ignored; ``infos[agent]["active"]`` says which. Rewards are the
@@ -86,11 +89,16 @@ class RobotFleetEnv(ParallelEnv):
         self._last: Optional[Tuple[np.ndarray, ...]] = None
         self.minute: Optional[int] = None
 
+    @property
+    def n_features(self) -> int:
+        """Values in a robot's observation (71, or 85 with ``dsrqn.territory_features``)."""
+        return self._core.features
+
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
         return spaces.Dict(
             {
-                "observation": spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32),
+                "observation": spaces.Box(-np.inf, np.inf, (self.n_features,), np.float32),
                 "action_mask": spaces.MultiBinary(N_ACTIONS),
             }
         )
@@ -104,7 +112,7 @@ class RobotFleetEnv(ParallelEnv):
     def _arrays(self, raw) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
         obs_b, mask_b, active_b, reward_b, minute, done = raw
         n = self._core.robots
-        obs = np.frombuffer(obs_b, dtype="<f4").reshape(n, N_FEATURES)
+        obs = np.frombuffer(obs_b, dtype="<f4").reshape(n, self.n_features)
         mask = np.frombuffer(mask_b, dtype=np.int8).reshape(n, N_ACTIONS)
         active = np.frombuffer(active_b, dtype=np.bool_)
         reward = np.frombuffer(reward_b, dtype="<f4")
