@@ -330,11 +330,12 @@ impl FleetEnv {
         let (step_tx, step_rx) = channel();
         let (act_tx, act_rx) = channel();
         let reward = Arc::new(Mutex::new(vec![0.0; robots]));
-        let width = observation_width(cfg);
+        let featurizer = Featurizer::with_layout(layout(cfg));
+        let width = featurizer.n_features();
         model.routing = Box::new(External {
             out: step_tx.clone(),
             actions: act_rx,
-            featurizer: Featurizer::with_layout(layout(cfg)),
+            featurizer,
             couriers,
             robots,
             reward: Arc::clone(&reward),
