@@ -138,7 +138,7 @@ mod imp {
         // The farm hands tasks out in this order as workers free up: the longest runs first
         // (DSRQN's inference dominates, then the fleet size), so none is left for last.
         let cost = |s: &RunSpec| {
-            let dsrqn = s.model.name().starts_with("urbanhuro");
+            let dsrqn = s.model.runs_dsrqn();
             (s.rvs as u64 + 1) * if dsrqn { 10 } else { 1 }
         };
         let mut order: Vec<usize> = (0..specs.len()).collect();

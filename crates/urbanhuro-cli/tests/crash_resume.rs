@@ -134,7 +134,7 @@ fn partial(episodes: u32) -> tempfile::TempDir {
     finish(
         dir.path(),
         false,
-        &["--set", &format!("dsrqn.episodes={episodes}"), "-q"],
+        &["--set", &format!("train.episodes={episodes}"), "-q"],
     );
     dir
 }
@@ -146,7 +146,7 @@ fn damaged_or_foreign_newest_checkpoint_falls_back_to_the_previous_one() {
     finish(
         foreign.path(),
         false,
-        &["--set", "dsrqn.episodes=2", "--set", "dsrqn.lr=0.002", "-q"],
+        &["--set", "train.episodes=2", "--set", "train.lr=0.002", "-q"],
     );
     let good = std::fs::read(partial(6).path().join("train.ckpt")).unwrap();
     type Damage = fn(&[u8], &Path) -> Vec<u8>;

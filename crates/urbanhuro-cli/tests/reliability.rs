@@ -109,7 +109,7 @@ fn two_training_processes_write_identical_weights() {
             .arg(repo("experiments/tiny-train.toml"))
             .arg("--out")
             .arg(d.path())
-            .args(["--set", "dsrqn.episodes=4", "-q"])
+            .args(["--set", "train.episodes=4", "-q"])
             .output()
             .unwrap();
         assert_ok(&out);

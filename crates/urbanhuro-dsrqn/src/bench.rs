@@ -6,7 +6,7 @@
 
 use crate::adam::AdamState;
 use crate::checkpoint::TrainState;
-use crate::config::DsrqnConfig;
+use crate::config::TrainConfig;
 use crate::features::N_FEATURES;
 use crate::network::{Arch, Mlp, QNet, Scratch, SimdKernel};
 use crate::replay::ReplayBuffer;
@@ -41,7 +41,7 @@ pub struct TrainBench {
 
 /// Measures [`TrainBench`] for about `seconds` per part.
 pub fn bench_train(seconds: f64) -> TrainBench {
-    let cfg = DsrqnConfig::default();
+    let cfg = TrainConfig::default();
     let (train_steps_per_s, burn_adam_train_steps_per_s) = bench_train_steps_side_by_side(seconds);
     TrainBench {
         n_features: N_FEATURES,
@@ -64,9 +64,9 @@ fn bench_learner() -> Learner {
 /// A learner with the default configuration and a full replay buffer of `capacity` random
 /// transitions (seed 1).
 pub(crate) fn random_learner(capacity: usize) -> Learner {
-    let cfg = DsrqnConfig {
+    let cfg = TrainConfig {
         replay_capacity: capacity,
-        ..DsrqnConfig::default()
+        ..TrainConfig::default()
     };
     let arch = Arch {
         input: N_FEATURES,
@@ -207,7 +207,7 @@ fn steps_per_s<const N: usize>(steps: &mut [&mut dyn FnMut(); N], seconds: f64) 
 
 /// Random inputs and weights of the inference benchmarks (batch 4,096).
 fn bench_inputs() -> (Mlp, Vec<f32>, usize) {
-    let cfg = DsrqnConfig::default();
+    let cfg = TrainConfig::default();
     let arch = Arch {
         input: N_FEATURES,
         hidden: cfg.hidden,

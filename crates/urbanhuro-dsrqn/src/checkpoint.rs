@@ -25,7 +25,7 @@
 //! what is wrong; nothing is ever partially loaded.
 
 use crate::adam::AdamState;
-use crate::features::{Layout, FEATURES_VERSION, N_FEATURES};
+use crate::features::{FEATURES_VERSION, N_FEATURES};
 use crate::network::{Arch, Mlp};
 use crate::replay::ReplayBuffer;
 use rand_chacha::ChaCha8Rng;
@@ -153,7 +153,11 @@ fn rng_from(b: &[u8]) -> ChaCha8Rng {
 }
 
 fn meta_text(arch: &Arch, config_hash: u64) -> Vec<u8> {
-    let version = Layout::of_input(arch.input).map_or(0, Layout::version);
+    let version = if arch.input == N_FEATURES {
+        FEATURES_VERSION
+    } else {
+        0
+    };
     format!(
         "features_version={version}\nn_features={}\nhidden={}\nconfig_hash={config_hash:016x}\n",
         arch.input, arch.hidden
@@ -289,10 +293,9 @@ fn parse_meta(b: &[u8]) -> Result<Meta, String> {
     };
     let fv = num("features_version")?;
     let nf = num("n_features")?;
-    if Layout::from_meta(fv, nf).is_none() {
+    if (fv, nf) != (FEATURES_VERSION as usize, N_FEATURES) {
         return Err(format!(
-            "MISMATCH:network was trained on feature layout v{fv} with {nf} features; this build knows v{FEATURES_VERSION} with {N_FEATURES} and v3 with {}",
-            Layout::Territory.n_features()
+            "MISMATCH:network was trained on feature layout v{fv} with {nf} features; this build knows v{FEATURES_VERSION} with {N_FEATURES}"
         ));
     }
     let hidden = num("hidden")?;
@@ -673,22 +676,19 @@ mod tests {
         );
     }
 
-    /// A weights-only export records its network's feature layout: layouts 2 and 3 load back as
-    /// themselves, a network of no known layout is refused with both layouts named.
+    /// A weights-only export records its network's feature layout: the current layout loads
+    /// back, a network of another width is refused with the layout this build knows named.
     #[test]
     fn exports_record_their_feature_layout() {
         let dir = std::env::temp_dir().join(format!("uh-layout-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for layout in [Layout::Base, Layout::Territory] {
-            let path = dir.join(format!("v{}.ckpt", layout.version()));
-            export_weights(&state_of(layout.n_features()), &path).unwrap();
-            let back = load_policy(&path).unwrap();
-            assert_eq!(Layout::of_input(back.arch.input), Some(layout));
-        }
+        let path = dir.join("v2.ckpt");
+        export_weights(&state_of(N_FEATURES), &path).unwrap();
+        assert_eq!(load_policy(&path).unwrap().arch.input, N_FEATURES);
         let path = dir.join("odd.ckpt");
-        export_weights(&state_of(N_FEATURES + 1), &path).unwrap();
+        export_weights(&state_of(N_FEATURES + 14), &path).unwrap();
         let err = load_policy(&path).unwrap_err().to_string();
-        assert!(err.contains("v2") && err.contains("v3"), "{err}");
+        assert!(err.contains("v2") && err.contains("85 features"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

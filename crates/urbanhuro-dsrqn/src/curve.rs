@@ -5,6 +5,9 @@
 //! The CSV is formatted by hand (Rust's `Display` for every field) rather than through the csv
 //! crate: the crate writes floats in another notation, and this keeps earlier curves' bytes.
 
+/// The training curve's file name in the output directory.
+pub const CURVE_CSV: &str = "curve.csv";
+
 use crate::checkpoint::{write_atomic, CheckpointError};
 use std::path::Path;
 
@@ -81,5 +84,5 @@ pub(crate) fn write_curve(dir: &Path, curve: &[CurveRow]) -> Result<(), Checkpoi
         text.push_str(&r.csv());
         text.push('\n');
     }
-    write_atomic(&dir.join("curve.csv"), text.as_bytes())
+    write_atomic(&dir.join(CURVE_CSV), text.as_bytes())
 }

@@ -34,12 +34,7 @@
 //! for the block (robots x the block's open cells / all open cells), so the feature means the
 //! same at 500 and at 4,000 robots; it is 0 where a block has no open cell.
 //!
-//! Layout 3 ([`Layout::Territory`], beyond the paper; `dsrqn.territory_features`) appends 14
-//! features of the robot's own territory ([`urbanhuro_sim::Territories`]) and counts every
-//! unsensed cell by the current clock hour; see [`Layout`].
-//!
-//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] (layout 3:
-//! [`City::is_unsensed_this_hour`]) and cached by
+//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] and cached by
 //! `(city.now, grid size)` ([`BlockCache`]): within a slot they are up to one slot stale, the
 //! neighbour cells (20..28) are always live. Robot positions (28..36, 61..71) are recounted at
 //! every [`Featurizer::prepare`], i.e. every sub-step: they are live. A featurization costs a few
@@ -49,89 +44,13 @@
 //! offsets and slack, neighbours, blocks and robots around `g`; time and availability unchanged):
 //! the input of `V_reg(g | s)`.
 
-use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState, Territories, NO_TERRITORY};
+use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState};
 
-/// Length of a state vector of layout 2 (the default, [`Layout::Base`]).
+/// Length of a state vector.
 pub const N_FEATURES: usize = 71;
-/// Version of the default feature layout.
+/// Version of the feature layout, stored in checkpoints: a network trained on another layout is
+/// refused.
 pub const FEATURES_VERSION: u32 = 2;
-/// Features layout 3 appends to layout 2's ([`Layout::Territory`]).
-pub const N_TERRITORY_FEATURES: usize = 14;
-
-/// A feature layout. Its version and length are stored in checkpoints; a network is run on the
-/// layout it was trained on, and a layout this build does not know is refused.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Layout {
-    /// Layout 2 ([`N_FEATURES`] values, the table above).
-    #[default]
-    Base,
-    /// Layout 3: layout 2 and, from index 71, the robot's own territory (beyond the paper; the
-    /// territory of [`urbanhuro_sim::Territories`], built at the first featurization of a run):
-    ///
-    /// | index | feature |
-    /// |---|---|
-    /// | 71 | the cell is in the robot's territory |
-    /// | 72..80 | the 8 neighbours in action order: 1 if in the robot's territory, open and unsensed |
-    /// | 80, 81 | offset (dx, dy) to the mean cell of the territory's unsensed cells, in units of 10 cells, clamped to `[-2, 2]`; 0 when none is left |
-    /// | 82 | unsensed fraction of the territory's cells |
-    /// | 83, 84 | offset (dx, dy) to the territory's mean cell, in units of 10 cells, clamped |
-    ///
-    /// Territory statistics are counted once per slot, like the block fractions. Every
-    /// "unsensed" of layout 3 (features 17, 20..28, the blocks and the territory) means "not
-    /// sensed in the current clock hour", the hour the coverage metric counts, whatever the
-    /// simulation's sensing memory: the network is trained under `sim.sensing_clock_hour`, and
-    /// runs in the paper's simulation (sliding memory) as the territory sweep does
-    /// (`territory.clock_hour`).
-    Territory,
-}
-
-impl Layout {
-    /// Every layout this build knows.
-    pub const ALL: [Layout; 2] = [Layout::Base, Layout::Territory];
-
-    /// The layout of a network with `version` and `n_features` in its checkpoint.
-    pub fn from_meta(version: usize, n_features: usize) -> Option<Layout> {
-        Layout::ALL
-            .into_iter()
-            .find(|l| l.version() as usize == version && l.n_features() == n_features)
-    }
-
-    /// The layout whose states have `n` values (the input width of a network).
-    pub fn of_input(n: usize) -> Option<Layout> {
-        Layout::ALL.into_iter().find(|l| l.n_features() == n)
-    }
-
-    /// The layout `dsrqn.territory_features` asks training for.
-    pub fn for_training(territory_features: bool) -> Layout {
-        if territory_features {
-            Layout::Territory
-        } else {
-            Layout::Base
-        }
-    }
-
-    /// The version stored in checkpoints.
-    pub fn version(self) -> u32 {
-        match self {
-            Layout::Base => FEATURES_VERSION,
-            Layout::Territory => 3,
-        }
-    }
-
-    /// Values per state.
-    pub fn n_features(self) -> usize {
-        match self {
-            Layout::Base => N_FEATURES,
-            Layout::Territory => N_FEATURES + N_TERRITORY_FEATURES,
-        }
-    }
-
-    /// Whether "unsensed" means "not sensed in the current clock hour" (layout 3) rather than
-    /// the simulation's [`City::is_unsensed`].
-    pub fn clock_hour(self) -> bool {
-        self == Layout::Territory
-    }
-}
 
 /// Batches of at least this many states are featurized on several threads
 /// ([`Featurizer::features_of`]).
@@ -172,12 +91,12 @@ impl Blocks {
     #[cfg(test)]
     fn rebuild(&mut self, city: &City, size: i32) {
         let open = open_cells(city, size);
-        self.count(city, size, &open, false);
+        self.count(city, size, &open);
     }
 
     /// The tiling of `size x size` blocks from the grid's open cells `open` (each with its
-    /// block index at this size, from [`open_cells`]), unsensed as [`City::is_unsensed_by`] with `clock`.
-    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)], clock: bool) {
+    /// block index at this size, from [`open_cells`]), unsensed as [`City::is_unsensed`].
+    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)]) {
         let g = &city.grid;
         self.size = size;
         self.bw = (g.width as i32 + size - 1) / size;
@@ -189,7 +108,7 @@ impl Blocks {
         self.unsensed.resize(n, 0);
         for &(c, b) in open {
             self.open[b as usize] += 1;
-            self.unsensed[b as usize] += city.is_unsensed_by(c, clock) as u32;
+            self.unsensed[b as usize] += city.is_unsensed(c) as u32;
         }
         self.fractions();
     }
@@ -266,9 +185,8 @@ impl BlockCache {
     }
 
     /// Recomputes the block statistics if `city` is at another slot or grid than the cache:
-    /// one pass over the grid's open cells (listed once per grid). `clock`: unsensed by the
-    /// clock hour ([`Layout::clock_hour`]).
-    pub fn refresh(&mut self, city: &City, clock: bool) {
+    /// one pass over the grid's open cells (listed once per grid).
+    pub fn refresh(&mut self, city: &City) {
         let size = (city.grid.width, city.grid.height);
         if self.open_key != Some(size) {
             self.open_cells = open_cells(city, SMALL);
@@ -277,7 +195,7 @@ impl BlockCache {
         }
         let key = (city.now, size.0, size.1);
         if self.key != Some(key) {
-            self.small.count(city, SMALL, &self.open_cells, clock);
+            self.small.count(city, SMALL, &self.open_cells);
             self.large.coarsen(&self.small, LARGE / SMALL);
             self.coarse.coarsen(&self.large, COARSE / LARGE);
             self.key = Some(key);
@@ -346,167 +264,36 @@ impl Fleet {
     }
 }
 
-/// The robots' territories and, per slot, what is left unsensed in each (layout 3).
-#[derive(Default, Clone, Debug)]
-struct Turf {
-    parts: Territories,
-    /// The slot the unsensed counts are for.
-    key: Option<u32>,
-    /// Per territory: cells and their mean cell.
-    size: Vec<u32>,
-    home: Vec<(f32, f32)>,
-    /// Per territory: unsensed cells and the sums of their x and y.
-    unsensed: Vec<u32>,
-    sum: Vec<(u64, u64)>,
-}
-
-impl Turf {
-    fn reset(&mut self) {
-        *self = Turf::default();
-    }
-
-    /// Builds the territories at a run's first call and recounts the unsensed cells once per
-    /// slot.
-    fn refresh(&mut self, city: &City) {
-        let g = &city.grid;
-        if !self.parts.fits(city.agents.len()) {
-            self.parts = Territories::build(city);
-            let k = self.parts.len();
-            self.size = (0..k as u32)
-                .map(|t| self.parts.cells_of(t).len() as u32)
-                .collect();
-            self.home = (0..k as u32)
-                .map(|t| mean_xy(g, self.parts.cells_of(t).iter().copied()))
-                .collect();
-            self.key = None;
-        }
-        if self.key != Some(city.now) {
-            let k = self.parts.len();
-            self.unsensed.clear();
-            self.unsensed.resize(k, 0);
-            self.sum.clear();
-            self.sum.resize(k, (0, 0));
-            for t in 0..k {
-                for &c in self.parts.cells_of(t as u32) {
-                    if city.is_unsensed_this_hour(c) {
-                        let (x, y) = g.xy(c);
-                        self.unsensed[t] += 1;
-                        self.sum[t].0 += x as u64;
-                        self.sum[t].1 += y as u64;
-                    }
-                }
-            }
-            self.key = Some(city.now);
-        }
-    }
-
-    /// Layout 3's territory features of robot `a` as if it stood in `cell`.
-    fn features(&self, city: &City, a: AgentIdx, cell: CellId, out: &mut Vec<f32>) {
-        let own = self.parts.of_agent(a);
-        if own == NO_TERRITORY {
-            out.extend_from_slice(&[0.0; N_TERRITORY_FEATURES]);
-            return;
-        }
-        let g = &city.grid;
-        let t = own as usize;
-        out.push((self.parts.of_cell(cell) == own) as u8 as f32);
-        for n in g.rv_neighbours(cell) {
-            out.push(match n {
-                Some(n) => {
-                    (self.parts.of_cell(n) == own && city.is_unsensed_this_hour(n)) as u8 as f32
-                }
-                None => 0.0,
-            });
-        }
-        let (x, y) = g.xy(cell);
-        let offset = |(px, py): (f32, f32)| {
-            [
-                clamp2((px - x as f32) / 10.0),
-                clamp2((py - y as f32) / 10.0),
-            ]
-        };
-        let u = self.unsensed[t];
-        if u == 0 {
-            out.extend_from_slice(&[0.0, 0.0]);
-        } else {
-            let (sx, sy) = self.sum[t];
-            out.extend_from_slice(&offset((sx as f32 / u as f32, sy as f32 / u as f32)));
-        }
-        out.push(if self.size[t] == 0 {
-            0.0
-        } else {
-            u as f32 / self.size[t] as f32
-        });
-        out.extend_from_slice(&offset(self.home[t]));
-    }
-}
-
-/// The mean (x, y) of `cells`; (0, 0) for none.
-fn mean_xy(g: &urbanhuro_sim::Grid, cells: impl Iterator<Item = CellId>) -> (f32, f32) {
-    let (mut n, mut sx, mut sy) = (0u64, 0u64, 0u64);
-    for c in cells {
-        let (x, y) = g.xy(c);
-        n += 1;
-        sx += x as u64;
-        sy += y as u64;
-    }
-    if n == 0 {
-        (0.0, 0.0)
-    } else {
-        (sx as f32 / n as f32, sy as f32 / n as f32)
-    }
-}
-
 /// Builds state vectors; owns the block cache and the fleet counts.
 #[derive(Default, Clone, Debug)]
 pub struct Featurizer {
-    layout: Layout,
     blocks: BlockCache,
     fleet: Fleet,
-    /// Territories (layout 3 only).
-    turf: Turf,
     /// The minute of the last [`Featurizer::prepare`] and its time-of-day features.
     time: Option<(u32, [f32; 2])>,
 }
 
 impl Featurizer {
-    /// A featurizer of layout 2 with an empty cache.
+    /// A featurizer with an empty cache.
     pub fn new() -> Featurizer {
         Featurizer::default()
     }
 
-    /// A featurizer of `layout` with an empty cache.
-    pub fn with_layout(layout: Layout) -> Featurizer {
-        Featurizer {
-            layout,
-            ..Featurizer::default()
-        }
-    }
-
-    /// The layout it writes.
-    pub fn layout(&self) -> Layout {
-        self.layout
-    }
-
     /// Values per state.
     pub fn n_features(&self) -> usize {
-        self.layout.n_features()
+        N_FEATURES
     }
 
-    /// Forgets cached block statistics and territories (call at a new episode or run).
+    /// Forgets cached block statistics (call at a new episode or run).
     pub fn reset(&mut self) {
         self.blocks.reset();
-        self.turf.reset();
     }
 
     /// Brings the block cache to the city's current slot and recounts the robots (call once
     /// before featurizing a batch).
     pub fn prepare(&mut self, city: &City) {
-        self.blocks.refresh(city, self.layout.clock_hour());
+        self.blocks.refresh(city);
         self.fleet.recount(city, &self.blocks);
-        if self.layout == Layout::Territory {
-            self.turf.refresh(city);
-        }
         self.time = Some((city.now, time_of_day(city.now)));
     }
 
@@ -593,12 +380,11 @@ impl Featurizer {
             }
         }
         // `neigh_t^i` (`City::sensed_neighbours`) from the neighbours found once.
-        let clock = self.layout.clock_hour();
         let near = g.neighbours(cell);
         let sensed = near
             .iter()
             .flatten()
-            .filter(|&&n| !city.is_unsensed_by(n, clock))
+            .filter(|&&n| !city.is_unsensed(n))
             .count();
         out.push(sensed as f32 / 8.0);
         out.push(g.rv_accessible(cell) as u8 as f32);
@@ -608,7 +394,7 @@ impl Featurizer {
         let mut occupied = [0.0f32; 8];
         for i in 0..8 {
             out.push(match open[i] {
-                Some(n) => city.is_unsensed_by(n, clock) as u8 as f32,
+                Some(n) => city.is_unsensed(n) as u8 as f32,
                 None => -1.0,
             });
             if let Some(n) = near[i] {
@@ -644,10 +430,6 @@ impl Featurizer {
             out.push(fleet.density(&b.large, bi, &fleet.large, (bx, by) == own_large));
         }
         debug_assert_eq!(out.len() - start, N_FEATURES);
-        if self.layout == Layout::Territory {
-            self.turf.features(city, a, cell, out);
-        }
-        debug_assert_eq!(out.len() - start, self.n_features());
     }
 }
 
@@ -763,81 +545,5 @@ mod tests {
             small.unsensed.iter().sum::<u32>() < w * h,
             "nothing was sensed"
         );
-    }
-
-    /// Layout 3's row is layout 2's row and then the robot's territory: whether the cell is its
-    /// own, its own unsensed neighbours, the offsets to its unsensed and all cells, and the
-    /// unsensed share, at its own cell and as if it stood elsewhere.
-    #[test]
-    fn layout_3_is_layout_2_and_the_robots_territory() {
-        let (w, h) = (16u32, 16u32);
-        let sim = east_bound(w, h, 4, 64, 3);
-        let city = sim.city();
-        let mut base = Featurizer::new();
-        base.prepare(city);
-        let mut terr = Featurizer::with_layout(Layout::Territory);
-        terr.prepare(city);
-        assert_eq!(terr.n_features(), N_FEATURES + N_TERRITORY_FEATURES);
-        let parts = &terr.turf.parts;
-        assert_eq!(parts.len(), 4);
-        for a in city.robots() {
-            let own = parts.of_agent(a);
-            for cell in [city.agent(a).cell, 0, 200, 255] {
-                let (mut b, mut t) = (Vec::new(), Vec::new());
-                base.features_at(city, a, cell, &mut b);
-                terr.features_at(city, a, cell, &mut t);
-                assert_eq!(t.len(), terr.n_features());
-                assert_eq!(&t[..N_FEATURES], &b[..], "robot {a} at {cell}");
-                let x = &t[N_FEATURES..];
-                assert_eq!(x[0], (parts.of_cell(cell) == own) as u8 as f32);
-                for (i, n) in city.grid.rv_neighbours(cell).into_iter().enumerate() {
-                    let want =
-                        n.is_some_and(|n| parts.of_cell(n) == own && city.is_unsensed_this_hour(n));
-                    assert_eq!(x[1 + i], want as u8 as f32, "neighbour {i}");
-                }
-                let cells = parts.cells_of(own);
-                let fresh: Vec<CellId> = cells
-                    .iter()
-                    .copied()
-                    .filter(|&c| city.is_unsensed_this_hour(c))
-                    .collect();
-                assert!(!fresh.is_empty() && fresh.len() < cells.len());
-                assert_eq!(x[11], fresh.len() as f32 / cells.len() as f32);
-                let (cx, cy) = city.grid.xy(cell);
-                let off = |(mx, my): (f32, f32)| {
-                    [
-                        ((mx - cx as f32) / 10.0).clamp(-2.0, 2.0),
-                        ((my - cy as f32) / 10.0).clamp(-2.0, 2.0),
-                    ]
-                };
-                let fresh_mean = mean_xy(&city.grid, fresh.iter().copied());
-                assert_eq!(&x[9..11], &off(fresh_mean));
-                assert_eq!(&x[12..14], &off(mean_xy(&city.grid, cells.iter().copied())));
-            }
-        }
-    }
-
-    /// Layout 3 counts a cell as unsensed when nobody sensed it in the current clock hour, in a
-    /// simulation on the paper's sliding memory: a cell a robot passed at minute 30 is sensed
-    /// for layout 2 at minute 62 and unsensed for layout 3.
-    #[test]
-    fn layout_3_counts_unsensed_by_the_clock_hour() {
-        let sim = east_bound(120, 1, 1, 1, 63);
-        let city = sim.city();
-        let a = city.robots().next().unwrap();
-        let here = city.agent(a).cell;
-        assert_eq!(here, 119, "the robot waits at the east end");
-        let west = here - 1;
-        let passed = city.last_sensed_at(west).unwrap();
-        assert!(passed < 60 && city.now - passed < city.cfg.sensing_memory_min);
-        let mut rows = Vec::new();
-        for layout in [Layout::Base, Layout::Territory] {
-            let mut f = Featurizer::with_layout(layout);
-            f.prepare(city);
-            let mut x = Vec::new();
-            f.features(city, a, &mut x);
-            rows.push(x[20 + Dir::W.index()]);
-        }
-        assert_eq!(rows, vec![0.0, 1.0]);
     }
 }

@@ -26,12 +26,11 @@ pub mod config;
 pub mod curve;
 pub mod features;
 pub mod network;
-pub mod priority;
 pub mod replay;
 pub mod router;
 pub mod train;
 
 pub use checkpoint::{load_policy, CheckpointError};
-pub use config::{DsrqnConfig, Teacher};
+pub use config::{DsrqnConfig, TrainConfig};
 pub use router::Dsrqn;
-pub use train::{train, train_with_teacher, TrainError, TrainObserver, TrainOptions, TrainOutcome};
+pub use train::{train, TrainError, TrainObserver, TrainOptions, TrainOutcome};

@@ -94,34 +94,6 @@ impl Mlp {
         self.forward_with(x, n, scratch, out, true)
     }
 
-    /// The mean Q-values of the networks `nets` (an ensemble; one network: exactly
-    /// [`Mlp::forward`]'s values) of `n` states into `out`, summed in network order and scaled
-    /// once, so the result is deterministic. `tmp` holds one network's outputs at a time.
-    pub fn forward_mean(
-        nets: &[Mlp],
-        x: &[f32],
-        n: usize,
-        scratch: &mut Scratch,
-        out: &mut Vec<f32>,
-        tmp: &mut Vec<f32>,
-    ) {
-        let (first, rest) = nets.split_first().expect("at least one network");
-        first.forward(x, n, scratch, out);
-        if rest.is_empty() {
-            return;
-        }
-        for m in rest {
-            m.forward(x, n, scratch, tmp);
-            for (o, t) in out.iter_mut().zip(tmp.iter()) {
-                *o += *t;
-            }
-        }
-        let inv = 1.0 / nets.len() as f32;
-        for o in out.iter_mut() {
-            *o *= inv;
-        }
-    }
-
     /// As [`Mlp::forward`] on the calling thread only.
     pub fn forward_serial(&self, x: &[f32], n: usize, scratch: &mut Scratch, out: &mut Vec<f32>) {
         self.forward_with(x, n, scratch, out, false)
@@ -692,34 +664,6 @@ mod tests {
             assert!((a - b).abs() < 1e-4, "{a} vs {b}");
         }
         assert_eq!(net.to_mlp(&arch), mlp);
-    }
-
-    /// An ensemble's Q-values are the mean of its members'; one member is the network itself.
-    #[test]
-    fn an_ensemble_averages_its_members() {
-        let arch = Arch {
-            input: 13,
-            hidden: 16,
-        };
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let a = Mlp::init(arch.clone(), &mut rng);
-        let b = Mlp::init(arch, &mut rng);
-        let n = 9;
-        let x: Vec<f32> = (0..n * 13).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let (mut s, mut tmp) = (Scratch::default(), Vec::new());
-        let (mut qa, mut qb, mut mean) = (Vec::new(), Vec::new(), Vec::new());
-        a.forward(&x, n, &mut s, &mut qa);
-        b.forward(&x, n, &mut s, &mut qb);
-        Mlp::forward_mean(std::slice::from_ref(&a), &x, n, &mut s, &mut mean, &mut tmp);
-        assert_eq!(mean, qa);
-        Mlp::forward_mean(&[a.clone(), b], &x, n, &mut s, &mut mean, &mut tmp);
-        assert_eq!(mean.len(), n * N_ACTIONS);
-        for ((m, p), q) in mean.iter().zip(&qa).zip(&qb) {
-            assert_eq!(*m, (p + q) * 0.5);
-        }
-        assert_ne!(mean, qa, "a second member moves the values");
-        Mlp::forward_mean(&[a.clone(), a], &x, n, &mut s, &mut mean, &mut tmp);
-        assert_eq!(mean, qa, "the mean of equal networks is the network");
     }
 
     /// Random values with exact zeros, negative zeros and repeated values mixed in.

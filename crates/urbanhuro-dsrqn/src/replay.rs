@@ -1,21 +1,13 @@
-//! Experience replay: a ring buffer of transitions `(s, a, r, s', mask', done, k)` in flat
-//! arrays: `r` the discounted rewards of the `k` moves from `s` to `s'` (`k = 1` but for
-//! `dsrqn.n_step` returns).
+//! Experience replay: a ring buffer of transitions `(s, a, r, s', mask', done)` in flat arrays.
 //!
-//! Per transition it stores `2 * F` `f32` state values, one action byte (bits 0-2 the move; bit 3
-//! set when a teacher router labelled the state, for `dsrqn.imitation_weight`, and bits 4-6 the
-//! teacher's move: [`action_byte`]), one `f32` reward, the
-//! next state's allowed moves as one bit-mask byte and one byte of `done` (bit 0) and `k - 1`
-//! (the bits above; a one-step transition's byte is its `done` flag alone):
-//! `8 F + 7` bytes, so 399 bytes at `F = 49` and 399 MB at the default capacity of 10^6
-//! ([`ReplayBuffer::bytes_for`]). Storage grows with the buffer (amortized doubling is avoided
-//! by reserving the capacity in steps), so a small run never allocates the full capacity.
-//! Sampling is uniform with replacement from a caller-supplied ChaCha8 stream, so a run is
-//! reproducible from its seed and a checkpoint; a buffer made with
-//! [`ReplayBuffer::with_priorities`] can also sample by priority ([`crate::priority`], 8 more
-//! bytes a transition and 16 bytes a slot of the sum tree).
+//! Per transition it stores `2 * F` `f32` state values, one action byte, one `f32` reward, the
+//! next state's allowed moves as one bit-mask byte and one `done` byte: `8 F + 7` bytes, so 399
+//! bytes at `F = 49` and 399 MB at the default capacity of 10^6 ([`ReplayBuffer::bytes_for`]).
+//! Storage grows with the buffer (amortized doubling is avoided by reserving the capacity in
+//! steps), so a small run never allocates the full capacity. Sampling is uniform with
+//! replacement from a caller-supplied ChaCha8 stream, so a run is reproducible from its seed and
+//! a checkpoint.
 
-use crate::priority::SumTree;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -32,8 +24,6 @@ pub struct ReplayBuffer {
     pub(crate) reward: Vec<f32>,
     pub(crate) mask: Vec<u8>,
     pub(crate) done: Vec<u8>,
-    /// Sampling priorities, for prioritized replay.
-    pub(crate) priorities: Option<SumTree>,
 }
 
 /// One sampled mini-batch, flat.
@@ -43,8 +33,6 @@ pub struct Batch {
     pub state: Vec<f32>,
     /// Actions.
     pub action: Vec<i64>,
-    /// The teacher's move in each state, if a teacher labelled it.
-    pub teacher: Vec<Option<u8>>,
     /// Rewards.
     pub reward: Vec<f32>,
     /// Next states, `n * F`.
@@ -53,12 +41,8 @@ pub struct Batch {
     pub mask: Vec<[bool; 8]>,
     /// Terminal flags.
     pub done: Vec<bool>,
-    /// Moves from the state to the next state (`gamma^steps` discounts the bootstrap).
-    pub steps: Vec<u32>,
     /// The buffer slot of each sample.
     pub slots: Vec<usize>,
-    /// Importance-sampling weight of each sample's loss (1 for uniform sampling).
-    pub weight: Vec<f32>,
 }
 
 impl ReplayBuffer {
@@ -76,24 +60,7 @@ impl ReplayBuffer {
             reward: Vec::new(),
             mask: Vec::new(),
             done: Vec::new(),
-            priorities: None,
         }
-    }
-
-    /// This buffer with sampling priorities (prioritized replay); transitions already stored
-    /// get priority 1.
-    pub fn with_priorities(mut self) -> ReplayBuffer {
-        let mut t = SumTree::new(self.capacity);
-        for i in 0..self.len {
-            t.set_max(i);
-        }
-        self.priorities = Some(t);
-        self
-    }
-
-    /// Whether the buffer keeps sampling priorities.
-    pub fn is_prioritized(&self) -> bool {
-        self.priorities.is_some()
     }
 
     /// Bytes of transition storage of a full buffer of `capacity` states of length `f`.
@@ -126,31 +93,12 @@ impl ReplayBuffer {
         self.cursor
     }
 
-    /// Stores one one-step transition, overwriting the oldest when full.
+    /// Stores one transition, overwriting the oldest when full.
     pub fn push(&mut self, s: &[f32], a: u8, r: f32, s2: &[f32], mask: &[bool; 8], done: bool) {
-        self.push_steps(s, a, r, s2, mask, done, 1);
-    }
-
-    /// Stores a transition of `steps` moves (1..=128; `r` their discounted rewards).
-    #[allow(clippy::too_many_arguments)]
-    pub fn push_steps(
-        &mut self,
-        s: &[f32],
-        a: u8,
-        r: f32,
-        s2: &[f32],
-        mask: &[bool; 8],
-        done: bool,
-        steps: u32,
-    ) {
         assert_eq!(s.len(), self.f);
         assert_eq!(s2.len(), self.f);
-        assert!((1..=128).contains(&steps), "{steps} steps");
         let bits = pack_mask(mask);
-        let done = done as u8 | ((steps - 1) as u8) << 1;
-        if let Some(t) = &mut self.priorities {
-            t.set_max(self.cursor);
-        }
+        let done = done as u8;
         if self.len < self.capacity && self.cursor == self.len {
             if self.action.len() == self.action.capacity() {
                 let more = self.len.max(1024).min(self.capacity - self.len);
@@ -180,36 +128,13 @@ impl ReplayBuffer {
         self.cursor = (self.cursor + 1) % self.capacity;
     }
 
-    /// Samples `n` transitions uniformly with replacement into `out` (weights 1).
+    /// Samples `n` transitions uniformly with replacement into `out`.
     pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
         assert!(!self.is_empty(), "sampling an empty replay buffer");
         out.slots.clear();
         out.slots
             .extend((0..n).map(|_| rng.random_range(0..self.len)));
-        out.weight.clear();
-        out.weight.resize(n, 1.0);
         self.gather(out);
-    }
-
-    /// Samples `n` transitions by priority into `out`, with their importance-sampling weights
-    /// for `beta` ([`SumTree::sample`]); uniform when the buffer has no priorities.
-    pub fn sample_prioritized(&self, n: usize, beta: f64, rng: &mut ChaCha8Rng, out: &mut Batch) {
-        let Some(t) = &self.priorities else {
-            return self.sample(n, rng, out);
-        };
-        assert!(!self.is_empty(), "sampling an empty replay buffer");
-        t.sample(n, self.len, beta, rng, &mut out.slots, &mut out.weight);
-        self.gather(out);
-    }
-
-    /// Sets the priorities of the transitions in `slots` from their TD errors `td`
-    /// ([`crate::priority::priority`]). Nothing without priorities.
-    pub fn update_priorities(&mut self, slots: &[usize], td: &[f32], alpha: f64) {
-        if let Some(t) = &mut self.priorities {
-            for (&i, &d) in slots.iter().zip(td) {
-                t.set(i, crate::priority::priority(d, alpha));
-            }
-        }
     }
 
     /// Copies the transitions of `out.slots` into `out`'s other columns.
@@ -218,21 +143,16 @@ impl ReplayBuffer {
         out.state.clear();
         out.next.clear();
         out.action.clear();
-        out.teacher.clear();
         out.reward.clear();
         out.mask.clear();
         out.done.clear();
-        out.steps.clear();
         for &i in &out.slots {
             out.state.extend_from_slice(&self.state[i * f..(i + 1) * f]);
             out.next.extend_from_slice(&self.next[i * f..(i + 1) * f]);
-            let a = self.action[i];
-            out.action.push((a & 7) as i64);
-            out.teacher.push((a & 8 != 0).then_some((a >> 4) & 7));
+            out.action.push(self.action[i] as i64);
             out.reward.push(self.reward[i]);
             out.mask.push(unpack_mask(self.mask[i]));
-            out.done.push(self.done[i] & 1 != 0);
-            out.steps.push(1 + u32::from(self.done[i] >> 1));
+            out.done.push(self.done[i] != 0);
         }
     }
 
@@ -251,9 +171,6 @@ impl ReplayBuffer {
         b.extend_from_slice(&self.action);
         b.extend_from_slice(&self.mask);
         b.extend_from_slice(&self.done);
-        if let Some(t) = &self.priorities {
-            b.extend_from_slice(&t.to_bytes(self.len));
-        }
         b
     }
 
@@ -270,21 +187,13 @@ impl ReplayBuffer {
                 "replay header inconsistent (capacity {capacity}, state length {f}, len {len}, cursor {cursor})"
             ));
         }
-        // The transitions, then (prioritized replay) the largest priority and one per transition.
         let need = 32 + len * (8 * f + 7);
-        let with_priorities = need + 8 * (len + 1);
-        if b.len() != need && b.len() != with_priorities {
+        if b.len() != need {
             return Err(format!(
-                "replay section has {} bytes, expected {need} for {len} transitions (or \
-                 {with_priorities} with their priorities)",
+                "replay section has {} bytes, expected {need} for {len} transitions",
                 b.len()
             ));
         }
-        let priorities = if b.len() == with_priorities {
-            Some(SumTree::from_bytes(&b[need..], capacity, len)?)
-        } else {
-            None
-        };
         let mut p = 32;
         let mut floats = |n: usize| {
             let v: Vec<f32> = b[p..p + 4 * n]
@@ -316,17 +225,8 @@ impl ReplayBuffer {
             reward,
             mask,
             done,
-            priorities,
         })
     }
-}
-
-/// The stored action byte of move `a` (0..8) with the teacher's move `teacher`, if any: bits 0-2
-/// the move, bit 3 set with a teacher, bits 4-6 its move. Without a teacher the byte is the move
-/// alone, as in buffers written before teachers existed.
-pub fn action_byte(a: u8, teacher: Option<u8>) -> u8 {
-    debug_assert!(a < 8 && teacher.is_none_or(|t| t < 8));
-    a | teacher.map_or(0, |t| 8 | (t << 4))
 }
 
 fn pack_mask(m: &[bool; 8]) -> u8 {
@@ -377,26 +277,5 @@ mod tests {
             .all(|(m, &a)| m[(a as usize) % 8]));
         let bytes = rb.to_bytes();
         assert!(ReplayBuffer::from_bytes(&bytes[..bytes.len() - 1]).is_err());
-    }
-
-    /// A teacher's label rides in the action byte: a transition samples back as its move and
-    /// the teacher's, one without a teacher as its move and no label (its byte is the move).
-    #[test]
-    fn teacher_labels_ride_in_the_action_byte() {
-        let mut rb = ReplayBuffer::new(2, 1);
-        let m = [true; 8];
-        rb.push(&[0.0], action_byte(5, Some(2)), 0.0, &[0.0], &m, false);
-        rb.push(&[1.0], action_byte(7, None), 0.0, &[1.0], &m, false);
-        assert_eq!(rb.action[1], 7);
-        let mut b = Batch::default();
-        rb.sample(32, &mut ChaCha8Rng::seed_from_u64(3), &mut b);
-        for i in 0..32 {
-            let want = if b.state[i] == 0.0 {
-                (5, Some(2))
-            } else {
-                (7, None)
-            };
-            assert_eq!((b.action[i], b.teacher[i]), want);
-        }
     }
 }

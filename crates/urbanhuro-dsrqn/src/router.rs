@@ -17,40 +17,23 @@
 //!   the end, and the whole is in the unit of a courier's net value (cells), so that one
 //!   `ksubmr.lambda` weighs both against `r_d`.
 //!
-//! Moves of one sub-step are assigned in turn, not independently ([`assign_moves`],
-//! `dsrqn.claim_cells`, on by default): the robots of a sub-step are all scored on one snapshot
+//! Moves of one sub-step are assigned in turn, not independently ([`assign_moves`]; a deviation,
+//! DESIGN.md): the robots of a sub-step are all scored on one snapshot
 //! of the city, so neighbours that see the same unsensed cell all step into it and only the
 //! first senses anything. In descending order of their best allowed Q-value, each robot takes
 //! its best allowed move whose target cell no robot before it claimed in this sub-step (its
 //! best allowed move if all are claimed), and claims that cell. The policy is still Eq. 9's
 //! argmax, over the moves left open by the robots that chose before it.
 //!
-//! Beyond the paper, two inference options, both off for `urbanhuro`:
-//!
-//! - **An ensemble** (`dsrqn.ensemble`): the Q-values are the mean of several independently
-//!   trained networks' ([`Mlp::forward_mean`]); the policy is the argmax of the mean, `V_reg`
-//!   its masked max.
-//! - **A guide** (the `urbanhuro-guided` model, [`Dsrqn::with_guide`], `dsrqn.guide_bonus`): a
-//!   guide router (REASSIGN, JointDS's router, with its distinct target regions across the
-//!   fleet) is asked for every robot's move, and its move's Q-value gets a bonus before the
-//!   sub-step assignment: a robot follows the guide unless the network values another move by
-//!   more than the bonus (a cell worth sensing on the way). The guide supplies the fleet-wide
-//!   coordination that one shared local policy with a 0.9 discount does not learn; the network
-//!   supplies the local detours. The value fed back to dispatch is the network's alone.
-//! - **A guide that goes first** (the `urbanhuro-guided-territory` model, in `urbanhuro-policy`,
-//!   with the territory sweep as its guide; [`Dsrqn::with_guide_first`]): after the fixed moves,
-//!   every robot the guide has an allowed move for takes it, in mover order, unless a robot before
-//!   it claimed that cell ([`take_guide_moves`]); the network is evaluated for, and assigns, only
-//!   the robots left (no guide move, or a claimed one). It is the limit of a guide bonus above
-//!   every Q-value difference, which the sweep's bonus of 100 was (chosen on seeds 101-110
-//!   from 1, 3 and 100), without the forward passes the bonus made useless; the robots the bonus
-//!   left to the guide were ordered by their Q-values, here by mover index.
+//! A router beyond the paper may decide some robots' moves first and leave the rest to the
+//! network ([`Dsrqn::fixed_moves`], [`Dsrqn::route_rest`]; the guided territory model in
+//! `urbanhuro-policy`'s `variants`).
 //!
 //! A robot holding an order already past its deadline drives the shortest path to its next stop
-//! (configurable, [`crate::DsrqnConfig::late_orders_shortest_path`]): the mask stops constraining
-//! it there, and wandering would only make the late order later.
+//! (a deviation, DESIGN.md): the mask stops constraining it there, and wandering would only make
+//! the late order later.
 
-use crate::features::{Featurizer, Layout};
+use crate::features::Featurizer;
 use crate::network::{masked_argmax, masked_max, Mlp, Scratch, N_ACTIONS};
 use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Mover, OrderIdx, RoutingPolicy, SensingValue};
 
@@ -67,46 +50,27 @@ pub struct Workspace {
     pub claims: Claims,
     scratch: Scratch,
     spare: Vec<f32>,
-    member: Vec<f32>,
 }
 
 impl Workspace {
-    /// Empty buffers and a featurizer of `layout`.
-    pub fn with_layout(layout: Layout) -> Workspace {
-        Workspace {
-            feat: Featurizer::with_layout(layout),
-            ..Workspace::default()
-        }
-    }
-
-    /// Featurizes every mover at its own cell into `self.x` and computes their Q-values (the
-    /// mean over `nets`, see [`Mlp::forward_mean`]).
-    pub fn q_of_movers(&mut self, nets: &[Mlp], city: &City, movers: &[Mover]) {
+    /// Featurizes every mover at its own cell into `self.x` and computes their Q-values.
+    pub fn q_of_movers(&mut self, net: &Mlp, city: &City, movers: &[Mover]) {
         self.states_here(city, movers.iter().map(|m| m.agent));
-        self.q_of_states(nets, movers.len());
+        self.q_of_states(net, movers.len());
     }
 
-    /// The mean Q-values over `nets` of the first `n` states of `self.x` into `self.q`.
-    fn q_of_states(&mut self, nets: &[Mlp], n: usize) {
-        let (x, q) = (&self.x, &mut self.q);
-        Mlp::forward_mean(nets, x, n, &mut self.scratch, q, &mut self.member);
+    /// The Q-values of the first `n` states of `self.x` into `self.q`.
+    fn q_of_states(&mut self, net: &Mlp, n: usize) {
+        net.forward(&self.x, n, &mut self.scratch, &mut self.q);
     }
 
     /// Q-values of the movers listed in `rows` only (the others' rows are left 0): featurized
     /// and evaluated in one batch.
-    pub fn q_of_rows(&mut self, nets: &[Mlp], city: &City, movers: &[Mover], rows: &[usize]) {
+    pub fn q_of_rows(&mut self, net: &Mlp, city: &City, movers: &[Mover], rows: &[usize]) {
         self.states_here(city, rows.iter().map(|&i| movers[i].agent));
         let mut q = std::mem::take(&mut self.spare);
         if !rows.is_empty() {
-            let n = rows.len();
-            Mlp::forward_mean(
-                nets,
-                &self.x,
-                n,
-                &mut self.scratch,
-                &mut q,
-                &mut self.member,
-            );
+            net.forward(&self.x, rows.len(), &mut self.scratch, &mut q);
         }
         self.q.clear();
         self.q.resize(movers.len() * N_ACTIONS, 0.0);
@@ -129,11 +93,11 @@ impl Workspace {
     /// `v_s` of each `(robot, order)` pair (the gross value, see the module docs).
     pub fn sensing_values(
         &mut self,
-        nets: &[Mlp],
+        net: &Mlp,
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
     ) -> Vec<f64> {
-        self.values(nets, city, pairs)
+        self.values(net, city, pairs)
             .into_iter()
             .map(|v| v.0)
             .collect()
@@ -143,13 +107,13 @@ impl Workspace {
     /// of the pair's direct route.
     pub fn net_sensing_values(
         &mut self,
-        nets: &[Mlp],
+        net: &Mlp,
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
         routes: &[(f64, f64)],
         gamma: f64,
     ) -> Vec<f64> {
-        self.values(nets, city, pairs)
+        self.values(net, city, pairs)
             .into_iter()
             .zip(routes)
             .map(|((dv, here), &(w, n))| w - (1.0 - gamma) * here.max(0.0) * n + dv)
@@ -159,7 +123,7 @@ impl Workspace {
     /// `(V_reg(drop-off) - V_reg(current), V_reg(current))` of each pair, in one forward pass.
     fn values(
         &mut self,
-        nets: &[Mlp],
+        net: &Mlp,
         city: &City,
         pairs: &[(AgentIdx, OrderIdx)],
     ) -> Vec<(f64, f64)> {
@@ -178,7 +142,7 @@ impl Workspace {
         agents.dedup();
         at.extend(agents.iter().map(|&a| (a, city.agent(a).cell)));
         self.feat.features_of(city, &at, &mut self.x);
-        self.q_of_states(nets, at.len());
+        self.q_of_states(net, at.len());
         let v = |r: usize| {
             let mask = open_moves(city, at[r].1);
             masked_max(&self.q[r * N_ACTIONS..(r + 1) * N_ACTIONS], &mask).unwrap_or(0.0) as f64
@@ -216,11 +180,13 @@ impl Claims {
         }
     }
 
-    fn is_claimed(&self, c: CellId) -> bool {
+    /// Whether a robot before claimed `c` in this sub-step.
+    pub fn is_claimed(&self, c: CellId) -> bool {
         self.stamp[c as usize] == self.generation
     }
 
-    fn claim(&mut self, c: CellId) {
+    /// Claims `c` for this sub-step.
+    pub fn claim(&mut self, c: CellId) {
         self.stamp[c as usize] = self.generation;
     }
 }
@@ -229,22 +195,15 @@ impl Claims {
 /// mover whose move is already decided (an exploration move, a late order's shortest path):
 /// those claim their targets first, in mover order. The others choose in descending order of
 /// their best allowed Q-value (ties: lower mover index first), each its best allowed move into a
-/// cell not yet claimed, else its best allowed move; with `claim = false`, each simply takes its
-/// best allowed move (the independent argmax).
+/// cell not yet claimed, else its best allowed move.
 pub fn assign_moves(
     city: &City,
     movers: &[Mover],
     q: &[f32],
     fixed: &[Option<Option<usize>>],
-    claim: bool,
     claims: &mut Claims,
 ) -> Vec<Option<usize>> {
     let best = |i: usize| masked_argmax(&q[i * N_ACTIONS..(i + 1) * N_ACTIONS], &movers[i].mask);
-    if !claim {
-        return (0..movers.len())
-            .map(|i| fixed[i].unwrap_or_else(|| best(i)))
-            .collect();
-    }
     let g = &city.grid;
     let width = g.width as i64;
     let cells: Vec<CellId> = movers.iter().map(|m| city.agent(m.agent).cell).collect();
@@ -300,71 +259,6 @@ pub fn assign_moves(
     out
 }
 
-/// The move `router` would make for each mover, where the mover's mask allows it (a guide's
-/// moves at inference, a teacher's labels in training).
-pub fn allowed_moves_of(
-    router: &mut dyn RoutingPolicy,
-    city: &City,
-    movers: &[Mover],
-) -> Vec<Option<u8>> {
-    let dirs = router.route(city, movers);
-    movers
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let d = dirs.get(i).copied().flatten()?.index();
-            m.mask[d].then_some(d as u8)
-        })
-        .collect()
-}
-
-/// Makes `moves[i]`, the guide's allowed move, the fixed move of every mover not yet `fixed`,
-/// in mover order, unless its target cell is claimed by a fixed mover or a guided one before it
-/// (with `claim = false`, always): the guide-first assignment ([`Dsrqn::with_guide_first`]).
-pub fn take_guide_moves(
-    city: &City,
-    movers: &[Mover],
-    moves: &[Option<u8>],
-    fixed: &mut [Option<Option<usize>>],
-    claim: bool,
-    claims: &mut Claims,
-) {
-    let g = &city.grid;
-    let target = |i: usize, k: usize| {
-        g.neighbour(city.agent(movers[i].agent).cell, Dir::ALL[k])
-            .expect("an allowed move stays on the grid")
-    };
-    claims.begin(g.len());
-    for (i, f) in fixed.iter().enumerate() {
-        if let Some(Some(k)) = *f {
-            claims.claim(target(i, k));
-        }
-    }
-    for (i, m) in moves.iter().enumerate() {
-        let Some(k) = m.map(usize::from) else {
-            continue;
-        };
-        if fixed[i].is_some() {
-            continue;
-        }
-        let t = target(i, k);
-        if !claim || !claims.is_claimed(t) {
-            claims.claim(t);
-            fixed[i] = Some(Some(k));
-        }
-    }
-}
-
-/// Adds `bonus` to the Q-value of `moves[i]` for every mover whose move is not `fixed` (the
-/// guided argmax: `dsrqn.guide_bonus`, `dsrqn.train_guide_bonus`).
-pub fn add_bonus(q: &mut [f32], moves: &[Option<u8>], fixed: &[Option<Option<usize>>], bonus: f32) {
-    for (i, (m, f)) in moves.iter().zip(fixed).enumerate() {
-        if let (Some(d), None) = (m, f) {
-            q[i * N_ACTIONS + *d as usize] += bonus;
-        }
-    }
-}
-
 /// The moves from `g` into robot-open cells.
 pub fn open_moves(city: &City, g: CellId) -> [bool; 8] {
     city.grid.rv_neighbours(g).map(|n| n.is_some())
@@ -405,106 +299,35 @@ pub fn resolve_checkpoint(p: &std::path::Path) -> std::path::PathBuf {
 
 /// The trained router (inference only).
 pub struct Dsrqn {
-    /// The network, then the ensemble's other members (`dsrqn.ensemble`).
-    nets: Vec<Mlp>,
+    net: Mlp,
     ws: Workspace,
-    late_orders_shortest_path: bool,
-    claim_cells: bool,
     gamma: f64,
     no_feedback: bool,
-    epsilon: f64,
-    rng: rand_chacha::ChaCha8Rng,
-    /// A guide router and how its moves are used.
-    guide: Option<(Box<dyn RoutingPolicy>, Guide)>,
-}
-
-/// How a guide's moves enter the argmax.
-#[derive(Clone, Copy, Debug)]
-enum Guide {
-    /// Added to the Q-value of the guide's move (`urbanhuro-guided`, `dsrqn.guide_bonus`).
-    Bonus(f32),
-    /// Taken before the network is asked ([`take_guide_moves`]).
-    First,
 }
 
 impl Dsrqn {
     /// A router with these weights.
-    pub fn new(mlp: Mlp, late_orders_shortest_path: bool) -> Dsrqn {
-        let layout = Layout::of_input(mlp.arch.input).expect("network input length of a layout");
-        use rand::SeedableRng;
+    pub fn new(mlp: Mlp) -> Dsrqn {
         Dsrqn {
-            nets: vec![mlp],
-            ws: Workspace::with_layout(layout),
-            late_orders_shortest_path,
-            claim_cells: true,
-            gamma: crate::DsrqnConfig::default().gamma,
+            net: mlp,
+            ws: Workspace::default(),
+            gamma: crate::TrainConfig::default().gamma,
             no_feedback: false,
-            epsilon: 0.0,
-            rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
-            guide: None,
         }
     }
 
-    /// Loads the router from a checkpoint named in `[dsrqn] checkpoint` (see
+    /// Loads the router from `checkpoint` (a path of `[dsrqn]` or `[dsrqn_ablations]`, see
     /// [`resolve_checkpoint`]); a missing, damaged or mismatched file is an error, never a
     /// fallback.
-    pub fn from_config(cfg: &crate::DsrqnConfig) -> Result<Dsrqn, String> {
-        Self::from_checkpoint(cfg, cfg.checkpoint.as_ref())
-    }
-
-    /// As [`Dsrqn::from_config`], with the network from `checkpoint` instead of
-    /// `cfg.checkpoint` (the Eq. 2 ablations load their own networks).
-    pub fn from_checkpoint(
-        cfg: &crate::DsrqnConfig,
-        checkpoint: Option<&std::path::PathBuf>,
-    ) -> Result<Dsrqn, String> {
+    pub fn from_checkpoint(checkpoint: Option<&std::path::PathBuf>) -> Result<Dsrqn, String> {
         let p = checkpoint.ok_or_else(|| {
             "model `urbanhuro` needs a trained network: set `[dsrqn] checkpoint = \"...\"` \
              (train one with `urbanhuro train experiments/train.toml`)"
                 .to_string()
         })?;
         let path = resolve_checkpoint(p);
-        let load = |path: &std::path::Path| -> Result<Mlp, String> {
-            let mlp = crate::checkpoint::load_policy(path).map_err(|e| e.to_string())?;
-            if mlp.arch.hidden != cfg.hidden {
-                return Err(format!(
-                    "checkpoint {} has hidden width {}, `[dsrqn] hidden` is {}",
-                    path.display(),
-                    mlp.arch.hidden,
-                    cfg.hidden
-                ));
-            }
-            Ok(mlp)
-        };
-        let mut d = Dsrqn::new(load(&path)?, cfg.late_orders_shortest_path);
-        if checkpoint == cfg.checkpoint.as_ref() {
-            for member in &cfg.ensemble {
-                let path = resolve_checkpoint(member);
-                let m = load(&path)?;
-                if m.arch.input != d.nets[0].arch.input {
-                    return Err(format!(
-                        "ensemble member {} takes {} features, `[dsrqn] checkpoint` {}: \
-                         members must share one feature layout",
-                        path.display(),
-                        m.arch.input,
-                        d.nets[0].arch.input
-                    ));
-                }
-                d.nets.push(m);
-            }
-        }
-        d.set_epsilon(cfg.infer_epsilon, cfg.seed);
-        d.claim_cells = cfg.claim_cells;
-        d.gamma = cfg.gamma;
-        Ok(d)
-    }
-
-    /// Random moves with probability `epsilon`, from a ChaCha8 stream keyed by `seed`.
-    pub fn set_epsilon(&mut self, epsilon: f64, seed: u64) {
-        use rand::SeedableRng;
-        self.epsilon = epsilon;
-        self.rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        self.rng.set_stream(11);
+        let mlp = crate::checkpoint::load_policy(&path).map_err(|e| e.to_string())?;
+        Ok(Dsrqn::new(mlp))
     }
 
     /// Feeds no sensing value back to the dispatch (`v_s = 0` for every robot pair): the
@@ -514,29 +337,42 @@ impl Dsrqn {
         self
     }
 
-    /// Adds `bonus` to the Q-value of the move `guide` would make, for every robot the network
-    /// routes (see `dsrqn.guide_bonus`); the value fed back to dispatch stays the network's.
-    pub fn with_guide(mut self, guide: Box<dyn RoutingPolicy>, bonus: f64) -> Dsrqn {
-        self.guide = Some((guide, Guide::Bonus(bonus as f32)));
-        self
-    }
-
-    /// Takes the move `guide` would make for every robot it has an allowed, unclaimed one for,
-    /// and lets the network route the others (see the module docs); the value fed back to
-    /// dispatch stays the network's.
-    pub fn with_guide_first(mut self, guide: Box<dyn RoutingPolicy>) -> Dsrqn {
-        self.guide = Some((guide, Guide::First));
-        self
-    }
-
-    /// The network (the first of an ensemble).
+    /// The network.
     pub fn mlp(&self) -> &Mlp {
-        &self.nets[0]
+        &self.net
     }
 
-    /// The networks whose mean Q-values it acts on (one unless `dsrqn.ensemble` names more).
-    pub fn nets(&self) -> &[Mlp] {
-        &self.nets
+    /// The moves decided before the network is asked, one per mover: `Some(step)` for a robot
+    /// holding a late order (its shortest-path step) or with no allowed move (`Some(None)`),
+    /// `None` where the network chooses.
+    pub fn fixed_moves(&self, city: &City, movers: &[Mover]) -> Vec<Option<Option<usize>>> {
+        movers
+            .iter()
+            .map(|m| {
+                if let Some(step) = late_order_step(city, m) {
+                    return Some(step.map(Dir::index));
+                }
+                // With no allowed move, the argmax needs no forward pass.
+                (!m.mask.iter().any(|&b| b)).then_some(None)
+            })
+            .collect()
+    }
+
+    /// The moves of `movers` given the ones already `fixed`: the network is evaluated for the
+    /// others only, and every move is assigned in turn ([`assign_moves`]).
+    pub fn route_rest(
+        &mut self,
+        city: &City,
+        movers: &[Mover],
+        fixed: &[Option<Option<usize>>],
+    ) -> Vec<Option<Dir>> {
+        let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
+        self.ws.q_of_rows(&self.net, city, movers, &rows);
+        let ws = &mut self.ws;
+        assign_moves(city, movers, &ws.q, fixed, &mut ws.claims)
+            .into_iter()
+            .map(|k| k.map(|k| Dir::ALL[k]))
+            .collect()
     }
 }
 
@@ -545,7 +381,7 @@ impl SensingValue for Dsrqn {
         if self.no_feedback {
             return vec![0.0; pairs.len()];
         }
-        self.ws.sensing_values(&self.nets, city, pairs)
+        self.ws.sensing_values(&self.net, city, pairs)
     }
 
     fn rv_net_sensing_values(
@@ -559,76 +395,13 @@ impl SensingValue for Dsrqn {
             return vec![0.0; pairs.len()];
         }
         self.ws
-            .net_sensing_values(&self.nets, city, pairs, routes, self.gamma)
+            .net_sensing_values(&self.net, city, pairs, routes, self.gamma)
     }
 }
 
 impl RoutingPolicy for Dsrqn {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        let mut fixed: Vec<Option<Option<usize>>> = movers
-            .iter()
-            .map(|m| {
-                if self.late_orders_shortest_path {
-                    if let Some(step) = late_order_step(city, m) {
-                        return Some(step.map(Dir::index));
-                    }
-                }
-                if self.epsilon > 0.0 {
-                    use rand::Rng;
-                    let u: f64 = self.rng.random();
-                    let pick: u32 = self.rng.random();
-                    let n = m.mask.iter().filter(|&&b| b).count() as u32;
-                    if u < self.epsilon && n > 0 {
-                        return Some((0..8).filter(|&j| m.mask[j]).nth((pick % n) as usize));
-                    }
-                }
-                // With no allowed move, the argmax needs no forward pass.
-                (!m.mask.iter().any(|&b| b)).then_some(None)
-            })
-            .collect();
-        let mut bonus_moves = None;
-        if let Some((guide, mode)) = self.guide.as_mut() {
-            let moves = allowed_moves_of(guide.as_mut(), city, movers);
-            match *mode {
-                Guide::First => take_guide_moves(
-                    city,
-                    movers,
-                    &moves,
-                    &mut fixed,
-                    self.claim_cells,
-                    &mut self.ws.claims,
-                ),
-                Guide::Bonus(b) => bonus_moves = Some((moves, b)),
-            }
-        }
-        let rows: Vec<usize> = (0..movers.len()).filter(|&i| fixed[i].is_none()).collect();
-        self.ws.q_of_rows(&self.nets, city, movers, &rows);
-        if let Some((moves, bonus)) = bonus_moves {
-            add_bonus(&mut self.ws.q, &moves, &fixed, bonus);
-        }
-        let ws = &mut self.ws;
-        assign_moves(
-            city,
-            movers,
-            &ws.q,
-            &fixed,
-            self.claim_cells,
-            &mut ws.claims,
-        )
-        .into_iter()
-        .map(|k| k.map(|k| Dir::ALL[k]))
-        .collect()
-    }
-
-    fn feedback(&mut self, city: &City, moves: &[urbanhuro_sim::MoveFeedback]) {
-        if let Some((guide, _)) = self.guide.as_mut() {
-            guide.feedback(city, moves);
-        }
-    }
-
-    fn slot_end(&mut self, city: &City, penalties: &[(AgentIdx, f64)]) {
-        if let Some((guide, _)) = self.guide.as_mut() {
-            guide.slot_end(city, penalties);
-        }
+        let fixed = self.fixed_moves(city, movers);
+        self.route_rest(city, movers, &fixed)
     }
 }

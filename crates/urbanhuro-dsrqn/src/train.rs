@@ -2,7 +2,7 @@
 //!
 //! 1. Episodes are windows of simulated time (`episode_minutes`, starting in turn at
 //!    `episode_starts`), each on a fresh [`Simulator`] of the scenario with the episode's fleet
-//!    (`train_fleets` in turn, else `train_rvs` robots; with several scenarios, one per street
+//!    (`fleets` in turn; with several scenarios, one per street
 //!    layout, each takes a block of one turn of the fleets, `layout_of`, so that a network
 //!    trained on one layout does not meet another only at inference; a deviation beyond the
 //!    paper, which trains on one city) and a fresh dispatch policy from the
@@ -13,7 +13,6 @@
 //!    network, as in inference.
 //! 2. Acting: every sub-step, all movers are featurized and evaluated in one batch with the
 //!    hand-written forward of the online weights; each robot takes a uniformly random allowed move
-//!    (the teacher's move, below, with `explore_with_teacher` where it has an allowed one)
 //!    with probability epsilon (linear schedule over transitions), else the masked argmax over
 //!    the cells not claimed by robots before it in this sub-step ([`assign_moves`], as in
 //!    inference). Only the first `learn_rvs` robots store transitions.
@@ -22,27 +21,17 @@
 //! 3. Transitions: a robot's `(s, a)` stays open while it collects `r_reg + r_nbr` of every
 //!    sub-step (forced moves included) and `-r_pen` at the slot end (Eq. 2; each term follows the
 //!    simulator's [`RewardConfig`] switches, the ablations -r_R, -r_N, -r_P); it is closed when
-//!    the robot next moves, with that state and mask as `(s', mask')`. With `n_step = k > 1`
-//!    (n-step returns; 1, one-step Q-learning, is the paper's and the default) a transition waits
-//!    for the robot's next `k - 1` moves too and is stored with their discounted rewards summed
-//!    and a bootstrap `gamma^k` later (`close`); a chain that ends early (a late order's
-//!    shortest-path move, or no allowed move) stores what it has with fewer moves. Open
-//!    transitions at the end of an episode are dropped (a time limit is not a terminal state,
-//!    and there is no `s'`), and with `n_step > 1` so are the up to `n_step - 1` waiting before
-//!    them (a few per robot and episode).
+//!    the robot next moves, with that state and mask as `(s', mask')`. Open transitions at the
+//!    end of an episode are dropped (a time limit is not a terminal state, and there is no `s'`).
 //! 4. Learning: after `learning_starts` transitions, one gradient step per `train_every` new
-//!    transitions: a uniform batch from the replay buffer, target `r + gamma^k max_{a' in mask'}
-//!    Q_target(s', a')` (`k` the transition's moves; hand-written forward of the target
-//!    weights), Huber loss on `Q(s, a)` (its gradient with respect to `Q` in closed form,
+//!    transitions: a uniform batch from the replay buffer, target `r + gamma Q_target(s',
+//!    argmax_{a' in mask'} Q(s', a'))` (double DQN, `double_dqn`; the paper's `r + gamma max_{a'
+//!    in mask'} Q_target(s', a')` without it; hand-written forward of both weights), Huber loss on `Q(s, a)` (its gradient with respect to `Q` in closed form,
 //!    back-propagated through the network by burn's autodiff, see `loss_gradients`), the
 //!    gradients clipped by their global norm over all parameters and an Adam step, both on the
 //!    plain weights ([`crate::adam`]: burn's clipping is per tensor, and its optimizer cost a
 //!    quarter of a step at this size); the target weights are a hard copy every
-//!    `target_sync_steps` steps. With `imitation_weight > 0` (beyond the paper; DQfD, Hester et
-//!    al. 2018) a teacher router ([`train_with_teacher`]; REASSIGN for `urbanhuro train`) is
-//!    asked every sub-step for every mover's move, which is stored with the transition as a
-//!    label, and the loss adds `imitation_weight * (max_a [Q(s, a) + l(e, a)] -
-//!    Q(s, e))` for each sampled state with a label `e` (`l` = `imitation_margin`, 0 at `e`).
+//!    `target_sync_steps` steps.
 //! 5. A NaN or infinity in a reward, an observation, the network's output or the loss stops training at once with
 //!    [`TrainError::NonFinite`] naming the step and the source; the last good checkpoint is
 //!    never overwritten.
@@ -61,18 +50,17 @@
 
 use crate::adam::{clip_global_norm, AdamState};
 use crate::checkpoint::{remove_stale_temps, CheckpointError, TrainState};
-use crate::config::DsrqnConfig;
+use crate::config::TrainConfig;
 use crate::curve::write_curve;
 pub use crate::curve::CurveRow;
-use crate::features::Layout;
+use crate::features::N_FEATURES;
 use crate::network::{masked_argmax, masked_max, Arch, Mlp, QNet, Scratch, N_ACTIONS};
-use crate::replay::{action_byte, Batch, ReplayBuffer};
-use crate::router::{add_bonus, allowed_moves_of, assign_moves, late_order_step, Workspace};
+use crate::replay::{Batch, ReplayBuffer};
+use crate::router::{assign_moves, late_order_step, Workspace};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use urbanhuro_sim::{
@@ -81,6 +69,9 @@ use urbanhuro_sim::{
     Simulator,
 };
 use xxhash_rust::xxh3::xxh3_64;
+
+/// The full training checkpoint's file name in the output directory.
+pub const TRAIN_CHECKPOINT: &str = "train.ckpt";
 
 /// Why training stopped.
 #[derive(Debug, thiserror::Error)]
@@ -179,17 +170,18 @@ pub struct TrainOutcome {
     pub stale_temps_removed: usize,
 }
 
-/// The configuration hash a checkpoint is bound to: the training part of `[dsrqn]`, `[sim]`,
-/// `[reward]`, the scenarios (one per layout) and the feature layout.
+/// The configuration hash a checkpoint is bound to: `[train]` (but its episode count and
+/// checkpoint interval), `[sim]`, `[reward]`, the scenarios (one per layout) and the feature
+/// layout's version.
 pub fn config_hash(
-    cfg: &DsrqnConfig,
+    cfg: &TrainConfig,
     scenarios: &[Scenario],
     sim: &SimConfig,
     reward: &RewardConfig,
 ) -> u64 {
     let mut text = format!(
         "features v{}\n{}\n{sim:?}\n{reward:?}",
-        Layout::for_training(cfg.territory_features).version(),
+        crate::features::FEATURES_VERSION,
         cfg.training_identity()
     );
     for scenario in scenarios {
@@ -206,36 +198,26 @@ struct Open {
     r: f64,
 }
 
-/// Stores the transitions of a robot's `chain` that reaching state `s` (allowed moves `mask`)
-/// completes: with `flush` all of them (the chain ends at `s`), else the oldest once
-/// `cfg.n_step` are waiting. Each stored transition's reward is the discounted sum of the
-/// rewards of its moves up to `s`, `r_0 + gamma r_1 + ... + gamma^(k-1) r_(k-1)` over its `k`
-/// moves, and its bootstrap is `gamma^k` (Sutton and Barto, n-step TD). Returns how many were
-/// stored and the sum of their own one-step rewards (for the curve's mean reward).
+/// Stores a robot's open transition, closed by reaching state `s` with allowed moves `mask`:
+/// returns 1 and its reward, or 0 and 0 when the robot had none open.
 fn close(
-    chain: &mut VecDeque<Open>,
+    open: &mut Option<Open>,
     replay: &mut ReplayBuffer,
     s: &[f32],
     mask: &[bool; 8],
-    cfg: &DsrqnConfig,
-    flush: bool,
 ) -> (u64, f64) {
-    let gamma = cfg.gamma;
-    let (mut stored, mut own) = (0, 0.0);
-    while !chain.is_empty() && (flush || chain.len() >= cfg.n_step as usize) {
-        let k = chain.len();
-        let r = chain.iter().rev().fold(0.0, |acc, o| o.r + gamma * acc);
-        let o = chain.pop_front().expect("a waiting transition");
-        replay.push_steps(&o.s, o.a, r as f32, s, mask, false, k as u32);
-        stored += 1;
-        own += o.r;
+    match open.take() {
+        Some(o) => {
+            replay.push(&o.s, o.a, o.r as f32, s, mask, false);
+            (1, o.r)
+        }
+        None => (0, 0.0),
     }
-    (stored, own)
 }
 
 /// The learning agent: networks, optimizer, replay, random streams, counters.
 pub(crate) struct Learner {
-    pub(crate) cfg: DsrqnConfig,
+    pub(crate) cfg: TrainConfig,
     pub(crate) arch: Arch,
     pub(crate) device: Device,
     /// The online weights: acting reads them, each gradient step builds burn's module from them
@@ -252,9 +234,8 @@ pub(crate) struct Learner {
     since_train: u64,
     episode: u32,
     n_couriers: usize,
-    /// Per learning robot, its transitions not yet stored, oldest first: at most
-    /// `dsrqn.n_step`, the last one open (collecting the rewards of its move).
-    open: Vec<VecDeque<Open>>,
+    /// Per learning robot, its open transition (collecting the rewards of its move).
+    open: Vec<Option<Open>>,
     ws: Workspace,
     pub(crate) batch: Batch,
     tq: Vec<f32>,
@@ -267,18 +248,13 @@ pub(crate) struct Learner {
     loss_n: u64,
     reward_sum: f64,
     reward_n: u64,
-    /// The episode's teacher router (`dsrqn.imitation_weight > 0` or `explore_with_teacher`).
-    teacher: Option<Box<dyn RoutingPolicy>>,
-    /// The teacher's move for each mover of the sub-step, where allowed.
-    labels: Vec<Option<u8>>,
 }
 
 impl Learner {
     /// A learner continuing from `state` (a checkpoint, or [`initial_state`] for a fresh run):
     /// its networks, optimizer, replay buffer, random streams and counters; no open
     /// transitions and no robots yet (`train` sets them per scenario).
-    pub(crate) fn resume(cfg: DsrqnConfig, device: Device, state: TrainState) -> Learner {
-        let layout = Layout::for_training(cfg.territory_features);
+    pub(crate) fn resume(cfg: TrainConfig, device: Device, state: TrainState) -> Learner {
         Learner {
             arch: arch_of(&cfg),
             cfg,
@@ -296,7 +272,7 @@ impl Learner {
             episode: state.episodes_done,
             n_couriers: 0,
             open: Vec::new(),
-            ws: Workspace::with_layout(layout),
+            ws: Workspace::default(),
             batch: Batch::default(),
             tq: Vec::new(),
             tscratch: Scratch::default(),
@@ -307,8 +283,6 @@ impl Learner {
             loss_n: 0,
             reward_sum: 0.0,
             reward_n: 0,
-            teacher: None,
-            labels: Vec::new(),
         }
     }
 
@@ -331,8 +305,7 @@ impl Learner {
         if self.error.is_some() {
             return vec![None; movers.len()];
         }
-        self.ws
-            .q_of_movers(std::slice::from_ref(&self.online), city, movers);
+        self.ws.q_of_movers(&self.online, city, movers);
         if !self.ws.x.iter().all(|v| v.is_finite()) {
             self.non_finite("observation");
             return vec![None; movers.len()];
@@ -340,10 +313,6 @@ impl Learner {
         if !self.ws.q.iter().all(|v| v.is_finite()) {
             self.non_finite("network output");
             return vec![None; movers.len()];
-        }
-        self.labels.clear();
-        if let Some(teacher) = self.teacher.as_mut() {
-            self.labels = allowed_moves_of(teacher.as_mut(), city, movers);
         }
         let eps = self.cfg.epsilon(self.transitions);
         let width = self.ws.feat.n_features();
@@ -353,16 +322,9 @@ impl Learner {
         for (i, m) in movers.iter().enumerate() {
             let s = &self.ws.x[i * width..(i + 1) * width];
             let k = self.slot_of(m.agent);
-            let late = if self.cfg.late_orders_shortest_path {
-                late_order_step(city, m)
-            } else {
-                None
-            };
-            if let Some(chain) = self.open.get_mut(k) {
-                // The robot's next move is not the network's, or it has none: its chain ends
-                // here.
-                let flush = late.is_some() || !m.mask.iter().any(|&b| b);
-                let (n, r) = close(chain, &mut self.replay, s, &m.mask, &self.cfg, flush);
+            let late = late_order_step(city, m);
+            if let Some(open) = self.open.get_mut(k) {
+                let (n, r) = close(open, &mut self.replay, s, &m.mask);
                 self.transitions += n;
                 self.since_train += n;
                 self.reward_sum += r;
@@ -381,40 +343,23 @@ impl Learner {
             fixed.push(if n_ok == 0 {
                 Some(None)
             } else if u < eps {
-                let taught = self.cfg.explore_with_teacher;
-                match self.labels.get(i).copied().flatten().filter(|_| taught) {
-                    Some(d) => Some(Some(d as usize)),
-                    None => {
-                        let want = pick % n_ok;
-                        Some((0..8).filter(|&j| m.mask[j]).nth(want as usize))
-                    }
-                }
+                let want = pick % n_ok;
+                Some((0..8).filter(|&j| m.mask[j]).nth(want as usize))
             } else {
                 None
             });
         }
-        let bonus = self.cfg.train_guide_bonus as f32;
-        if bonus > 0.0 {
-            add_bonus(&mut self.ws.q, &self.labels, &fixed, bonus);
-        }
         let ws = &mut self.ws;
-        let chosen = assign_moves(
-            city,
-            movers,
-            &ws.q,
-            &fixed,
-            self.cfg.claim_cells,
-            &mut ws.claims,
-        );
+        let chosen = assign_moves(city, movers, &ws.q, &fixed, &mut ws.claims);
         let mut out = Vec::with_capacity(movers.len());
         for (i, m) in movers.iter().enumerate() {
             let a = chosen[i];
             let k = self.slot_of(m.agent);
             if let (Some(a), true, true) = (a, store[i], k < self.open.len()) {
                 let s = &self.ws.x[i * width..(i + 1) * width];
-                self.open[k].push_back(Open {
+                self.open[k] = Some(Open {
                     s: s.to_vec(),
-                    a: action_byte(a as u8, self.labels.get(i).copied().flatten()),
+                    a: a as u8,
                     r: 0.0,
                 });
             }
@@ -441,7 +386,7 @@ impl Learner {
                 return;
             }
             let k = self.slot_of(fb.agent);
-            if let Some(o) = self.open.get_mut(k).and_then(VecDeque::back_mut) {
+            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
                 o.r += r;
             }
         }
@@ -457,7 +402,7 @@ impl Learner {
                 continue;
             }
             let k = self.slot_of(a);
-            if let Some(o) = self.open.get_mut(k).and_then(VecDeque::back_mut) {
+            if let Some(o) = self.open.get_mut(k).and_then(Option::as_mut) {
                 o.r -= p;
             }
         }
@@ -485,9 +430,8 @@ impl Learner {
         if self.cfg.max_grad_norm > 0.0 {
             clip_global_norm(&mut self.grads, self.cfg.max_grad_norm);
         }
-        let lr = self.cfg.lr_at(self.train_steps);
         self.adam
-            .step(&mut self.online.params, &self.grads, lr as f32);
+            .step(&mut self.online.params, &self.grads, self.cfg.lr as f32);
         self.step_done(loss);
     }
 
@@ -506,10 +450,7 @@ impl Learner {
     /// and its gradients, or `None` after recording a non-finite loss.
     pub(crate) fn loss_gradients(&mut self) -> Option<(f64, QNet, GradientsParams)> {
         let b = self.cfg.batch_size;
-        // Uniform unless the buffer keeps priorities (`dsrqn.prioritized_replay`).
-        let beta = self.cfg.priority_beta_at(self.train_steps);
-        self.replay
-            .sample_prioritized(b, beta, &mut self.rng_sample, &mut self.batch);
+        self.replay.sample(b, &mut self.rng_sample, &mut self.batch);
         let gamma = self.cfg.gamma as f32;
         let dev = &self.device;
         let net = QNet::from_mlp(&self.online, dev);
@@ -541,12 +482,7 @@ impl Learner {
                     } else {
                         masked_max(&tq[row], &batch.mask[i])
                     };
-                    // An n-step transition bootstraps gamma^steps later.
-                    let g = match batch.steps[i] {
-                        1 => gamma,
-                        k => gamma.powi(k as i32),
-                    };
-                    batch.reward[i] + g * next.unwrap_or(0.0)
+                    batch.reward[i] + gamma * next.unwrap_or(0.0)
                 }));
             });
             net.forward(x)
@@ -562,61 +498,26 @@ impl Learner {
         // through the network as the gradient of sum(Q * C), with C that gradient as a constant.
         // The same gradients as writing the loss in tensor operations, in 2 operations instead
         // of 9 plus a gather.
-        // Prioritized replay weights each sample's loss by its importance-sampling weight `w`
-        // (1 for uniform sampling, which leaves the loss and the gradients bit for bit).
         let delta = self.cfg.huber_delta;
         let mut loss = 0.0f64;
         let mut c = vec![0.0f32; b * N_ACTIONS];
-        let mut td = Vec::with_capacity(b);
         for i in 0..b {
             let a = self.batch.action[i] as usize;
-            let w = self.batch.weight[i];
             let d = qv[i * N_ACTIONS + a] - y[i];
-            td.push(d);
             let ad = d.abs() as f64;
-            loss += w as f64
-                * if ad <= delta {
-                    0.5 * ad * ad
-                } else {
-                    delta * (ad - 0.5 * delta)
-                };
+            loss += if ad <= delta {
+                0.5 * ad * ad
+            } else {
+                delta * (ad - 0.5 * delta)
+            };
             let bound = delta as f32;
-            c[i * N_ACTIONS + a] = w * d.clamp(-bound, bound) / b as f32;
-        }
-        // DQfD's large-margin loss on the states a teacher labelled (`imitation_weight`):
-        // lambda (max_a [Q(s, a) + l(e, a)] - Q(s, e)), l = the margin but 0 at the teacher's
-        // move e; its gradient is lambda at the maximising move and -lambda at e (nothing when
-        // e itself maximises).
-        let lambda = self.cfg.imitation_weight as f32;
-        if lambda > 0.0 {
-            let margin = self.cfg.imitation_margin as f32;
-            for i in 0..b {
-                let Some(e) = self.batch.teacher[i] else {
-                    continue;
-                };
-                let e = e as usize;
-                let row = &qv[i * N_ACTIONS..(i + 1) * N_ACTIONS];
-                let (mut best, mut top) = (e, row[e]);
-                for (a, &q) in row.iter().enumerate() {
-                    if a != e && q + margin > top {
-                        (best, top) = (a, q + margin);
-                    }
-                }
-                if best != e {
-                    let w = self.batch.weight[i];
-                    loss += (w * lambda * (top - row[e])) as f64;
-                    c[i * N_ACTIONS + best] += w * lambda / b as f32;
-                    c[i * N_ACTIONS + e] -= w * lambda / b as f32;
-                }
-            }
+            c[i * N_ACTIONS + a] = d.clamp(-bound, bound) / b as f32;
         }
         let loss = loss / b as f64;
         if !loss.is_finite() {
             self.non_finite("loss");
             return None;
         }
-        let alpha = self.cfg.priority_alpha;
-        self.replay.update_priorities(&self.batch.slots, &td, alpha);
         let c = Tensor::<2>::from_data(TensorData::new(c, [b, N_ACTIONS]), dev);
         let gp = GradientsParams::from_grads((q * c).sum().backward(), &net);
         Some((loss, net, gp))
@@ -666,7 +567,7 @@ impl SensingValue for TrainRouter {
         let v = {
             let mut l = self.0.lock().expect("learner lock");
             let l = &mut *l;
-            l.ws.sensing_values(std::slice::from_ref(&l.online), city, pairs)
+            l.ws.sensing_values(&l.online, city, pairs)
         };
         self.checked(v)
     }
@@ -682,7 +583,7 @@ impl SensingValue for TrainRouter {
             let mut l = self.0.lock().expect("learner lock");
             let l = &mut *l;
             let gamma = l.cfg.gamma;
-            l.ws.net_sensing_values(std::slice::from_ref(&l.online), city, pairs, routes, gamma)
+            l.ws.net_sensing_values(&l.online, city, pairs, routes, gamma)
         };
         self.checked(v)
     }
@@ -706,19 +607,11 @@ impl RoutingPolicy for TrainRouter {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
         self.0.lock().expect("learner lock").route(city, movers)
     }
-    fn feedback(&mut self, city: &City, moves: &[MoveFeedback]) {
-        let mut l = self.0.lock().expect("learner lock");
-        l.feedback(moves);
-        if let Some(teacher) = l.teacher.as_mut() {
-            teacher.feedback(city, moves);
-        }
+    fn feedback(&mut self, _city: &City, moves: &[MoveFeedback]) {
+        self.0.lock().expect("learner lock").feedback(moves);
     }
-    fn slot_end(&mut self, city: &City, penalties: &[(AgentIdx, f64)]) {
-        let mut l = self.0.lock().expect("learner lock");
-        l.slot_end(penalties);
-        if let Some(teacher) = l.teacher.as_mut() {
-            teacher.slot_end(city, penalties);
-        }
+    fn slot_end(&mut self, _city: &City, penalties: &[(AgentIdx, f64)]) {
+        self.0.lock().expect("learner lock").slot_end(penalties);
     }
 }
 
@@ -735,9 +628,9 @@ pub fn training_device() -> Device {
 }
 
 /// The network layout of `cfg`.
-fn arch_of(cfg: &DsrqnConfig) -> Arch {
+fn arch_of(cfg: &TrainConfig) -> Arch {
     Arch {
-        input: Layout::for_training(cfg.territory_features).n_features(),
+        input: N_FEATURES,
         hidden: cfg.hidden,
     }
 }
@@ -745,19 +638,15 @@ fn arch_of(cfg: &DsrqnConfig) -> Arch {
 /// The state of a fresh run, bound to `config_hash`: online weights from stream 0 of the seed,
 /// the target a copy of them, Adam at step 0, an empty replay buffer, exploration and sampling
 /// on streams 1 and 2, every counter 0.
-fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
+fn initial_state(cfg: &TrainConfig, config_hash: u64) -> TrainState {
     let online = Mlp::init(arch_of(cfg), &mut stream(cfg.seed, 0));
-    let replay = ReplayBuffer::new(cfg.replay_capacity, arch_of(cfg).input);
+
     TrainState {
         config_hash,
         target: online.clone(),
         optimizer: AdamState::new(&online),
         online,
-        replay: if cfg.prioritized_replay {
-            replay.with_priorities()
-        } else {
-            replay
-        },
+        replay: ReplayBuffer::new(cfg.replay_capacity, arch_of(cfg).input),
         rng_explore: stream(cfg.seed, 1),
         rng_sample: stream(cfg.seed, 2),
         episodes_done: 0,
@@ -772,69 +661,19 @@ fn initial_state(cfg: &DsrqnConfig, config_hash: u64) -> TrainState {
 /// must have at least `cfg.max_fleet()` robot starts and the same number of couriers) with the
 /// dispatch policies `make_dispatch(episode_seed)` builds. See the module docs.
 pub fn train(
-    cfg: &DsrqnConfig,
+    cfg: &TrainConfig,
     scenarios: &[Scenario],
     sim_cfg: &SimConfig,
     reward_cfg: &RewardConfig,
     make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
-    opts: &TrainOptions,
-    observer: &mut dyn TrainObserver,
-) -> Result<TrainOutcome, TrainError> {
-    train_with_teacher(
-        cfg,
-        scenarios,
-        sim_cfg,
-        reward_cfg,
-        make_dispatch,
-        None,
-        opts,
-        observer,
-    )
-}
-
-/// [`train`] with a teacher router for the imitation loss (`dsrqn.imitation_weight > 0`):
-/// `make_teacher()` builds a fresh one for each episode.
-#[allow(clippy::too_many_arguments)]
-pub fn train_with_teacher(
-    cfg: &DsrqnConfig,
-    scenarios: &[Scenario],
-    sim_cfg: &SimConfig,
-    reward_cfg: &RewardConfig,
-    make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
-    make_teacher: Option<&dyn Fn() -> Box<dyn RoutingPolicy>>,
     opts: &TrainOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome, TrainError> {
     cfg.validate()
         .map_err(|(key, reason)| TrainError::Config { key, reason })?;
-    let taught =
-        cfg.imitation_weight > 0.0 || cfg.explore_with_teacher || cfg.train_guide_bonus > 0.0;
-    let make_teacher = make_teacher.filter(|_| taught);
-    if taught && make_teacher.is_none() {
-        return Err(TrainError::Config {
-            key: if cfg.explore_with_teacher {
-                "dsrqn.explore_with_teacher"
-            } else if cfg.train_guide_bonus > 0.0 {
-                "dsrqn.train_guide_bonus"
-            } else {
-                "dsrqn.imitation_weight"
-            }
-            .into(),
-            reason: "needs a teacher router, and none was given".into(),
-        });
-    }
-    if cfg.territory_features && !sim_cfg.sensing_clock_hour {
-        // Layout 3's state counts unsensed cells by the clock hour; the reward must too.
-        return Err(TrainError::Config {
-            key: "dsrqn.territory_features".into(),
-            reason: "layout 3 sees cells unsensed in the current clock hour and learns the \
-                     reward of that memory: set `sim.sensing_clock_hour = true` for training"
-                .into(),
-        });
-    }
     let Some(first) = scenarios.first() else {
         return Err(TrainError::Config {
-            key: "dsrqn.train_street_spacings_m".into(),
+            key: "train.street_spacings_m".into(),
             reason: "training needs at least one scenario".into(),
         });
     };
@@ -843,7 +682,7 @@ pub fn train_with_teacher(
         .find(|s| s.couriers.len() != first.couriers.len())
     {
         return Err(TrainError::Config {
-            key: "dsrqn.train_street_spacings_m".into(),
+            key: "train.street_spacings_m".into(),
             reason: format!(
                 "every layout needs the same couriers ({} against {})",
                 first.couriers.len(),
@@ -852,7 +691,7 @@ pub fn train_with_teacher(
         });
     }
     let hash = config_hash(cfg, scenarios, sim_cfg, reward_cfg);
-    let ckpt = opts.out_dir.join("train.ckpt");
+    let ckpt = opts.out_dir.join(TRAIN_CHECKPOINT);
     let stale_temps_removed = remove_stale_temps(&opts.out_dir)?;
     let (resumed, resume_note) = if opts.resume {
         match TrainState::load_for_resume(&ckpt, hash)? {
@@ -875,7 +714,7 @@ pub fn train_with_teacher(
         0 => cfg.max_fleet(),
         n => n.min(cfg.max_fleet()),
     };
-    l.open = vec![VecDeque::new(); learners];
+    l.open = vec![None; learners];
     let learner = Arc::new(Mutex::new(l));
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
@@ -900,13 +739,12 @@ pub fn train_with_teacher(
         {
             let mut l = learner.lock().expect("learner lock");
             l.episode = e;
-            l.open.iter_mut().for_each(VecDeque::clear);
+            l.open.iter_mut().for_each(|o| *o = None);
             l.ws.feat.reset();
             l.loss_sum = 0.0;
             l.loss_n = 0;
             l.reward_sum = 0.0;
             l.reward_n = 0;
-            l.teacher = make_teacher.map(|f| f());
         }
         let episode_seed = xxh3_64(&[cfg.seed.to_le_bytes(), (e as u64).to_le_bytes()].concat());
         let mut model = Model {

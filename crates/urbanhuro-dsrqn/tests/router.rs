@@ -70,14 +70,7 @@ fn two_robots_after_one_cell_take_different_cells() {
             .unwrap()
     };
 
-    let free = assign_moves(city, &movers, &q, &fixed, false, &mut claims);
-    assert_eq!(
-        target(0, free[0].unwrap()),
-        target(1, free[1].unwrap()),
-        "the independent argmax sends both into (5, 4)"
-    );
-
-    let turn = assign_moves(city, &movers, &q, &fixed, true, &mut claims);
+    let turn = assign_moves(city, &movers, &q, &fixed, &mut claims);
     // The second robot has the higher value, chooses first and keeps (5, 4); the first takes
     // its next best move.
     assert_eq!(turn[1], Some(dir_index(-1, 0)));
@@ -86,7 +79,7 @@ fn two_robots_after_one_cell_take_different_cells() {
 
     // A move fixed in advance (exploration) claims its cell first.
     let fixed = vec![Some(Some(dir_index(1, 0))), None];
-    let turn = assign_moves(city, &movers, &q, &fixed, true, &mut claims);
+    let turn = assign_moves(city, &movers, &q, &fixed, &mut claims);
     assert_eq!(turn[0], Some(dir_index(1, 0)));
     assert_eq!(turn[1], Some(dir_index(0, -1)));
 }
@@ -154,7 +147,7 @@ fn the_no_feedback_router_feeds_back_nothing() {
     );
     let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
     let routes = vec![(12.0, 20.0), (3.0, 30.0)];
-    let mut with = Dsrqn::new(mlp.clone(), true);
+    let mut with = Dsrqn::new(mlp.clone());
     let gross = with.rv_sensing_values(city, &pairs);
     let net = with.rv_net_sensing_values(city, &pairs, &routes, 0.5);
     assert!(gross.iter().chain(&net).all(|v| v.is_finite()));
@@ -162,161 +155,10 @@ fn the_no_feedback_router_feeds_back_nothing() {
         gross.iter().any(|&v| v != 0.0),
         "a random network values moves"
     );
-    let mut without = Dsrqn::new(mlp, true).without_feedback();
+    let mut without = Dsrqn::new(mlp).without_feedback();
     assert_eq!(without.rv_sensing_values(city, &pairs), vec![0.0; 2]);
     assert_eq!(
         without.rv_net_sensing_values(city, &pairs, &routes, 0.5),
         vec![0.0; 2]
     );
-}
-
-/// `dsrqn.ensemble` loads its members beside `checkpoint` (not beside another network, as the
-/// ablations load), and an ensemble of one network with itself routes and values exactly as the
-/// network alone.
-#[test]
-fn an_ensemble_of_a_network_with_itself_is_the_network() {
-    let g = Grid::open(20, 20, 50.0);
-    let sc = scenario(20, 20, vec![g.cell(3, 3).unwrap(), g.cell(15, 12).unwrap()]);
-    let s = sim(&sc);
-    let city = s.city();
-    let single_cfg = urbanhuro_dsrqn::DsrqnConfig::default();
-    let mut pair_cfg = single_cfg.clone();
-    pair_cfg.ensemble = vec![single_cfg.checkpoint.clone().unwrap()];
-    let mut single = Dsrqn::from_config(&single_cfg).unwrap();
-    let mut pair = Dsrqn::from_config(&pair_cfg).unwrap();
-    assert_eq!((single.nets().len(), pair.nets().len()), (1, 2));
-    let other = std::path::PathBuf::from("models/dsrqn-no-penalty.ckpt");
-    let ablation = Dsrqn::from_checkpoint(&pair_cfg, Some(&other)).unwrap();
-    assert_eq!(ablation.nets().len(), 1, "members join `checkpoint` only");
-    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    assert_eq!(single.route(city, &movers), pair.route(city, &movers));
-    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
-    assert_eq!(
-        single.rv_sensing_values(city, &pairs),
-        pair.rv_sensing_values(city, &pairs)
-    );
-    let mut bad = single_cfg.clone();
-    bad.ensemble = vec!["no/such/member.ckpt".into()];
-    assert!(
-        Dsrqn::from_config(&bad).is_err(),
-        "a missing member is an error"
-    );
-}
-
-/// A guide that always says "east".
-struct East;
-impl SensingValue for East {}
-
-impl RoutingPolicy for East {
-    fn route(&mut self, _city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        vec![Some(Dir::E); movers.len()]
-    }
-}
-
-/// `urbanhuro-guided`'s router: with no bonus it moves as the network alone; with a bonus larger
-/// than any difference of Q-values it takes the guide's move wherever that move is allowed and
-/// its cell unclaimed; the value fed back to dispatch is the network's either way.
-#[test]
-fn a_guide_bonus_tilts_the_argmax_toward_the_guide() {
-    let g = Grid::open(20, 20, 50.0);
-    let starts = vec![
-        g.cell(3, 3).unwrap(),
-        g.cell(15, 12).unwrap(),
-        g.cell(19, 5).unwrap(),
-    ];
-    let sc = scenario(20, 20, starts);
-    let s = sim(&sc);
-    let city = s.city();
-    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
-    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    let mut plain = Dsrqn::from_config(&cfg).unwrap();
-    let mut zero = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide(Box::new(East), 0.0);
-    let mut strong = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide(Box::new(East), 1e6);
-    let alone = plain.route(city, &movers);
-    assert_eq!(zero.route(city, &movers), alone);
-    let guided = strong.route(city, &movers);
-    // The third robot stands on the east edge: east is not allowed, so the network decides.
-    assert_eq!(guided[..2], [Some(Dir::E), Some(Dir::E)]);
-    assert_eq!(guided[2], alone[2]);
-    assert_ne!(
-        alone[..2],
-        [Some(Dir::E), Some(Dir::E)],
-        "the network alone differs"
-    );
-    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
-    assert_eq!(
-        strong.rv_sensing_values(city, &pairs),
-        plain.rv_sensing_values(city, &pairs)
-    );
-}
-
-/// A guide that heads for one cell (no move once there).
-struct Toward(CellId);
-impl SensingValue for Toward {}
-
-impl RoutingPolicy for Toward {
-    fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        movers
-            .iter()
-            .map(|m| city.grid.rv_next_step(city.agent(m.agent).cell, self.0))
-            .collect()
-    }
-}
-
-/// A 20 x 20 open city with robots at `starts`, and a router that goes first with a guide
-/// toward `goal`.
-fn guided_first(starts: Vec<CellId>, goal: CellId) -> (Simulator, Dsrqn) {
-    let s = sim(&scenario(20, 20, starts));
-    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
-    let router = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide_first(Box::new(Toward(goal)));
-    (s, router)
-}
-
-/// `urbanhuro-guided-territory`'s router: the guide's allowed moves are taken first, in mover
-/// order, unless a robot before claimed the cell; the network routes the robots left. Where no
-/// two guided moves meet, that is the limit of a bonus above every Q-value difference.
-#[test]
-fn a_guide_that_goes_first_takes_every_allowed_unclaimed_move() {
-    let g = Grid::open(20, 20, 50.0);
-    let goal = g.cell(5, 5).unwrap();
-    let cfg = urbanhuro_dsrqn::DsrqnConfig::default();
-    // Robots west and east of the goal both head into it; the third stands on it.
-    let starts = vec![g.cell(4, 5).unwrap(), g.cell(6, 5).unwrap(), goal];
-    let (s, mut first) = guided_first(starts, goal);
-    let city = s.city();
-    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    let out = first.route(city, &movers);
-    assert_eq!(
-        out[0],
-        Some(Dir::E),
-        "the first robot takes the guide's move"
-    );
-    assert!(
-        out[1].is_some() && out[1] != Some(Dir::W),
-        "the second robot's guided cell is claimed: the network moves it elsewhere"
-    );
-    assert!(out[2].is_some(), "no guide move: the network moves it");
-    let pairs: Vec<(AgentIdx, OrderIdx)> = city.robots().map(|a| (a, 0)).collect();
-    let mut plain = Dsrqn::from_config(&cfg).unwrap();
-    assert_eq!(
-        first.rv_sensing_values(city, &pairs),
-        plain.rv_sensing_values(city, &pairs)
-    );
-    // Robots far apart: the same moves as a bonus no Q-value difference can beat.
-    let starts = vec![g.cell(1, 1).unwrap(), g.cell(15, 12).unwrap(), goal];
-    let (s, mut first) = guided_first(starts, goal);
-    let city = s.city();
-    let movers: Vec<Mover> = city.robots().map(|a| all_moves(city, a)).collect();
-    let mut strong = Dsrqn::from_config(&cfg)
-        .unwrap()
-        .with_guide(Box::new(Toward(goal)), 1e6);
-    let out = first.route(city, &movers);
-    assert_eq!(out[..2], [Some(Dir::NE), Some(Dir::SW)]);
-    assert_eq!(out, strong.route(city, &movers));
 }

@@ -1,15 +1,12 @@
 //! Training, checkpoint and resume tests on a tiny city with a nearest-agent dispatch.
 
-use rand::SeedableRng;
 use std::path::Path;
 use urbanhuro_data::synthetic::{generate, SyntheticConfig};
 use urbanhuro_dsrqn::checkpoint::{export_weights, load_any_train_state, TrainState};
 use urbanhuro_dsrqn::train::{config_hash, NoObserver};
-use urbanhuro_dsrqn::{
-    load_policy, train, train_with_teacher, CheckpointError, Dsrqn, DsrqnConfig, TrainOptions,
-};
+use urbanhuro_dsrqn::{load_policy, train, CheckpointError, Dsrqn, TrainConfig, TrainOptions};
 use urbanhuro_sim::{
-    run_to_end, Assignment, City, Dir, DispatchPolicy, Model, RewardConfig, Scenario, SensingValue,
+    run_to_end, Assignment, City, DispatchPolicy, Model, RewardConfig, Scenario, SensingValue,
     SimConfig, Simulator,
 };
 
@@ -68,9 +65,8 @@ fn city(street_spacing_m: f64) -> Scenario {
     generate(&cfg, &supply, 50.0, 7, 20).expect("tiny city")
 }
 
-fn tiny_cfg(episodes: u32) -> DsrqnConfig {
-    DsrqnConfig {
-        checkpoint: None,
+fn tiny_cfg(episodes: u32) -> TrainConfig {
+    TrainConfig {
         hidden: 32,
         replay_capacity: 4_000,
         batch_size: 32,
@@ -82,14 +78,16 @@ fn tiny_cfg(episodes: u32) -> DsrqnConfig {
         episodes,
         episode_minutes: 15,
         episode_starts: vec![600, 700],
-        train_rvs: 20,
+        fleets: vec![20],
+        learn_rvs: 0,
+        loose_mask_every: 0,
         seed: 3,
         ..Default::default()
     }
 }
 
 /// The configuration hash of `cfg` on `sc` with the default `[sim]` and `[reward]`.
-fn default_hash(cfg: &DsrqnConfig, sc: &Scenario) -> u64 {
+fn default_hash(cfg: &TrainConfig, sc: &Scenario) -> u64 {
     config_hash(
         cfg,
         std::slice::from_ref(sc),
@@ -99,7 +97,7 @@ fn default_hash(cfg: &DsrqnConfig, sc: &Scenario) -> u64 {
 }
 
 fn run(
-    cfg: &DsrqnConfig,
+    cfg: &TrainConfig,
     sc: &Scenario,
     dir: &Path,
     resume: bool,
@@ -110,7 +108,7 @@ fn run(
 /// Trains on one scenario per layout.
 fn run_on(
     scenarios: &[Scenario],
-    cfg: &DsrqnConfig,
+    cfg: &TrainConfig,
     dir: &Path,
     resume: bool,
 ) -> urbanhuro_dsrqn::TrainOutcome {
@@ -120,7 +118,7 @@ fn run_on(
 /// [`run_on`] that returns the training's error.
 fn try_run_on(
     scenarios: &[Scenario],
-    cfg: &DsrqnConfig,
+    cfg: &TrainConfig,
     dir: &Path,
     resume: bool,
 ) -> Result<urbanhuro_dsrqn::TrainOutcome, urbanhuro_dsrqn::TrainError> {
@@ -155,7 +153,7 @@ fn routes_a_window(sc: &Scenario, mlp: urbanhuro_dsrqn::network::Mlp) {
     let mut model = Model {
         name: "urbanhuro".into(),
         dispatch: Box::new(Nearest),
-        routing: Box::new(Dsrqn::new(mlp, true)),
+        routing: Box::new(Dsrqn::new(mlp)),
     };
     let out = run_to_end(&mut sim, &mut model, |_, _| {}).unwrap();
     assert_eq!(out.metrics.rejected, 0);
@@ -197,7 +195,7 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
     assert!(fa == fb, "checkpoint files differ after resume");
 
     // Another configuration refuses the checkpoint.
-    let other = DsrqnConfig {
+    let other = TrainConfig {
         lr: 2e-3,
         ..tiny_cfg(4)
     };
@@ -245,36 +243,6 @@ fn resume_is_bit_identical_and_checkpoints_are_checked() {
 
     // The trained router runs a window and never makes a rejected move.
     routes_a_window(&sc, mlp);
-}
-
-/// Prioritized replay: the priorities travel in the checkpoint, so an interrupted run resumes
-/// to the uninterrupted one's weights and file byte for byte, and the sampling trains other
-/// weights than the uniform one.
-#[test]
-fn prioritized_replay_resumes_bit_identically_and_changes_the_training() {
-    let sc = scenario();
-    let per = |episodes| DsrqnConfig {
-        prioritized_replay: true,
-        ..tiny_cfg(episodes)
-    };
-    let (a, b, u) = (
-        tempfile::tempdir().unwrap(),
-        tempfile::tempdir().unwrap(),
-        tempfile::tempdir().unwrap(),
-    );
-    let full = run(&per(2), &sc, a.path(), false);
-    run(&per(1), &sc, b.path(), false);
-    let resumed = run(&per(2), &sc, b.path(), true);
-    assert_eq!(resumed.resumed_from, 1);
-    assert_eq!(resumed.online, full.online, "weights differ after resume");
-    let fa = std::fs::read(a.path().join("train.ckpt")).unwrap();
-    let fb = std::fs::read(b.path().join("train.ckpt")).unwrap();
-    assert!(fa == fb, "checkpoint files differ after resume");
-    let h = default_hash(&per(2), &sc);
-    let state = TrainState::load(&a.path().join("train.ckpt"), h).unwrap();
-    assert!(state.replay.is_prioritized());
-    let uniform = run(&tiny_cfg(2), &sc, u.path(), false);
-    assert_ne!(uniform.online, full.online);
 }
 
 /// NaN watchdog. A checkpoint holding a NaN weight is refused at load (resume falls back to the
@@ -377,10 +345,10 @@ impl DispatchPolicy for RobotsOnly {
 #[test]
 fn loosened_mask_episodes_make_the_penalty_a_real_ablation() {
     let sc = scenario();
-    let cfg = DsrqnConfig {
+    let cfg = TrainConfig {
         loose_mask_every: 1,
         loose_mask_margin_min: -30.0,
-        train_fleets: vec![20, 10],
+        fleets: vec![20, 10],
         learn_rvs: 10,
         episode_minutes: 90,
         ..tiny_cfg(2)
@@ -461,148 +429,8 @@ fn training_across_layouts_uses_each_scenario_in_turn() {
     fewer.couriers.pop();
     let err = try_run_on(&[lattice, fewer], &cfg, dirs[0].path(), false).unwrap_err();
     assert!(
-        err.to_string().contains("dsrqn.train_street_spacings_m")
+        err.to_string().contains("train.street_spacings_m")
             && err.to_string().contains("same couriers"),
         "{err}"
     );
-}
-
-/// A teacher router that takes the first move the mask allows.
-struct FirstAllowed;
-impl SensingValue for FirstAllowed {}
-impl urbanhuro_sim::RoutingPolicy for FirstAllowed {
-    fn route(&mut self, _city: &City, movers: &[urbanhuro_sim::Mover]) -> Vec<Option<Dir>> {
-        movers
-            .iter()
-            .map(|m| Dir::ALL.into_iter().find(|d| m.mask[d.index()]))
-            .collect()
-    }
-}
-
-/// A teacher labels every stored move (`dsrqn.imitation_weight`), and with
-/// `dsrqn.explore_with_teacher` and epsilon 1 every move is the teacher's, as with
-/// `dsrqn.train_guide_bonus` above every Q-value difference, epsilon 0 and no sub-step
-/// assignment; without a teacher,
-/// training that needs one is refused with the key named.
-#[test]
-fn a_teacher_labels_the_moves_and_can_drive_exploration() {
-    let sc = scenario();
-    let dir = tempfile::tempdir().unwrap();
-    let mut cfg = tiny_cfg(1);
-    cfg.imitation_weight = 1.0;
-    let Err(err) = try_run_on(std::slice::from_ref(&sc), &cfg, dir.path(), false) else {
-        panic!("trained with no teacher");
-    };
-    assert!(
-        matches!(&err, urbanhuro_dsrqn::TrainError::Config { key, .. } if key == "dsrqn.imitation_weight"),
-        "{err}"
-    );
-    let guided = DsrqnConfig {
-        train_guide_bonus: 1.0,
-        ..tiny_cfg(1)
-    };
-    let Err(err) = try_run_on(std::slice::from_ref(&sc), &guided, dir.path(), false) else {
-        panic!("trained with no guide");
-    };
-    assert!(err.to_string().contains("dsrqn.train_guide_bonus"), "{err}");
-    let moves = |explore: bool, guide: f64| {
-        let dir = tempfile::tempdir().unwrap();
-        let eps = if guide > 0.0 { 0.0 } else { 1.0 };
-        let cfg = DsrqnConfig {
-            imitation_weight: 0.5,
-            explore_with_teacher: explore,
-            train_guide_bonus: guide,
-            // The sub-step assignment would send a robot whose guided cell another robot
-            // claimed elsewhere.
-            claim_cells: guide == 0.0,
-            eps_start: eps,
-            eps_end: eps,
-            ..tiny_cfg(1)
-        };
-        let out = train_with_teacher(
-            &cfg,
-            std::slice::from_ref(&sc),
-            &SimConfig::default(),
-            &RewardConfig::default(),
-            &|_| Box::new(Nearest),
-            Some(&|| Box::new(FirstAllowed)),
-            &TrainOptions {
-                out_dir: dir.path().to_path_buf(),
-                resume: false,
-            },
-            &mut NoObserver,
-        )
-        .expect("training runs");
-        assert!(out.curve[0].mean_loss.is_finite());
-        let state = load_any_train_state(&out.checkpoint).unwrap();
-        let mut batch = urbanhuro_dsrqn::replay::Batch::default();
-        state.replay.sample(
-            512,
-            &mut rand_chacha::ChaCha8Rng::seed_from_u64(5),
-            &mut batch,
-        );
-        assert!(
-            batch.teacher.iter().all(Option::is_some),
-            "unlabelled moves"
-        );
-        batch
-            .action
-            .iter()
-            .zip(&batch.teacher)
-            .filter(|(&a, &t)| Some(a as u8) == t)
-            .count()
-    };
-    assert_eq!(moves(true, 0.0), 512, "exploring moves are the teacher's");
-    assert!(
-        moves(false, 0.0) < 256,
-        "random exploration follows the teacher as often"
-    );
-    assert_eq!(
-        moves(false, 1e6),
-        512,
-        "greedy guided moves are the teacher's"
-    );
-}
-
-/// Layout 3 trains only on the clock-hour memory (its state counts the clock hour), and its
-/// network, which carries the layout, routes robots in the paper's sliding-memory simulation.
-#[test]
-fn territory_features_train_on_the_clock_hour_and_run_on_the_sliding_memory() {
-    let sc = scenario();
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = DsrqnConfig {
-        territory_features: true,
-        ..tiny_cfg(1)
-    };
-    let Err(err) = try_run_on(std::slice::from_ref(&sc), &cfg, dir.path(), false) else {
-        panic!("layout 3 trained on the sliding memory");
-    };
-    assert!(
-        err.to_string().contains("dsrqn.territory_features"),
-        "{err}"
-    );
-    let clock = SimConfig {
-        sensing_clock_hour: true,
-        ..Default::default()
-    };
-    let out = train(
-        &cfg,
-        std::slice::from_ref(&sc),
-        &clock,
-        &RewardConfig::default(),
-        &|_| Box::new(Nearest),
-        &TrainOptions {
-            out_dir: dir.path().to_path_buf(),
-            resume: false,
-        },
-        &mut NoObserver,
-    )
-    .expect("training runs");
-    assert!(out.curve[0].mean_loss.is_finite());
-    let mlp = load_policy(&out.checkpoint).unwrap();
-    assert_eq!(
-        mlp.arch.input,
-        urbanhuro_dsrqn::features::Layout::Territory.n_features()
-    );
-    routes_a_window(&sc, mlp);
 }

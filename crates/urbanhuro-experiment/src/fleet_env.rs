@@ -9,9 +9,8 @@
 //! the same seed and the same actions give the same observations and the same records.
 //!
 //! Layout of a [`FleetStep`] for `n` robots (robot `i` is agent `couriers + i` of the run):
-//! `obs` is `n x F` `f32` (DSRQN's features, [`urbanhuro_dsrqn::features`]; `F` is
-//! [`observation_width`]: [`N_FEATURES`], layout 2, by default, layout 3's 85 with
-//! `dsrqn.territory_features = true`, the state of the shipped networks), `mask` is
+//! `obs` is `n x F` `f32` (DSRQN's features, [`urbanhuro_dsrqn::features`], `F` =
+//! [`N_FEATURES`], the state of the shipped networks), `mask` is
 //! `n x 9` (moves N, NE, E, SE, S, SW, W, NW allowed, then stay, always allowed: the simulator
 //! replaces an unsafe stay by the shortest path), `active` says which robots await a move this
 //! sub-step (the others are serving, or the sub-step is not theirs; their actions are ignored),
@@ -22,8 +21,8 @@ use crate::config::ExperimentConfig;
 use crate::runner::{RunError, SweepRunner};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
+use urbanhuro_dsrqn::features::Featurizer;
 pub use urbanhuro_dsrqn::features::N_FEATURES;
-use urbanhuro_dsrqn::features::{Featurizer, Layout};
 use urbanhuro_policy::ModelKind;
 use urbanhuro_sim::{
     run_until, AgentIdx, City, Dir, MoveFeedback, Mover, RoutingPolicy, RunOutcome, SensingValue,
@@ -178,9 +177,8 @@ pub(crate) fn prepare(
     let kind = ModelKind::from_name(model).ok_or_else(|| {
         EnvError::Other(format!(
             "unknown model `{model}`; known: {}",
-            ModelKind::ALL
-                .iter()
-                .map(|m| m.name())
+            ModelKind::all()
+                .map(ModelKind::name)
                 .collect::<Vec<_>>()
                 .join(", ")
         ))
@@ -298,17 +296,6 @@ impl Last for FleetStep {
     }
 }
 
-/// The state layout of `cfg`'s observations: DSRQN's `dsrqn.territory_features` picks layout 3
-/// (the robot's own territory, freshness by the clock hour), else layout 2.
-fn layout(cfg: &ExperimentConfig) -> Layout {
-    Layout::for_training(cfg.policy.dsrqn.territory_features)
-}
-
-/// Values per robot in `cfg`'s observations: 71 (layout 2) or 85 (layout 3).
-pub fn observation_width(cfg: &ExperimentConfig) -> usize {
-    layout(cfg).n_features()
-}
-
 /// One run of `cfg`'s scenario with `model`'s dispatch and the caller's robot moves.
 pub struct FleetEnv {
     run: Driven<FleetStep, Vec<i64>>,
@@ -330,8 +317,8 @@ impl FleetEnv {
         let (step_tx, step_rx) = channel();
         let (act_tx, act_rx) = channel();
         let reward = Arc::new(Mutex::new(vec![0.0; robots]));
-        let featurizer = Featurizer::with_layout(layout(cfg));
-        let width = featurizer.n_features();
+        let featurizer = Featurizer::new();
+        let width = N_FEATURES;
         model.routing = Box::new(External {
             out: step_tx.clone(),
             actions: act_rx,

@@ -149,6 +149,16 @@ pub fn check_or_bless(
 mod tests {
     use super::*;
 
+    /// The golden experiment runs every model this build knows, in table order.
+    #[test]
+    fn the_golden_run_covers_every_model() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/golden.toml");
+        let cfg = crate::ExperimentConfig::load(&path, &[]).expect("golden.toml loads");
+        let all: Vec<urbanhuro_policy::ModelKind> = urbanhuro_policy::ModelKind::all().collect();
+        assert_eq!(cfg.models(), all);
+    }
+
     #[test]
     fn wall_clock_column_is_dropped_and_differences_are_named() {
         let a = "model,rvs,seed,wall_s,overdue\nfastd,20,1,0.5,3\n";

@@ -21,6 +21,7 @@ pub mod replay;
 pub mod report;
 pub mod runner;
 pub mod scenario;
+pub mod training;
 pub mod training_curve;
 pub mod trajectory;
 

@@ -32,15 +32,11 @@ use crate::config::ExperimentConfig;
 use crate::plots::{panels_chart, LineSpec};
 use crate::records::{self, RESOLVED_TOML};
 use crate::records::{display_name, mean_sd, model_rank, Records, ReportError, SummaryRow};
+pub use crate::records::{LOAD_CSV, LOAD_FIGURE};
 use crate::report;
 use crate::runner::{plan, run_sweep, RunError, RunObserver};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// The curve file name.
-pub const LOAD_CSV: &str = "load.csv";
-/// The figure's file stem (`.svg` and `.png`).
-pub const LOAD_FIGURE: &str = "load_overdue_income";
 
 /// Columns of `load.csv`, in order.
 pub const LOAD_COLUMNS: &[&str] = &[

@@ -22,17 +22,11 @@ use crate::config::scenario::MdrpRuleSet;
 use crate::config::ExperimentConfig;
 use crate::records::display_name;
 use crate::records::{self, mdrp_solution_dir, MDRP_COLUMNS};
+pub use crate::records::{JUDGE_DIR, SUITE_CSV, SUITE_MD};
 use crate::runner::{run_sweep, RunError, RunObserver};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-/// Per-run table of the suite.
-pub const SUITE_CSV: &str = "suite.csv";
-/// The suite's Markdown table.
-pub const SUITE_MD: &str = "suite.md";
-/// Folder of the evaluator's output, inside an instance's folder.
-pub const JUDGE_DIR: &str = "judge";
 
 /// The evaluator's columns of `suite.csv`, after `instance` and the [`MDRP_COLUMNS`] of the run.
 pub const JUDGE_COLUMNS: &[&str] = &[

@@ -9,15 +9,14 @@
 //! written to a temporary name and renamed, so a crash leaves a whole file or none.
 
 use crate::config::ExperimentConfig;
+use crate::records::PARTIAL_CONFIG as CONFIG;
+pub use crate::records::PARTIAL_DIR;
 use crate::runner::{plan, RunError, RunRecord, RunSpec, SweepRunner};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use urbanhuro_data::mdrplib_solution::MdrpSolution;
 use urbanhuro_sim::RunOutcome;
 
-/// Directory of the finished runs inside a sweep's output directory.
-pub const PARTIAL_DIR: &str = "partial";
-const CONFIG: &str = "config.toml";
 const MAGIC: &[u8; 8] = b"UHREC\x00\x00\x02";
 
 /// The part of a [`RunRecord`] a run produces (the spec travels as its index in the plan; the

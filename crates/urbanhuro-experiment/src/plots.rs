@@ -22,6 +22,7 @@ use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
+use urbanhuro_policy::ModelKind;
 
 const SIZE: (u32, u32) = (960, 560);
 const HEAT_SIZE: (u32, u32) = (760, 720);
@@ -361,8 +362,12 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
         )?;
         let ablation: Vec<String> = models
             .iter()
-            // The guided models are variants, not ablations.
-            .filter(|m| m.starts_with("urbanhuro") && !m.starts_with("urbanhuro-guided"))
+            // UrbanHuRo and its ablations, not the models beyond the paper.
+            .filter(|m| {
+                ModelKind::from_name(m).is_some_and(|k| {
+                    k == ModelKind::Urbanhuro || k.family() == urbanhuro_policy::Family::Ablation
+                })
+            })
             .cloned()
             .collect();
         if ablation.len() > 1 {

@@ -39,6 +39,42 @@ use crate::runner::RunRecord;
 use std::path::{Path, PathBuf};
 use urbanhuro_sim::CourierPay;
 
+/// Table I in Markdown.
+pub const TABLE1_MD: &str = "table1.md";
+/// Table I in LaTeX.
+pub const TABLE1_TEX: &str = "table1.tex";
+/// The figure's file stem (`curve.svg`, `curve.png`).
+pub const CURVE_FIGURE: &str = "curve";
+/// Directory of the finished runs inside a sweep's output directory.
+pub const PARTIAL_DIR: &str = "partial";
+/// The configuration of a sweep kept for `--resume`, inside `partial/`.
+pub const PARTIAL_CONFIG: &str = "config.toml";
+/// Per-run table of the suite.
+pub const SUITE_CSV: &str = "suite.csv";
+/// The suite's Markdown table.
+pub const SUITE_MD: &str = "suite.md";
+/// Folder of the evaluator's output, inside an instance's folder.
+pub const JUDGE_DIR: &str = "judge";
+/// What the scenario's input files did (load reports, notes, `[sim]` values replaced), Markdown.
+pub const LOAD_REPORT_MD: &str = "load_report.md";
+/// The same as JSON.
+pub const LOAD_REPORT_JSON: &str = "load_report.json";
+/// The hourly weather series used (only with `[scenario.weather]`).
+pub const WEATHER_CSV: &str = "weather.csv";
+/// The curve file name.
+pub const LOAD_CSV: &str = "load.csv";
+/// The figure's file stem (`.svg` and `.png`).
+pub const LOAD_FIGURE: &str = "load_overdue_income";
+/// The training curve (written by `urbanhuro_dsrqn::train`).
+pub use urbanhuro_dsrqn::curve::CURVE_CSV;
+/// The training's full checkpoint (written by `urbanhuro_dsrqn::train`).
+pub use urbanhuro_dsrqn::train::TRAIN_CHECKPOINT as TRAINING_CHECKPOINT;
+/// The weights-only export of a training, what `[dsrqn] checkpoint` points at.
+pub const TRAINING_WEIGHTS: &str = "dsrqn.ckpt";
+/// The evaluation of several training seeds (`urbanhuro train --seeds`).
+pub const SEEDS_CSV: &str = "seeds.csv";
+/// The same as a Markdown table.
+pub const SEEDS_MD: &str = "seeds.md";
 /// Folder of the MDRPLIB solution files, one subfolder per run.
 pub const MDRP_DIR: &str = "mdrp";
 /// Per-run MDRPLIB metrics file name.
@@ -68,8 +104,6 @@ pub const TIMING_CSV: &str = "timing.csv";
 pub const HEATMAP_CSV: &str = "heatmap.csv";
 /// Resolved configuration file name.
 pub const RESOLVED_TOML: &str = "resolved.toml";
-/// The scenario's load reports and weather series (written by [`crate::scenario::ScenarioInputs::write`]).
-pub use crate::scenario::{LOAD_REPORT_JSON, LOAD_REPORT_MD, WEATHER_CSV};
 
 /// Columns of `summary.csv`, in order.
 pub const SUMMARY_COLUMNS: &[&str] = &[
@@ -385,49 +419,7 @@ fn write_timing(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Reading records back (for Table I, the plots and the load and suite summaries).
 
-/// The paper's display name of a model result name.
-pub fn display_name(model: &str) -> String {
-    match model {
-        "highs" => "HighS".into(),
-        "fastd" => "FastD".into(),
-        "jointds" => "JointDS".into(),
-        "lstalloc" => "LSTAlloc".into(),
-        "ajrp" => "AJRP".into(),
-        "urbanhuro" => "UrbanHuRo".into(),
-        "urbanhuro-no-regional" => "UrbanHuRo(-r_R)".into(),
-        "urbanhuro-no-neighbor" => "UrbanHuRo(-r_N)".into(),
-        "urbanhuro-no-penalty" => "UrbanHuRo(-r_P)".into(),
-        "urbanhuro-no-feedback" => "UrbanHuRo(no feedback)".into(),
-        "urbanhuro-guided" => "UrbanHuRo(guided)".into(),
-        "urbanhuro-guided-territory" => "UrbanHuRo(guided, territory)".into(),
-        other => other.into(),
-    }
-}
-
-/// Paper table order; unknown names sort after, alphabetically.
-pub(crate) fn model_rank(model: &str) -> (usize, String) {
-    const ORDER: [&str; 12] = [
-        "highs",
-        "fastd",
-        "jointds",
-        "lstalloc",
-        "ajrp",
-        "urbanhuro",
-        "urbanhuro-no-regional",
-        "urbanhuro-no-neighbor",
-        "urbanhuro-no-penalty",
-        "urbanhuro-no-feedback",
-        "urbanhuro-guided",
-        "urbanhuro-guided-territory",
-    ];
-    (
-        ORDER
-            .iter()
-            .position(|m| *m == model)
-            .unwrap_or(ORDER.len()),
-        model.to_string(),
-    )
-}
+pub use urbanhuro_policy::{display_name, model_rank};
 
 /// A report problem: a missing or malformed record file.
 #[derive(Debug, thiserror::Error)]

@@ -14,13 +14,9 @@
 //! `coverage_ceiling_share`); nothing is re-simulated.
 
 use crate::records::{display_name, mean_sd, Records, ReportError};
+pub use crate::records::{TABLE1_MD, TABLE1_TEX};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// Table I in Markdown.
-pub const TABLE1_MD: &str = "table1.md";
-/// Table I in LaTeX.
-pub const TABLE1_TEX: &str = "table1.tex";
 
 /// The three metric blocks of Table I (each cell: the metric, and in parentheses the figure the
 /// header's parentheses name).

@@ -55,6 +55,7 @@
 
 use crate::config::scenario::{CourierRouting, MdrpRuleSet, OutsideExtract, ScenarioKind};
 use crate::config::ExperimentConfig;
+pub use crate::records::{LOAD_REPORT_JSON, LOAD_REPORT_MD, WEATHER_CSV};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -68,13 +69,6 @@ use urbanhuro_data::report::LoadReport;
 use urbanhuro_data::supply::CourierSupply;
 use urbanhuro_data::weather::{self, WeatherSeries};
 use urbanhuro_sim::{CellId, Scenario};
-
-/// What the scenario's input files did (load reports, notes, `[sim]` values replaced), Markdown.
-pub const LOAD_REPORT_MD: &str = "load_report.md";
-/// The same as JSON.
-pub const LOAD_REPORT_JSON: &str = "load_report.json";
-/// The hourly weather series used (only with `[scenario.weather]`).
-pub const WEATHER_CSV: &str = "weather.csv";
 
 /// A scenario that could not be built: a loader's error (naming file, line and column) or a
 /// configuration the sources cannot serve.

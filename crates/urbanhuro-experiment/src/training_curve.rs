@@ -8,13 +8,8 @@
 
 use crate::plots::{panels_chart, LineSpec};
 use crate::records::ReportError;
+pub use crate::records::{CURVE_CSV, CURVE_FIGURE};
 use std::path::{Path, PathBuf};
-
-/// The training curve file name.
-pub const CURVE_CSV: &str = "curve.csv";
-
-/// The figure's file stem (`curve.svg`, `curve.png`).
-pub const CURVE_FIGURE: &str = "curve";
 
 /// The columns of `curve.csv` drawn, with each panel's title and y-axis label.
 const PANELS: [(&str, &str, &str); 3] = [

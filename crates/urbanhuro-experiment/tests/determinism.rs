@@ -78,17 +78,17 @@ fn urbanhuro_loads_the_network_of_the_layout() {
         .expect("tiny.toml names a network");
     let ran = |set: &[&str]| run(set).expect("runs")[0].dsrqn_checkpoint.clone();
     assert_eq!(ran(&["sweep.rvs=[20]"]).as_ref(), Some(&lattice));
-    // The shipped pair has no density floor: a sparse fleet on the open grid gets the open
-    // network too; with a floor above its density, the lattice one.
+    // A fleet below the density floor on the open grid gets the lattice network; with no
+    // floor, the open one.
     let sparse = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[10]"];
-    let err = run(&sparse).map(|_| ()).unwrap_err().to_string();
-    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
-    let floored = [
+    assert_eq!(ran(&sparse).as_ref(), Some(&lattice));
+    let unfloored = [
         "scenario.synthetic.street_spacing_m=0",
         "sweep.rvs=[10]",
-        "dsrqn.open_checkpoint_min_density=2.0",
+        "dsrqn.open_checkpoint_min_density=0",
     ];
-    assert_eq!(ran(&floored).as_ref(), Some(&lattice));
+    let err = run(&unfloored).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
 }
 
 /// `summary.csv` names the network each run's DSRQN robots loaded, and nothing for models

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 use urbanhuro_dsrqn::features::N_FEATURES;
-use urbanhuro_experiment::fleet_env::{observation_width, FleetEnv, FleetStep, N_ACTIONS, STAY};
+use urbanhuro_experiment::fleet_env::{FleetEnv, FleetStep, N_ACTIONS, STAY};
 use urbanhuro_experiment::ExperimentConfig;
 
 fn tiny() -> ExperimentConfig {
@@ -78,34 +78,4 @@ fn bad_actions_and_models_are_errors() {
     assert!(env.step(&[0; 3]).is_err());
     assert!(env.step(&[9; 20]).is_err());
     assert!(env.step(&[STAY as i64; 20]).is_ok());
-}
-
-/// With `dsrqn.territory_features` the observations are layout 3 (the shipped networks'
-/// state): 85 values a robot, the first 71 of them layout 2's, then the robot's territory.
-#[test]
-fn territory_features_give_layout_3_observations() {
-    let mut cfg = tiny();
-    assert_eq!(observation_width(&cfg), N_FEATURES);
-    cfg.policy.dsrqn.territory_features = true;
-    let width = observation_width(&cfg);
-    assert_eq!(width, N_FEATURES + 14);
-    let (_, base) = FleetEnv::start(&tiny(), "urbanhuro", 20, 1).unwrap();
-    let (mut env, first) = FleetEnv::start(&cfg, "urbanhuro", 20, 1).unwrap();
-    assert_eq!(first.obs.len(), 20 * width);
-    for i in 0..20 {
-        assert_eq!(
-            first.obs[i * width..i * width + N_FEATURES],
-            base.obs[i * N_FEATURES..(i + 1) * N_FEATURES],
-            "robot {i}"
-        );
-    }
-    assert!(
-        first
-            .obs
-            .chunks(width)
-            .any(|r| r[N_FEATURES..].iter().any(|&v| v != 0.0)),
-        "some robot sees its territory"
-    );
-    let next = env.step(&[STAY as i64; 20]).unwrap();
-    assert_eq!(next.obs.len(), 20 * width);
 }

@@ -289,8 +289,8 @@ fn impossible_values_name_the_key() {
             "scenario.road_options.max_snap_m",
         ),
         (
-            "dsrqn.train_street_spacings_m=[200.0,-1.0]",
-            "dsrqn.train_street_spacings_m",
+            "train.street_spacings_m=[200.0,-1.0]",
+            "train.street_spacings_m",
         ),
         (
             "dsrqn.open_checkpoint_min_density=nan",
@@ -301,8 +301,8 @@ fn impossible_values_name_the_key() {
             "dsrqn.open_checkpoint_min_share",
         ),
         (
-            "dsrqn.train_street_spacings_m=[nan]",
-            "dsrqn.train_street_spacings_m",
+            "train.street_spacings_m=[nan]",
+            "train.street_spacings_m",
         ),
         ("load.couriers_at_noon=[]", "load.couriers_at_noon"),
         ("load.couriers_at_noon=[0]", "load.couriers_at_noon"),

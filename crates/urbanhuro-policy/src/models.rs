@@ -1,6 +1,7 @@
-//! The one place where model names become models: each model is a dispatch rule plus a robot
-//! router (model-spec section 7). Add a model by adding a [`ModelKind`] variant and its arm in
-//! [`build`].
+//! The one place where model names become models, and where every fact about a model lives: its
+//! name in files and results, its display name, its place in Table I, its family, and the DSRQN
+//! network it loads ([`ModelKind`], model-spec section 7). Add a model by adding a
+//! [`ModelKind`] variant, its row in [`MODELS`] and its arm in [`build_with_solver`].
 
 use crate::baselines::ajrp::Ajrp;
 use crate::baselines::fastd::FastD;
@@ -12,11 +13,13 @@ use crate::ksubmr::{Ksubmr, KsubmrConfig, RoundSolver};
 use crate::routers::reassign::Reassign;
 use crate::routers::sdpr::Sdpr;
 use crate::routers::shortest::ShortestPath;
-use crate::routers::territory::{TerritoryConfig, TerritorySweep};
 use crate::routers::tsmtc::Tsmtc;
+use crate::variants::guided_territory::GuidedTerritory;
+use crate::variants::territory_sweep::{TerritoryConfig, TerritorySweep};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Arc;
+use urbanhuro_dsrqn::Dsrqn;
 use urbanhuro_sim::{DispatchPolicy, Model, RoutingPolicy};
 
 /// Parameters of every policy, one section per policy family (`[ksubmr]`, ... in an experiment).
@@ -27,7 +30,7 @@ pub struct PolicyConfig {
     pub baselines: BaselinesConfig,
     /// KSubMR order dispatch (`[ksubmr]`).
     pub ksubmr: KsubmrConfig,
-    /// DSRQN robot routing and its checkpoint (`[dsrqn]`).
+    /// The DSRQN networks the models load (`[dsrqn]`).
     pub dsrqn: urbanhuro_dsrqn::DsrqnConfig,
     /// Checkpoints of the Eq. 2 ablations (`[dsrqn_ablations]`).
     pub dsrqn_ablations: DsrqnAblations,
@@ -37,10 +40,9 @@ pub struct PolicyConfig {
 
 /// Where the three Eq. 2 ablations of UrbanHuRo (paper Fig. 5) load their Q-networks from: each
 /// is a DSRQN trained with one reward term switched off (`urbanhuro train experiments/train.toml
-/// --set reward.regional=false`, ...), used with the same KSubMR dispatch and `[dsrqn]` inference
-/// settings as `urbanhuro`. Kept apart from `[dsrqn]` so that the training hash of a `[dsrqn]`
-/// section stays what it was. The loader cannot tell which reward a checkpoint was trained with
-/// (its hash covers it, but not in a recoverable form): the path is trusted.
+/// --set reward.regional=false`, ...), used with the same KSubMR dispatch as `urbanhuro`. The
+/// loader cannot tell which reward a checkpoint was trained with (its hash covers it, but not in
+/// a recoverable form): the path is trusted.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DsrqnAblations {
@@ -68,15 +70,8 @@ impl PolicyConfig {
     /// ([`urbanhuro_dsrqn::DsrqnConfig::checkpoint_for`]).
     pub fn for_grid(&self, grid: &urbanhuro_sim::Grid, rvs: usize) -> PolicyConfig {
         let mut c = self.clone();
-        if c.dsrqn.open_checkpoint.is_some() {
-            let open = grid.cells_open_to_rvs();
-            let chosen = c.dsrqn.checkpoint_for(rvs, open, grid.len()).cloned();
-            if chosen != c.dsrqn.checkpoint {
-                // The ensemble's members are lattice networks like `checkpoint`.
-                c.dsrqn.ensemble.clear();
-            }
-            c.dsrqn.checkpoint = chosen;
-        }
+        let open = grid.cells_open_to_rvs();
+        c.dsrqn.checkpoint = c.dsrqn.checkpoint_for(rvs, open, grid.len()).cloned();
         c
     }
 
@@ -100,7 +95,7 @@ impl PolicyConfig {
     }
 }
 
-/// The models this build knows, by the name written in results.
+/// The models this build knows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ModelKind {
     /// Most unsensed cells on the route; TSMTC robots.
@@ -113,99 +108,244 @@ pub enum ModelKind {
     LstAlloc,
     /// Sensing cost-to-go, couriers first; SDPR robots.
     Ajrp,
-    /// UrbanHuRo: KSubMR dispatch, DSRQN robots (loaded from `[dsrqn] checkpoint`) whose values
-    /// feed `v_s` back to dispatch.
+    /// UrbanHuRo: KSubMR dispatch, DSRQN robots whose values feed `v_s` back to dispatch.
     Urbanhuro,
-    /// Ablation: KSubMR dispatch, random-walk robots (direct-route `v_s`).
-    KsubmrRandomWalk,
-    /// Ablation: KSubMR dispatch, TSMTC robots (direct-route `v_s`).
-    KsubmrTsmtc,
-    /// Ablation: KSubMR dispatch, REASSIGN robots (JointDS's router; direct-route `v_s`).
-    KsubmrReassign,
-    /// Ablation: KSubMR dispatch, shortest-path robots (direct-route `v_s`): UrbanHuRo's dispatch
-    /// without DSRQN.
-    KsubmrShortest,
     /// Ablation -r_R (Fig. 5): UrbanHuRo with a DSRQN trained without the regional term.
     UrbanhuroNoRegional,
     /// Ablation -r_N (Fig. 5): UrbanHuRo with a DSRQN trained without the neighbour term.
     UrbanhuroNoNeighbor,
     /// Ablation -r_P (Fig. 5): UrbanHuRo with a DSRQN trained without the timeout penalty.
     UrbanhuroNoPenalty,
-    /// Ablation of the hybrid feedback: UrbanHuRo's checkpoint and dispatch, but DSRQN feeds no
-    /// sensing value back (`v_s = 0` for every robot pair; couriers' `v_s` is computed by the
-    /// dispatch itself and stays).
+    /// Ablation of the hybrid feedback: UrbanHuRo's network and dispatch, but DSRQN feeds no
+    /// sensing value back (`v_s = 0` for every robot pair; couriers' `v_s` is the dispatch's own).
     UrbanhuroNoFeedback,
-    /// Beyond the paper: UrbanHuRo whose robots follow REASSIGN's moves unless the network values
-    /// another move more than `dsrqn.guide_bonus` above it (the same checkpoint, dispatch and
-    /// feedback).
-    UrbanhuroGuided,
-    /// Beyond the paper: UrbanHuRo whose robots take the territory sweep's moves first (robots
-    /// with nothing left to sense head home) and the network's where the sweep has none
-    /// (`Dsrqn::with_guide_first`; the same checkpoint, dispatch and feedback).
-    UrbanhuroGuidedTerritory,
-    /// Beyond the paper: KSubMR dispatch, territory sweep robots (direct-route `v_s`).
+    /// Routing comparison: KSubMR dispatch, shortest-path robots (UrbanHuRo without DSRQN).
+    KsubmrShortest,
+    /// Routing comparison: KSubMR dispatch, TSMTC robots.
+    KsubmrTsmtc,
+    /// Routing comparison: KSubMR dispatch, REASSIGN robots (JointDS's router).
+    KsubmrReassign,
+    /// Routing comparison: KSubMR dispatch, random-walk robots.
+    KsubmrRandomWalk,
+    /// Beyond the paper: KSubMR dispatch, territory sweep robots.
     KsubmrTerritory,
+    /// Beyond the paper: UrbanHuRo whose robots take the territory sweep's moves first.
+    UrbanhuroGuidedTerritory,
 }
 
-impl ModelKind {
-    /// Every model, in the paper's table order.
-    pub const ALL: &'static [ModelKind] = &[
-        ModelKind::HighS,
-        ModelKind::FastD,
-        ModelKind::JointDs,
-        ModelKind::LstAlloc,
-        ModelKind::Ajrp,
-        ModelKind::Urbanhuro,
-    ];
+/// What a model is, for tables and plots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Family {
+    /// One of the paper's six models (Table I).
+    Paper,
+    /// An ablation of UrbanHuRo: the Eq. 2 reward terms (Fig. 5) and the value feedback.
+    Ablation,
+    /// KSubMR dispatch with another robot router (not in the paper).
+    Routing,
+    /// A model beyond the paper ([`crate::variants`]).
+    Beyond,
+}
 
-    /// Ablations and variants: the paper's Eq. 2 reward ablations (Fig. 5), the feedback
-    /// ablation, the guided variant, then routing ablations under KSubMR dispatch (not in the
-    /// paper).
-    pub const ABLATIONS: &'static [ModelKind] = &[
-        ModelKind::UrbanhuroNoRegional,
-        ModelKind::UrbanhuroNoNeighbor,
-        ModelKind::UrbanhuroNoPenalty,
-        ModelKind::UrbanhuroNoFeedback,
-        ModelKind::UrbanhuroGuided,
-        ModelKind::UrbanhuroGuidedTerritory,
-        ModelKind::KsubmrRandomWalk,
-        ModelKind::KsubmrTsmtc,
-        ModelKind::KsubmrReassign,
-        ModelKind::KsubmrShortest,
-        ModelKind::KsubmrTerritory,
-    ];
+/// The DSRQN network a model loads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Network {
+    /// `[dsrqn] checkpoint` (or `open_checkpoint` on open grids, [`PolicyConfig::for_grid`]).
+    Default,
+    /// `[dsrqn_ablations] no_regional`.
+    NoRegional,
+    /// `[dsrqn_ablations] no_neighbor`.
+    NoNeighbor,
+    /// `[dsrqn_ablations] no_penalty`.
+    NoPenalty,
+}
+
+/// The facts of one model.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelInfo {
+    /// The model.
+    pub kind: ModelKind,
+    /// Its name in config files, records and file names.
+    pub name: &'static str,
+    /// Its name in tables and figures (the paper's where it has one).
+    pub display: &'static str,
+    /// Its family.
+    pub family: Family,
+    /// The DSRQN network it loads, if it runs DSRQN.
+    pub network: Option<Network>,
+}
+
+const fn info(
+    kind: ModelKind,
+    name: &'static str,
+    display: &'static str,
+    family: Family,
+    network: Option<Network>,
+) -> ModelInfo {
+    ModelInfo {
+        kind,
+        name,
+        display,
+        family,
+        network,
+    }
+}
+
+/// Every model, in table order (the paper's Table I first).
+pub const MODELS: &[ModelInfo] = {
+    use Family::*;
+    use ModelKind as K;
+    &[
+        info(K::HighS, "highs", "HighS", Paper, None),
+        info(K::FastD, "fastd", "FastD", Paper, None),
+        info(K::JointDs, "jointds", "JointDS", Paper, None),
+        info(K::LstAlloc, "lstalloc", "LSTAlloc", Paper, None),
+        info(K::Ajrp, "ajrp", "AJRP", Paper, None),
+        info(
+            K::Urbanhuro,
+            "urbanhuro",
+            "UrbanHuRo",
+            Paper,
+            Some(Network::Default),
+        ),
+        info(
+            K::UrbanhuroNoRegional,
+            "urbanhuro-no-regional",
+            "UrbanHuRo(-r_R)",
+            Ablation,
+            Some(Network::NoRegional),
+        ),
+        info(
+            K::UrbanhuroNoNeighbor,
+            "urbanhuro-no-neighbor",
+            "UrbanHuRo(-r_N)",
+            Ablation,
+            Some(Network::NoNeighbor),
+        ),
+        info(
+            K::UrbanhuroNoPenalty,
+            "urbanhuro-no-penalty",
+            "UrbanHuRo(-r_P)",
+            Ablation,
+            Some(Network::NoPenalty),
+        ),
+        info(
+            K::UrbanhuroNoFeedback,
+            "urbanhuro-no-feedback",
+            "UrbanHuRo(no feedback)",
+            Ablation,
+            Some(Network::Default),
+        ),
+        info(
+            K::KsubmrShortest,
+            "ksubmr-shortest",
+            "KSubMR+shortest",
+            Routing,
+            None,
+        ),
+        info(
+            K::KsubmrTsmtc,
+            "ksubmr-tsmtc",
+            "KSubMR+TSMTC",
+            Routing,
+            None,
+        ),
+        info(
+            K::KsubmrReassign,
+            "ksubmr-reassign",
+            "KSubMR+REASSIGN",
+            Routing,
+            None,
+        ),
+        info(
+            K::KsubmrRandomWalk,
+            "ksubmr-randomwalk",
+            "KSubMR+random walk",
+            Routing,
+            None,
+        ),
+        info(
+            K::KsubmrTerritory,
+            "ksubmr-territory",
+            "KSubMR+territory sweep",
+            Beyond,
+            None,
+        ),
+        info(
+            K::UrbanhuroGuidedTerritory,
+            "urbanhuro-guided-territory",
+            "UrbanHuRo(guided, territory)",
+            Beyond,
+            Some(Network::Default),
+        ),
+    ]
+};
+
+impl ModelKind {
+    /// Every model, in table order.
+    pub fn all() -> impl Iterator<Item = ModelKind> {
+        MODELS.iter().map(|m| m.kind)
+    }
+
+    /// The paper's six models, in Table I order.
+    pub fn paper() -> impl Iterator<Item = ModelKind> {
+        MODELS
+            .iter()
+            .filter(|m| m.family == Family::Paper)
+            .map(|m| m.kind)
+    }
+
+    /// This model's facts.
+    pub fn info(self) -> &'static ModelInfo {
+        MODELS
+            .iter()
+            .find(|m| m.kind == self)
+            .expect("every model has a row in MODELS")
+    }
 
     /// The name used in config files and results.
     pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::HighS => "highs",
-            ModelKind::FastD => "fastd",
-            ModelKind::JointDs => "jointds",
-            ModelKind::LstAlloc => "lstalloc",
-            ModelKind::Ajrp => "ajrp",
-            ModelKind::Urbanhuro => "urbanhuro",
-            ModelKind::KsubmrRandomWalk => "ksubmr-randomwalk",
-            ModelKind::KsubmrTsmtc => "ksubmr-tsmtc",
-            ModelKind::KsubmrReassign => "ksubmr-reassign",
-            ModelKind::KsubmrShortest => "ksubmr-shortest",
-            ModelKind::UrbanhuroNoRegional => "urbanhuro-no-regional",
-            ModelKind::UrbanhuroNoNeighbor => "urbanhuro-no-neighbor",
-            ModelKind::UrbanhuroNoPenalty => "urbanhuro-no-penalty",
-            ModelKind::UrbanhuroNoFeedback => "urbanhuro-no-feedback",
-            ModelKind::UrbanhuroGuided => "urbanhuro-guided",
-            ModelKind::UrbanhuroGuidedTerritory => "urbanhuro-guided-territory",
-            ModelKind::KsubmrTerritory => "ksubmr-territory",
-        }
+        self.info().name
+    }
+
+    /// The name in tables and figures.
+    pub fn display_name(self) -> &'static str {
+        self.info().display
+    }
+
+    /// Its family.
+    pub fn family(self) -> Family {
+        self.info().family
+    }
+
+    /// Whether its robots run a DSRQN network.
+    pub fn runs_dsrqn(self) -> bool {
+        self.info().network.is_some()
+    }
+
+    /// Its place in table order.
+    pub fn rank(self) -> usize {
+        MODELS
+            .iter()
+            .position(|m| m.kind == self)
+            .expect("every model has a row in MODELS")
     }
 
     /// The model with this name.
     pub fn from_name(name: &str) -> Option<ModelKind> {
-        ModelKind::ALL
-            .iter()
-            .chain(ModelKind::ABLATIONS)
-            .copied()
-            .find(|m| m.name() == name)
+        MODELS.iter().find(|m| m.name == name).map(|m| m.kind)
     }
+}
+
+/// The display name of a result name (the name itself for a model this build does not know).
+pub fn display_name(model: &str) -> String {
+    ModelKind::from_name(model).map_or_else(|| model.to_string(), |k| k.display_name().into())
+}
+
+/// Table order of a result name: known models in [`MODELS`] order, unknown ones after,
+/// alphabetically.
+pub fn model_rank(model: &str) -> (usize, String) {
+    let rank = ModelKind::from_name(model).map_or(MODELS.len(), ModelKind::rank);
+    (rank, model.to_string())
 }
 
 /// A model that cannot be built (e.g. `urbanhuro` without a usable DSRQN checkpoint).
@@ -218,30 +358,16 @@ pub struct BuildError {
     pub message: String,
 }
 
-/// The DSRQN checkpoint `kind` loads under `cfg`: `[dsrqn] checkpoint` for `urbanhuro` and
-/// `urbanhuro-no-feedback` (after [`PolicyConfig::for_grid`], the network of the grid's layout),
-/// the ablation's own for the Eq. 2 ablations; `None` for models without DSRQN robots, or when
-/// no checkpoint is set. Runs record it (`summary.csv`'s `dsrqn_checkpoint`).
+/// The DSRQN checkpoint `kind` loads under `cfg` (after [`PolicyConfig::for_grid`], the network
+/// of the grid's layout); `None` for models without DSRQN robots, or when no checkpoint is set.
+/// Runs record it (`summary.csv`'s `dsrqn_checkpoint`).
 pub fn dsrqn_checkpoint(kind: ModelKind, cfg: &PolicyConfig) -> Option<&PathBuf> {
     let a = &cfg.dsrqn_ablations;
-    match kind {
-        ModelKind::UrbanhuroNoRegional => Some(&a.no_regional),
-        ModelKind::UrbanhuroNoNeighbor => Some(&a.no_neighbor),
-        ModelKind::UrbanhuroNoPenalty => Some(&a.no_penalty),
-        ModelKind::Urbanhuro
-        | ModelKind::UrbanhuroNoFeedback
-        | ModelKind::UrbanhuroGuided
-        | ModelKind::UrbanhuroGuidedTerritory => cfg.dsrqn.checkpoint.as_ref(),
-        ModelKind::HighS
-        | ModelKind::FastD
-        | ModelKind::JointDs
-        | ModelKind::LstAlloc
-        | ModelKind::Ajrp
-        | ModelKind::KsubmrRandomWalk
-        | ModelKind::KsubmrTsmtc
-        | ModelKind::KsubmrReassign
-        | ModelKind::KsubmrShortest
-        | ModelKind::KsubmrTerritory => None,
+    match kind.info().network? {
+        Network::Default => cfg.dsrqn.checkpoint.as_ref(),
+        Network::NoRegional => Some(&a.no_regional),
+        Network::NoNeighbor => Some(&a.no_neighbor),
+        Network::NoPenalty => Some(&a.no_penalty),
     }
 }
 
@@ -262,6 +388,12 @@ pub fn build_with_solver(
         Box::new(match &solver {
             Some(s) => Ksubmr::with_solver(cfg.ksubmr.clone(), Arc::clone(s)),
             None => Ksubmr::new(cfg.ksubmr.clone()),
+        })
+    };
+    let dsrqn = || {
+        Dsrqn::from_checkpoint(dsrqn_checkpoint(kind, cfg)).map_err(|message| BuildError {
+            model: kind.name(),
+            message,
         })
     };
     let b = &cfg.baselines;
@@ -286,40 +418,25 @@ pub fn build_with_solver(
         ModelKind::Urbanhuro
         | ModelKind::UrbanhuroNoRegional
         | ModelKind::UrbanhuroNoNeighbor
-        | ModelKind::UrbanhuroNoPenalty
-        | ModelKind::UrbanhuroNoFeedback
-        | ModelKind::UrbanhuroGuided
-        | ModelKind::UrbanhuroGuidedTerritory => {
-            let checkpoint = dsrqn_checkpoint(kind, cfg);
-            let router = urbanhuro_dsrqn::Dsrqn::from_checkpoint(&cfg.dsrqn, checkpoint).map_err(
-                |message| BuildError {
-                    model: kind.name(),
-                    message,
-                },
-            )?;
-            let router = match kind {
-                ModelKind::UrbanhuroNoFeedback => router.without_feedback(),
-                ModelKind::UrbanhuroGuided => router.with_guide(
-                    Box::new(Reassign::new(b.reassign.clone())),
-                    cfg.dsrqn.guide_bonus,
-                ),
-                ModelKind::UrbanhuroGuidedTerritory => router.with_guide_first(Box::new(
-                    TerritorySweep::new(cfg.territory.clone()).homing(),
-                )),
-                _ => router,
-            };
-            (ksubmr(), Box::new(router))
-        }
+        | ModelKind::UrbanhuroNoPenalty => (ksubmr(), Box::new(dsrqn()?)),
+        ModelKind::UrbanhuroNoFeedback => (ksubmr(), Box::new(dsrqn()?.without_feedback())),
+        ModelKind::KsubmrShortest => (ksubmr(), Box::new(ShortestPath)),
+        ModelKind::KsubmrTsmtc => (ksubmr(), Box::new(Tsmtc::new(b.tsmtc.clone()))),
+        ModelKind::KsubmrReassign => (ksubmr(), Box::new(Reassign::new(b.reassign.clone()))),
         ModelKind::KsubmrRandomWalk => (
             ksubmr(),
             Box::new(crate::routers::random_walk::RandomWalk::new(seed)),
         ),
-        ModelKind::KsubmrTsmtc => (ksubmr(), Box::new(Tsmtc::new(b.tsmtc.clone()))),
-        ModelKind::KsubmrReassign => (ksubmr(), Box::new(Reassign::new(b.reassign.clone()))),
-        ModelKind::KsubmrShortest => (ksubmr(), Box::new(ShortestPath)),
         ModelKind::KsubmrTerritory => (
             ksubmr(),
             Box::new(TerritorySweep::new(cfg.territory.clone())),
+        ),
+        ModelKind::UrbanhuroGuidedTerritory => (
+            ksubmr(),
+            Box::new(GuidedTerritory::new(
+                dsrqn()?,
+                TerritorySweep::new(cfg.territory.clone()),
+            )),
         ),
     };
     Ok(Model {
@@ -344,18 +461,12 @@ mod tests {
         let mut half = Grid::open(40, 25, 50.0);
         half.rv_open = Some((0..1_000).map(|c| c % 2 == 0).collect());
         assert_eq!(half.cells_open_to_rvs(), 500);
-        assert_eq!(open.cells_open_to_rvs(), 1_000);
         let on = |g: &Grid, c: &PolicyConfig, rvs| c.for_grid(g, rvs).dsrqn.checkpoint;
         assert_eq!(on(&open, &cfg, 4), cfg.dsrqn.open_checkpoint);
         assert_eq!(on(&half, &cfg, 4), cfg.dsrqn.checkpoint);
         assert_ne!(cfg.dsrqn.open_checkpoint, cfg.dsrqn.checkpoint);
-        // The shipped pair runs the open network at any density; a density floor keeps the
-        // lattice network where the fleet is sparser.
-        assert_eq!(on(&open, &cfg, 1), cfg.dsrqn.open_checkpoint);
-        let mut floor = cfg.clone();
-        floor.dsrqn.open_checkpoint_min_density = 2.0;
-        assert_eq!(on(&open, &floor, 1), cfg.dsrqn.checkpoint);
-        assert_eq!(on(&open, &floor, 4), cfg.dsrqn.open_checkpoint);
+        // Below the density floor (2.19 per 1,000 open cells) the lattice network runs.
+        assert_eq!(on(&open, &cfg, 2), cfg.dsrqn.checkpoint);
         let mut at_half = cfg.clone();
         at_half.dsrqn.open_checkpoint_min_share = 0.5;
         assert_eq!(on(&half, &at_half, 4), cfg.dsrqn.open_checkpoint);
@@ -365,10 +476,27 @@ mod tests {
         let mut one = cfg.clone();
         one.dsrqn.open_checkpoint = None;
         assert_eq!(on(&open, &one, 4), cfg.dsrqn.checkpoint);
-        // An ensemble of lattice networks stays with the lattice network.
-        let mut ens = cfg.clone();
-        ens.dsrqn.ensemble = vec!["models/dsrqn-no-penalty.ckpt".into()];
-        assert_eq!(ens.for_grid(&half, 4).dsrqn.ensemble, ens.dsrqn.ensemble);
-        assert!(ens.for_grid(&open, 4).dsrqn.ensemble.is_empty());
+    }
+
+    /// Every model has one row of facts, names are unique and round-trip, the paper's six come
+    /// first in Table I order, and exactly the models with a network run DSRQN.
+    #[test]
+    fn every_model_has_one_row_of_facts() {
+        let all: Vec<ModelKind> = ModelKind::all().collect();
+        assert_eq!(all.len(), MODELS.len());
+        for (i, &k) in all.iter().enumerate() {
+            assert_eq!(ModelKind::from_name(k.name()), Some(k));
+            assert_eq!(k.rank(), i);
+            assert_eq!(display_name(k.name()), k.display_name());
+        }
+        let paper: Vec<&str> = ModelKind::paper().map(ModelKind::name).collect();
+        assert_eq!(
+            paper,
+            ["highs", "fastd", "jointds", "lstalloc", "ajrp", "urbanhuro"]
+        );
+        assert!(MODELS.iter().filter(|m| m.family == Family::Beyond).count() <= 3);
+        assert!(ModelKind::Urbanhuro.runs_dsrqn() && !ModelKind::KsubmrTerritory.runs_dsrqn());
+        assert_eq!(model_rank("zzz").0, MODELS.len());
+        assert_eq!(display_name("zzz"), "zzz");
     }
 }

@@ -7,7 +7,7 @@ use urbanhuro_policy::ModelKind;
 #[test]
 fn every_model_is_valid_conserving_and_deterministic() {
     let scenario = common::tiny_scenario(5, 40);
-    for &kind in ModelKind::ALL {
+    for kind in ModelKind::all() {
         let a = common::run(kind, &scenario, 40, 120, 1);
         let b = common::run(kind, &scenario, 40, 120, 1);
         assert_eq!(

@@ -14,9 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::{Path, PathBuf};
 use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
-use urbanhuro_experiment::fleet_env::{
-    observation_width, FleetEnv, FleetStep, N_ACTIONS, N_FEATURES,
-};
+use urbanhuro_experiment::fleet_env::{FleetEnv, FleetStep, N_ACTIONS, N_FEATURES};
 use urbanhuro_experiment::{records, runner, ExperimentConfig};
 use urbanhuro_sim::CourierPay;
 
@@ -122,11 +120,10 @@ impl FleetCore {
         self.robots
     }
 
-    /// State-vector length: 71 (layout 2) or, with `dsrqn.territory_features = true`, 85
-    /// (layout 3, the shipped networks' state).
+    /// State-vector length (DSRQN's state, 71 values).
     #[getter]
     fn features(&self) -> usize {
-        observation_width(&self.cfg)
+        N_FEATURES
     }
 
     /// Actions per robot (8 moves, then stay).

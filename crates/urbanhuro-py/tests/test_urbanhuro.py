@@ -78,20 +78,6 @@ def test_arrays_have_the_documented_layout():
         env.step_arrays(np.full(20, 9))
 
 
-def test_territory_features_give_the_shipped_networks_state():
-    base = fleet()
-    env = urbanhuro.RobotFleetEnv(
-        TINY, rvs=20, seed=1, set={**SHORT, "dsrqn.territory_features": True}
-    )
-    assert base.n_features == urbanhuro.N_FEATURES and env.n_features == urbanhuro.N_FEATURES + 14
-    assert env.observation_space("robot_0")["observation"].shape == (env.n_features,)
-    obs, _, _ = env.reset_arrays()
-    obs2, _, _ = base.reset_arrays()
-    assert obs.shape == (20, env.n_features)
-    assert np.array_equal(obs[:, : urbanhuro.N_FEATURES], obs2)
-    parallel_api_test(env, num_cycles=1_000)
-
-
 def test_errors_carry_the_cli_messages():
     with pytest.raises(ValueError, match="unknown field `nope`"):
         urbanhuro.RobotFleetEnv(TINY, rvs=5, set={"nope.x": 1})

@@ -588,15 +588,10 @@ impl City {
         )
     }
 
-    /// Whether nobody sensed `c` within the sensing memory (or, with `sim.sensing_clock_hour`,
-    /// in the current clock hour).
+    /// Whether nobody sensed `c` within the sensing memory (the paper's sliding hour).
     #[inline]
     pub fn is_unsensed(&self, c: CellId) -> bool {
-        if self.cfg.sensing_clock_hour {
-            self.is_unsensed_this_hour(c)
-        } else {
-            self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
-        }
+        self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
     }
 
     /// Whether nobody sensed `c` in the current clock hour (the hour the coverage metric counts,
@@ -609,7 +604,7 @@ impl City {
 
     /// Whether `c` is unsensed by the clock hour (`clock_hour`: [`City::is_unsensed_this_hour`],
     /// what the coverage metric counts) or by the simulation's memory ([`City::is_unsensed`]):
-    /// for routers and DSRQN state layouts that count the clock hour whatever the simulation does.
+    /// the one place the clock-hour notion is decided (the territory sweep's `clock_hour`).
     #[inline]
     pub fn is_unsensed_by(&self, c: CellId, clock_hour: bool) -> bool {
         if clock_hour {

@@ -37,12 +37,6 @@ pub struct SimConfig {
     pub late_discount: f64,
     /// Sensing memory: a cell sensed within this many minutes is not "unsensed" (paper: one hour).
     pub sensing_memory_min: u32,
-    /// Beyond the paper: a cell is "unsensed" when nobody sensed it in the current clock hour,
-    /// the hour the coverage metric counts, instead of within the sliding `sensing_memory_min`
-    /// (which it then replaces). It changes what every router, Eq. 2's `r_reg` and `r_nbr`, the
-    /// DSRQN state and the sensing values of dispatch call unsensed; off (the paper's sliding
-    /// hour) by default.
-    pub sensing_clock_hour: bool,
     /// Minutes of slack the robot move mask keeps in hand (deviation, not in the paper or the
     /// spec): a move is deadline-safe only if every held order would still be delivered this many
     /// minutes before its deadline. The plan walk is exact to the cell, but a robot's next stop
@@ -72,7 +66,6 @@ impl Default for SimConfig {
             max_wait_min: 30,
             late_discount: 0.98,
             sensing_memory_min: 60,
-            sensing_clock_hour: false,
             rv_mask_margin_min: 1.0,
             overdue_penalty: 10.0,
         }

@@ -1,6 +1,6 @@
 //! Property tests of the simulator's invariants under an adversarial random policy that proposes
 //! invalid assignments and masked moves: order conservation, capacities, robots only on open
-//! cells, the sensing memory (sliding or by the clock hour), and that every bad decision is rejected (never a panic).
+//! cells, the sliding sensing memory, and that every bad decision is rejected (never a panic).
 
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -97,10 +97,9 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     #[test]
     fn invariants_hold_under_chaos(seed in 0u64..10_000, w in 3u32..14, h in 3u32..14,
-                                   n_orders in 0usize..60, n_couriers in 0usize..6, n_rvs in 0usize..6,
-                                   clock in any::<bool>()) {
+                                   n_orders in 0usize..60, n_couriers in 0usize..6, n_rvs in 0usize..6) {
         let sc = scenario(seed, w, h, n_orders, n_couriers, n_rvs);
-        let cfg = SimConfig { duration_min: 90, sensing_clock_hour: clock, ..Default::default() };
+        let cfg = SimConfig { duration_min: 90, ..Default::default() };
         let mut sim = Simulator::new(&sc, n_rvs, cfg, RewardConfig::default()).unwrap();
         let mut model = Model {
             name: "chaos".into(),
@@ -125,9 +124,8 @@ proptest! {
             for e in sim.events() {
                 match *e {
                     Event::Sensed { t, cell, fresh, .. } => {
-                        // The sliding hour, or with `sensing_clock_hour` the clock hour.
-                        let expect = last[cell as usize]
-                            .is_none_or(|l| if clock { l / 60 < t / 60 } else { t - l >= 60 });
+                        // The sliding hour of the sensing memory.
+                        let expect = last[cell as usize].is_none_or(|l| t - l >= 60);
                         prop_assert_eq!(fresh, expect, "sensing memory wrong at cell {}", cell);
                         last[cell as usize] = Some(t);
                     }

@@ -4,7 +4,8 @@
 //!
 //! Sections: `name`, `[scenario]`, `[sim]` ([`SimConfig`]), `[reward]` ([`RewardConfig`]),
 //! `[sweep]`, the optional `[load]` ([`LoadConfig`], read by `urbanhuro load` only; `run`
-//! ignores it), and the policy sections of [`PolicyConfig`] (`[ksubmr]`, `[baselines]`, ...), which
+//! ignores it), the optional `[train]` ([`TrainConfig`], read by `urbanhuro train` only, whose
+//! defaults are the shipped network's recipe), and the policy sections of [`PolicyConfig`] (`[ksubmr]`, `[baselines]`, ...), which
 //! live at the top level of the file. Unknown keys anywhere are errors naming the key.
 //! `--set key=value` overrides are applied to the TOML tree before typing, so they are checked
 //! exactly like the file.
@@ -39,6 +40,7 @@ use std::path::{Path, PathBuf};
 use urbanhuro_data::csv_orders::MAX_MINUTE;
 use urbanhuro_data::synthetic::MAX_COURIERS_AT_NOON;
 use urbanhuro_data::weather::{parse_date, WeatherOptions};
+use urbanhuro_dsrqn::TrainConfig;
 use urbanhuro_policy::{ModelKind, PolicyConfig};
 use urbanhuro_sim::{RewardConfig, SimConfig};
 
@@ -49,7 +51,7 @@ pub const MAX_FLEET: usize = 100_000;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepConfig {
-    /// Model names (see `urbanhuro plan` or [`ModelKind::ALL`]).
+    /// Model names (see `urbanhuro plan` or [`urbanhuro_policy::MODELS`]).
     pub models: Vec<String>,
     /// Robot fleet sizes `N^rv`.
     pub rvs: Vec<usize>,
@@ -105,6 +107,8 @@ pub struct ExperimentConfig {
     pub suite: Option<SuiteConfig>,
     /// `[record]`: what a sweep writes beside its summary.
     pub record: RecordConfig,
+    /// The optional `[train]` (only `urbanhuro train` reads it; absent, its defaults).
+    pub train: Option<TrainConfig>,
     /// Policy sections.
     pub policy: PolicyConfig,
 }
@@ -128,10 +132,12 @@ struct Head {
     suite: Option<SuiteConfig>,
     #[serde(default)]
     record: RecordConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    train: Option<TrainConfig>,
 }
 
 const HEAD_KEYS: &[&str] = &[
-    "name", "scenario", "sim", "reward", "sweep", "load", "suite", "record",
+    "name", "scenario", "sim", "reward", "sweep", "load", "suite", "record", "train",
 ];
 
 /// A configuration problem, with the file and the key when known.
@@ -259,6 +265,7 @@ impl ExperimentConfig {
             load: head.load,
             suite: head.suite,
             record: head.record,
+            train: head.train,
             policy,
         };
         cfg.validate(path)?;
@@ -276,6 +283,9 @@ impl ExperimentConfig {
             .and_then(|_| self.reward.validate())
             .and_then(|_| self.policy.validate())
             .map_err(|e| invalid(&e.key, e.reason))?;
+        if let Some(train) = &self.train {
+            train.validate().map_err(|(k, r)| invalid(&k, r))?;
+        }
         if !(self.scenario.cell_m.is_finite() && self.scenario.cell_m > 0.0) {
             return Err(invalid(
                 "scenario.cell_m",
@@ -287,11 +297,7 @@ impl ExperimentConfig {
         }
         for m in &self.sweep.models {
             if ModelKind::from_name(m).is_none() {
-                let known: Vec<&str> = ModelKind::ALL
-                    .iter()
-                    .chain(ModelKind::ABLATIONS)
-                    .map(|k| k.name())
-                    .collect();
+                let known: Vec<&str> = ModelKind::all().map(ModelKind::name).collect();
                 return Err(invalid(
                     "sweep.models",
                     format!("unknown model `{m}`; known: {known:?}"),
@@ -453,6 +459,7 @@ impl ExperimentConfig {
             load: self.load.clone(),
             suite: self.suite.clone(),
             record: self.record.clone(),
+            train: self.train.clone(),
         };
         let mut t = toml::Table::try_from(&head).expect("config serializes");
         let p = toml::Table::try_from(&self.policy).expect("policy config serializes");

@@ -24,8 +24,7 @@
 //!   under the simulator's mask ([`crate::routers::shortest`]).
 //!
 //! Parameters: `[baselines.reassign]` (`block_cells` = 10, `rebalance_every_min` = 5,
-//! `search_radius_blocks` = 6, `max_robots_per_block` = 2; `clock_hour` = false, beyond the
-//! paper: "unsensed" by the clock hour, off for JointDS as the paper states it).
+//! `search_radius_blocks` = 6, `max_robots_per_block` = 2).
 
 use crate::routers::shortest::step_to_next_stop;
 use serde::{Deserialize, Serialize};
@@ -43,11 +42,6 @@ pub struct ReassignConfig {
     pub search_radius_blocks: u32,
     /// Most robots sharing one target block (1 = strictly distinct targets).
     pub max_robots_per_block: u32,
-    /// Beyond the paper, off by default: a cell counts as unsensed when nobody sensed it in the
-    /// current clock hour (what the coverage metric counts) instead of within the sliding
-    /// sensing memory, to compare with the territory sweep on the same footing
-    /// ([`crate::routers::territory`]).
-    pub clock_hour: bool,
 }
 
 impl Default for ReassignConfig {
@@ -57,7 +51,6 @@ impl Default for ReassignConfig {
             rebalance_every_min: 5,
             search_radius_blocks: 6,
             max_robots_per_block: 2,
-            clock_hour: false,
         }
     }
 }
@@ -121,7 +114,7 @@ impl Reassign {
 
     fn block_value(&self, city: &City, bx: i32, by: i32) -> f64 {
         self.block_cells(city, bx, by)
-            .filter(|&c| city.grid.rv_accessible(c) && city.is_unsensed_by(c, self.cfg.clock_hour))
+            .filter(|&c| city.grid.rv_accessible(c) && city.is_unsensed(c))
             .map(|c| city.grid.weight(c) as f64)
             .sum()
     }
@@ -206,7 +199,7 @@ impl Reassign {
             .filter(|&c| {
                 c != ag.cell
                     && city.grid.rv_accessible(c)
-                    && city.is_unsensed_by(c, self.cfg.clock_hour)
+                    && city.is_unsensed(c)
                     && city.grid.weight(c) > 0.0
             })
             .map(|c| (city.grid.octile(ag.cell, c), c))

@@ -58,9 +58,7 @@ class RobotFleetEnv(ParallelEnv):
     """The robots of one run as PettingZoo agents ``robot_0 .. robot_{n-1}``.
 
     Observation of a robot: ``{"observation": float32[F], "action_mask": int8[9]}``, ``F`` =
-    ``env.n_features``: ``N_FEATURES`` (71, DSRQN's state layout 2) by default, 85 (layout 3, the
-    robot's own territory too, the shipped networks' state) with
-    ``set={"dsrqn.territory_features": True}``;
+    ``env.n_features`` = ``N_FEATURES`` (71, DSRQN's state, the shipped networks' input);
     actions ``Discrete(9)``: the 8 moves, then stay (always allowed). A robot that is not
     awaiting a move in this sub-step (serving a stop, or not its sub-step) has only stay
     allowed and its action is ignored; ``infos[agent]["active"]`` says which. Rewards are the
@@ -91,7 +89,7 @@ class RobotFleetEnv(ParallelEnv):
 
     @property
     def n_features(self) -> int:
-        """Values in a robot's observation (71, or 85 with ``dsrqn.territory_features``)."""
+        """Values in a robot's observation (``N_FEATURES``, 71)."""
         return self._core.features
 
     @functools.lru_cache(maxsize=None)

@@ -1,5 +1,9 @@
-//! Territory sweep robots (beyond the paper, not one of its baselines; the guide of
-//! `urbanhuro-guided-territory` and, under KSubMR dispatch, the model `ksubmr-territory`).
+//! Territory sweep robots (beyond the paper, not one of its baselines): the router of
+//! `ksubmr-territory` under KSubMR dispatch, and the guide of `urbanhuro-guided-territory`
+//! ([`crate::variants::guided_territory`]).
+//!
+//! Measured (default city, seeds 1-30, `docs/results/table1.md`): 1.068x JointDS's coverage at
+//! 500 robots and 100 % of the ceiling from 1,000 robots, with KSubMR's overdue orders.
 //!
 //! Coverage is counted per clock hour (distinct cells sensed in each hour, paper Sec. IV-A.2;
 //! [`urbanhuro_sim::metrics`]), so a fleet that visits every robot-open cell once in every clock
@@ -29,12 +33,12 @@
 //! - **Robots holding orders** take the shortest path to their next stop under the simulator's
 //!   mask ([`crate::routers::shortest`]), as under REASSIGN, and return to their territory after.
 //!
-//! Freshness by the clock hour ([`City::is_unsensed_by`]) is not the paper's: REASSIGN as
-//! JointDS runs it, TSMTC, DSRQN and Eq. 2's `r_reg` use the sliding hour of the sensing memory.
-//! On the sliding hour this router covers 95.4 % of the ceiling at 500 robots against 99.9 % on
-//! the clock, and REASSIGN on the clock hour (`baselines.reassign.clock_hour`, off by default)
-//! 95.3 % against 93.6 % (README, "Territory sweep robots"): the territories and the clock
-//! together make the gain.
+//! Freshness by the clock hour ([`City::is_unsensed_by`], `[territory] clock_hour`, the one
+//! switch of the clock-hour notion) is not the paper's: REASSIGN as JointDS runs it, TSMTC, DSRQN
+//! and Eq. 2's `r_reg` use the sliding hour of the sensing memory. On the sliding hour this
+//! router covers 95.4 % of the ceiling at 500 robots against 99.9 % on the clock, and REASSIGN
+//! given the clock hour 95.3 % against 93.6 % (`results/studies/territory/`): the territories
+//! and the clock together make the gain.
 //!
 //! Breadth-first distances count moves: on the street lattice (no diagonal moves) they are the
 //! travel times; on an open grid a diagonal counts as one move though it costs sqrt(2) cells.
