@@ -65,9 +65,10 @@ mod imp {
     use std::process::{Child, Command, Stdio};
     use std::sync::Arc;
     use std::time::{Duration, Instant};
+    use urbanhuro_bench::dispatch::bench_instance;
     use urbanhuro_distributed::{Cluster, ClusterConfig};
     use urbanhuro_experiment::records::stats;
-    use urbanhuro_policy::ksubmr::{bench::bench_instance, solve, Instance, KsubmrConfig};
+    use urbanhuro_policy::ksubmr::{solve, Instance, KsubmrConfig};
 
     /// (name, instance, in-process pairs) of each measured instance.
     type Case = (&'static str, Arc<Instance>, Vec<usize>);

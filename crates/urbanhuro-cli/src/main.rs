@@ -360,136 +360,154 @@ fn load(c: &ConfigArgs) -> Result<ExperimentConfig> {
     Ok(ExperimentConfig::load(&c.experiment, &c.set)?)
 }
 
+/// `--jobs`, or every core.
+fn jobs_or_cores(jobs: Option<usize>) -> usize {
+    jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// `urbanhuro run`: the sweep in this process or over a cluster, resumable, then the records,
+/// Table I and the plots.
+fn run_command(
+    SweepArgs { config, out, jobs }: SweepArgs,
+    cluster: cluster::ClusterArgs,
+    trajectories: bool,
+    resume: Option<PathBuf>,
+) -> Result<()> {
+    let mut cfg = load(&config)?;
+    cfg.record.trajectories |= trajectories;
+    let jobs = jobs_or_cores(jobs);
+    if cluster.serves() {
+        return match cluster.distribute {
+            cluster::Distribute::Runs => cluster::serve_runs(&cluster, jobs),
+            cluster::Distribute::Slots => cluster::serve(&cluster),
+        };
+    }
+    if resume.is_some() && out.is_some() {
+        anyhow::bail!("--resume DIR writes into DIR: give it or --out, not both");
+    }
+    let out = resume
+        .clone()
+        .or(out)
+        .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    let partial = Partial::open(&out, &cfg, resume.is_some())?;
+    let done = if resume.is_some() {
+        partial.load()?
+    } else {
+        Vec::new()
+    };
+    let specs = partial.missing(&done);
+    tracing::info!(
+        experiment = %cfg.name,
+        runs = specs.len(),
+        kept = done.len(),
+        jobs,
+        out = %out.display(),
+        "starting sweep"
+    );
+    let bars = Bars::new(partial.specs().len());
+    bars.total.set_length(specs.len() as u64);
+    let fresh = match (cluster.is_set(), cluster.distribute) {
+        (true, cluster::Distribute::Runs) => {
+            cluster::sweep_runs(&cfg, &specs, jobs, &cluster, &mut |r| {
+                bars.finished(r);
+                Ok(partial.save(r)?)
+            })?
+        }
+        (true, cluster::Distribute::Slots) => {
+            let keep = Keeping::new(&bars, &partial);
+            let r = cluster::sweep(&cfg, &specs, jobs, &keep, &cluster)?;
+            keep.check()?;
+            r
+        }
+        (false, _) => {
+            let keep = Keeping::new(&bars, &partial);
+            let r = runner::run_specs(&cfg, &specs, jobs, &keep, None)?;
+            keep.check()?;
+            r
+        }
+    };
+    bars.total.finish_and_clear();
+    let records = urbanhuro_experiment::partial::merge(&cfg, done, fresh)?;
+    records::write_all(&out, &cfg, &records)
+        .with_context(|| format!("writing records into {}", out.display()))?;
+    let files = urbanhuro_experiment::report::build_report(&out, &cfg.name)?;
+    partial.finish()?;
+    tracing::info!(out = %out.display(), files = files.len() + 5, "wrote records, Table I and plots");
+    Ok(())
+}
+
+/// `urbanhuro load`: the sweep once per courier count, `load.csv` and its figure.
+fn load_command(SweepArgs { config, out, jobs }: SweepArgs) -> Result<()> {
+    let cfg = load(&config)?;
+    let points = load::points(&cfg).with_context(|| format!("{}", config.experiment.display()))?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    let runs = runner::plan(&cfg).len();
+    let jobs = jobs_or_cores(jobs);
+    tracing::info!(
+        experiment = %cfg.name,
+        couriers_at_noon = ?points,
+        runs = runs * points.len(),
+        jobs,
+        out = %out.display(),
+        "starting load experiment"
+    );
+    let bars = Bars::new(runs);
+    bars.total.set_length((runs * points.len()) as u64);
+    let outcome = load::run_load(&cfg, &out, jobs, &bars)
+        .with_context(|| format!("load experiment into {}", out.display()))?;
+    bars.total.finish_and_clear();
+    tracing::info!(
+        out = %out.display(),
+        files = outcome.files.len(),
+        rows = outcome.rows.len(),
+        "wrote every point's records, load.csv and the load figure"
+    );
+    Ok(())
+}
+
+/// `urbanhuro suite`: the sweep once per MDRPLIB instance, judged by the benchmark's evaluator.
+fn suite_command(
+    SweepArgs { config, out, jobs }: SweepArgs,
+    judge: Option<PathBuf>,
+    python: PathBuf,
+) -> Result<()> {
+    let cfg = load(&config)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    let runs = runner::plan(&cfg).len();
+    let instances = cfg.suite.as_ref().map_or(0, |s| s.instances.len());
+    let jobs = jobs_or_cores(jobs);
+    tracing::info!(experiment = %cfg.name, instances, runs = runs * instances, jobs,
+        out = %out.display(), "starting MDRPLIB suite");
+    let bars = Bars::new(runs);
+    bars.total.set_length((runs * instances) as u64);
+    let judge = judge.map(|script| mdrp_suite::Judge { python, script });
+    let (rows, infeasible) = mdrp_suite::run_suite(&cfg, &out, jobs, &bars, judge.as_ref())
+        .with_context(|| format!("MDRPLIB suite into {}", out.display()))?;
+    bars.total.finish_and_clear();
+    tracing::info!(out = %out.display(), rows, infeasible, "wrote every instance's records, suite.csv and suite.md");
+    if infeasible > 0 {
+        anyhow::bail!(
+            "the evaluator found {infeasible} infeasible solution(s): see {}",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 fn dispatch(cmd: Command) -> Result<()> {
     match cmd {
         Command::Run {
-            sweep: SweepArgs { config, out, jobs },
+            sweep,
             cluster,
             trajectories,
             resume,
-        } => {
-            let mut cfg = load(&config)?;
-            cfg.record.trajectories |= trajectories;
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            if cluster.serves() {
-                return match cluster.distribute {
-                    cluster::Distribute::Runs => cluster::serve_runs(&cluster, jobs),
-                    cluster::Distribute::Slots => cluster::serve(&cluster),
-                };
-            }
-            if resume.is_some() && out.is_some() {
-                anyhow::bail!("--resume DIR writes into DIR: give it or --out, not both");
-            }
-            let out = resume
-                .clone()
-                .or(out)
-                .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
-            let partial = Partial::open(&out, &cfg, resume.is_some())?;
-            let done = if resume.is_some() {
-                partial.load()?
-            } else {
-                Vec::new()
-            };
-            let specs = partial.missing(&done);
-            tracing::info!(
-                experiment = %cfg.name,
-                runs = specs.len(),
-                kept = done.len(),
-                jobs,
-                out = %out.display(),
-                "starting sweep"
-            );
-            let bars = Bars::new(partial.specs().len());
-            bars.total.set_length(specs.len() as u64);
-            let fresh = match (cluster.is_set(), cluster.distribute) {
-                (true, cluster::Distribute::Runs) => {
-                    cluster::sweep_runs(&cfg, &specs, jobs, &cluster, &mut |r| {
-                        bars.finished(r);
-                        Ok(partial.save(r)?)
-                    })?
-                }
-                (true, cluster::Distribute::Slots) => {
-                    let keep = Keeping::new(&bars, &partial);
-                    let r = cluster::sweep(&cfg, &specs, jobs, &keep, &cluster)?;
-                    keep.check()?;
-                    r
-                }
-                (false, _) => {
-                    let keep = Keeping::new(&bars, &partial);
-                    let r = runner::run_specs(&cfg, &specs, jobs, &keep, None)?;
-                    keep.check()?;
-                    r
-                }
-            };
-            bars.total.finish_and_clear();
-            let records = urbanhuro_experiment::partial::merge(&cfg, done, fresh)?;
-            records::write_all(&out, &cfg, &records)
-                .with_context(|| format!("writing records into {}", out.display()))?;
-            let files = urbanhuro_experiment::report::build_report(&out, &cfg.name)?;
-            partial.finish()?;
-            tracing::info!(out = %out.display(), files = files.len() + 5, "wrote records, Table I and plots");
-            Ok(())
-        }
-        Command::Load {
-            sweep: SweepArgs { config, out, jobs },
-        } => {
-            let cfg = load(&config)?;
-            let points =
-                load::points(&cfg).with_context(|| format!("{}", config.experiment.display()))?;
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
-            let runs = runner::plan(&cfg).len();
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            tracing::info!(
-                experiment = %cfg.name,
-                couriers_at_noon = ?points,
-                runs = runs * points.len(),
-                jobs,
-                out = %out.display(),
-                "starting load experiment"
-            );
-            let bars = Bars::new(runs);
-            bars.total.set_length((runs * points.len()) as u64);
-            let outcome = load::run_load(&cfg, &out, jobs, &bars)
-                .with_context(|| format!("load experiment into {}", out.display()))?;
-            bars.total.finish_and_clear();
-            tracing::info!(
-                out = %out.display(),
-                files = outcome.files.len(),
-                rows = outcome.rows.len(),
-                "wrote every point's records, load.csv and the load figure"
-            );
-            Ok(())
-        }
+        } => run_command(sweep, cluster, trajectories, resume),
+        Command::Load { sweep } => load_command(sweep),
         Command::Suite {
-            sweep: SweepArgs { config, out, jobs },
+            sweep,
             judge,
             python,
-        } => {
-            let cfg = load(&config)?;
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
-            let runs = runner::plan(&cfg).len();
-            let instances = cfg.suite.as_ref().map_or(0, |s| s.instances.len());
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            tracing::info!(experiment = %cfg.name, instances, runs = runs * instances, jobs,
-                out = %out.display(), "starting MDRPLIB suite");
-            let bars = Bars::new(runs);
-            bars.total.set_length((runs * instances) as u64);
-            let judge = judge.map(|script| mdrp_suite::Judge { python, script });
-            let (rows, infeasible) = mdrp_suite::run_suite(&cfg, &out, jobs, &bars, judge.as_ref())
-                .with_context(|| format!("MDRPLIB suite into {}", out.display()))?;
-            bars.total.finish_and_clear();
-            tracing::info!(out = %out.display(), rows, infeasible, "wrote every instance's records, suite.csv and suite.md");
-            if infeasible > 0 {
-                anyhow::bail!(
-                    "the evaluator found {infeasible} infeasible solution(s): see {}",
-                    out.display()
-                );
-            }
-            Ok(())
-        }
+        } => suite_command(sweep, judge, python),
         Command::Replay {
             run_dir,
             models,
@@ -539,8 +557,7 @@ fn dispatch(cmd: Command) -> Result<()> {
             cluster,
         } => {
             let cfg = load(&config)?;
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let jobs = jobs_or_cores(jobs);
             match seeds {
                 None if !cluster.is_set() => train::run(&cfg, out, resume),
                 None => anyhow::bail!("the cluster flags of `train` need --seeds"),
@@ -558,8 +575,7 @@ fn dispatch(cmd: Command) -> Result<()> {
         } => {
             let cfg = ExperimentConfig::load(&experiment, &[])?;
             let expected = expected.unwrap_or_else(|| experiment.with_extension("expected.csv"));
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let jobs = jobs_or_cores(jobs);
             urbanhuro_experiment::golden::check_or_bless(&cfg, &expected, bless, jobs)?;
             if bless {
                 println!("blessed {}", expected.display());

@@ -95,6 +95,50 @@ fn start_farm(
     })
 }
 
+/// Worker 0: answers the requests `asked` with tasks from `queue` (as many as each asker has
+/// free slots) and advances the task input after a send or on a heartbeat.
+fn hand_out(
+    input: &mut InputHandleVec<u64, TaskMsg>,
+    asked: &mut Vec<AskMsg>,
+    queue: &mut std::collections::VecDeque<(u64, Vec<u8>)>,
+    beat_now: bool,
+) {
+    let mut sent = false;
+    for ask in asked.drain(..) {
+        for _ in 0..ask.slots {
+            let Some((position, payload)) = queue.pop_front() else {
+                break;
+            };
+            input.send(TaskMsg {
+                worker: ask.worker,
+                position,
+                payload,
+            });
+            sent = true;
+        }
+    }
+    if sent || beat_now {
+        let next = *input.time() + 1;
+        input.advance_to(next);
+    }
+}
+
+/// Runs task `m` on `pool`, sending its result (a panic becomes an error) to `tx` and waking
+/// the worker, which parks between steps.
+fn spawn_task(pool: &rayon::ThreadPool, task: &Task, m: TaskMsg, tx: Sender<ResultMsg>) {
+    let task = Arc::clone(task);
+    let waker = std::thread::current();
+    pool.spawn(move || {
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task(m.payload)))
+            .unwrap_or_else(|p| Err(crate::driver::panic_message(p)));
+        let _ = tx.send(ResultMsg {
+            position: m.position,
+            result,
+        });
+        waker.unpark();
+    });
+}
+
 fn work(
     worker: &mut Worker,
     ready: &dyn Fn(),
@@ -168,24 +212,7 @@ fn work(
         // Inputs advance only after a send (which flushes it) or on a heartbeat: advancing at
         // every step would wake every worker of every process at every step, a busy loop.
         if let Some(input) = tasks_in.as_mut() {
-            let mut sent = false;
-            for ask in asked.borrow_mut().drain(..) {
-                for _ in 0..ask.slots {
-                    let Some((position, payload)) = queue.pop_front() else {
-                        break;
-                    };
-                    input.send(TaskMsg {
-                        worker: ask.worker,
-                        position,
-                        payload,
-                    });
-                    sent = true;
-                }
-            }
-            if sent || beat_now {
-                let next = *input.time() + 1;
-                input.advance_to(next);
-            }
+            hand_out(input, &mut asked.borrow_mut(), &mut queue, beat_now);
         }
         if queue.is_empty() {
             drop(tasks_in.take());
@@ -193,19 +220,7 @@ fn work(
         asked.borrow_mut().clear();
         for m in arrived.borrow_mut().drain(..) {
             outstanding += 1;
-            let (task, tx) = (Arc::clone(task), done_tx.clone());
-            // The worker parks between steps; the finished task wakes it at once.
-            let waker = std::thread::current();
-            pool.spawn(move || {
-                let result =
-                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task(m.payload)))
-                        .unwrap_or_else(|p| Err(crate::driver::panic_message(p)));
-                let _ = tx.send(ResultMsg {
-                    position: m.position,
-                    result,
-                });
-                waker.unpark();
-            });
+            spawn_task(pool, task, m, done_tx.clone());
         }
         let mut finished = 0u64;
         while let Ok(r) = done_rx.try_recv() {

@@ -7,8 +7,9 @@ mod common;
 use common::{free_port, two_processes};
 use std::sync::Arc;
 use std::time::Duration;
+use urbanhuro_bench::dispatch::bench_instance;
 use urbanhuro_distributed::{serve, Cluster, ClusterConfig};
-use urbanhuro_policy::ksubmr::{bench::bench_instance, solve, Instance, KsubmrConfig};
+use urbanhuro_policy::ksubmr::{solve, Instance, KsubmrConfig};
 
 /// Configurations that exercise every branch of the map and reduce rounds.
 fn configs(seed: u64) -> Vec<KsubmrConfig> {

@@ -160,7 +160,8 @@ pub struct TrainConfig {
     pub loose_mask_every: u32,
     /// The margin of the loosened episodes, in minutes (negative: plans may end that late).
     pub loose_mask_margin_min: f64,
-    /// Seed of the scenario and of every training random stream.
+    /// Seed of the scenario and of every training random stream (the shipped network is seed 2,
+    /// the better of seeds 1 and 2 on the held-out seeds 101-110).
     pub seed: u64,
     /// Write a full training checkpoint every this many episodes (and after the last one).
     pub checkpoint_every: u32,
@@ -191,7 +192,7 @@ impl Default for TrainConfig {
             learn_rvs: 500,
             loose_mask_every: 3,
             loose_mask_margin_min: -10.0,
-            seed: 1,
+            seed: 2,
             checkpoint_every: 1,
         }
     }

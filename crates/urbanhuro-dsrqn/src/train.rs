@@ -657,20 +657,9 @@ fn initial_state(cfg: &TrainConfig, config_hash: u64) -> TrainState {
     }
 }
 
-/// Trains DSRQN on `scenarios` (one per layout, episode `e` on `cfg.layout_of(e, len)`; each
-/// must have at least `cfg.max_fleet()` robot starts and the same number of couriers) with the
-/// dispatch policies `make_dispatch(episode_seed)` builds. See the module docs.
-pub fn train(
-    cfg: &TrainConfig,
-    scenarios: &[Scenario],
-    sim_cfg: &SimConfig,
-    reward_cfg: &RewardConfig,
-    make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
-    opts: &TrainOptions,
-    observer: &mut dyn TrainObserver,
-) -> Result<TrainOutcome, TrainError> {
-    cfg.validate()
-        .map_err(|(key, reason)| TrainError::Config { key, reason })?;
+/// The first of the training scenarios, after checking there is one and that every layout has
+/// the same couriers.
+fn check_layouts(scenarios: &[Scenario]) -> Result<&Scenario, TrainError> {
     let Some(first) = scenarios.first() else {
         return Err(TrainError::Config {
             key: "train.street_spacings_m".into(),
@@ -690,6 +679,64 @@ pub fn train(
             ),
         });
     }
+    Ok(first)
+}
+
+/// The simulator of episode `e` on `scenario`: its window, its fleet, and the loosened mask on
+/// the episodes that have it.
+fn episode_sim(
+    cfg: &TrainConfig,
+    scenario: &Scenario,
+    sim_cfg: &SimConfig,
+    reward_cfg: &RewardConfig,
+    e: u32,
+) -> Result<Simulator, TrainError> {
+    let mut sc = SimConfig {
+        start_minute: cfg.episode_starts[e as usize % cfg.episode_starts.len()],
+        duration_min: cfg.episode_minutes,
+        ..sim_cfg.clone()
+    };
+    if cfg.loose_mask(e) {
+        sc.rv_mask_margin_min = cfg.loose_mask_margin_min;
+    }
+    Simulator::new(scenario, cfg.fleet_of(e), sc, reward_cfg.clone()).map_err(|err| {
+        TrainError::Sim {
+            episode: e,
+            message: err.to_string(),
+        }
+    })
+}
+
+/// Adds a slot's events to the episode's curve row: fresh cells robots sensed, overdue orders,
+/// robot deliveries.
+fn count_events(row: &mut CurveRow, events: &[Event], n_couriers: AgentIdx) {
+    for ev in events {
+        match *ev {
+            Event::Sensed {
+                agent, fresh: true, ..
+            } if agent >= n_couriers => row.rv_fresh_cells += 1,
+            Event::OrderOverdue { .. } => row.overdue += 1,
+            Event::OrderDelivered { agent, .. } if agent >= n_couriers => row.rv_delivered += 1,
+            _ => {}
+        }
+    }
+}
+
+/// Trains DSRQN on `scenarios` (one per layout, episode `e` on `cfg.layout_of(e, len)`; each
+/// must have at least `cfg.max_fleet()` robot starts and the same number of couriers) with the
+/// dispatch policies `make_dispatch(episode_seed)` builds. See the module docs.
+pub fn train(
+    cfg: &TrainConfig,
+    scenarios: &[Scenario],
+    sim_cfg: &SimConfig,
+    reward_cfg: &RewardConfig,
+    make_dispatch: &dyn Fn(u64) -> Box<dyn DispatchPolicy>,
+    opts: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome, TrainError> {
+    cfg.validate()
+        .map_err(|(key, reason)| TrainError::Config { key, reason })?;
+    let first = check_layouts(scenarios)?;
     let hash = config_hash(cfg, scenarios, sim_cfg, reward_cfg);
     let ckpt = opts.out_dir.join(TRAIN_CHECKPOINT);
     let stale_temps_removed = remove_stale_temps(&opts.out_dir)?;
@@ -720,21 +767,7 @@ pub fn train(
     for e in ep0..cfg.episodes {
         let scenario = &scenarios[cfg.layout_of(e, scenarios.len())];
         let start = cfg.episode_starts[e as usize % cfg.episode_starts.len()];
-        let mut sc = SimConfig {
-            start_minute: start,
-            duration_min: cfg.episode_minutes,
-            ..sim_cfg.clone()
-        };
-        if cfg.loose_mask(e) {
-            sc.rv_mask_margin_min = cfg.loose_mask_margin_min;
-        }
-        let mut sim =
-            Simulator::new(scenario, cfg.fleet_of(e), sc, reward_cfg.clone()).map_err(|err| {
-                TrainError::Sim {
-                    episode: e,
-                    message: err.to_string(),
-                }
-            })?;
+        let mut sim = episode_sim(cfg, scenario, sim_cfg, reward_cfg, e)?;
         let mut ledger = MetricsCollector::for_city(sim.city());
         {
             let mut l = learner.lock().expect("learner lock");
@@ -763,18 +796,7 @@ pub fn train(
             sim.step(&mut model);
             slot += 1;
             ledger.observe(sim.events());
-            for ev in sim.events() {
-                match *ev {
-                    Event::Sensed {
-                        agent, fresh: true, ..
-                    } if agent >= n_couriers => row.rv_fresh_cells += 1,
-                    Event::OrderOverdue { .. } => row.overdue += 1,
-                    Event::OrderDelivered { agent, .. } if agent >= n_couriers => {
-                        row.rv_delivered += 1
-                    }
-                    _ => {}
-                }
-            }
+            count_events(&mut row, sim.events(), n_couriers);
             let mut l = learner.lock().expect("learner lock");
             if let Some(err) = l.error.take() {
                 return Err(err);

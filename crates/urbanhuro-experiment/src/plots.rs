@@ -7,7 +7,7 @@
 //!   minus `sim.overdue_penalty` per courier-held overdue order, per courier-hour; summary.csv's
 //!   `courier_income_per_hour`) by fleet size (Fig. 4);
 //! * `fig5_ablation_{overdue,coverage}_rv<N>`: UrbanHuRo and its ablations by hour (Fig. 5), when
-//!   ablation runs are present (not the `urbanhuro-guided` variants);
+//!   ablation runs are present (not the models beyond the paper);
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
 //! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed, with
 //!   a colour scale (0 to the largest block). On the street lattice a 500 m block holds two or

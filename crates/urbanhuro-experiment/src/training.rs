@@ -7,7 +7,7 @@
 //! `[train]` holds the recipe; absent, its defaults are the shipped network's, so
 //! `urbanhuro train experiments/train.toml` rebuilds `models/dsrqn-default.ckpt`.
 
-use crate::records::{TRAINING_CHECKPOINT, TRAINING_WEIGHTS};
+use crate::records::{SEEDS_CSV, SEEDS_MD, TRAINING_CHECKPOINT, TRAINING_WEIGHTS};
 use crate::runner::{build_scenario, run_sweep, Quiet};
 use crate::training_curve::plot_training_curve;
 use crate::{ExperimentConfig, ScenarioKind};
@@ -248,8 +248,8 @@ pub fn write_seed_report(
             share * 100.0
         ));
     }
-    std::fs::write(out.join("seeds.csv"), csv)?;
-    std::fs::write(out.join("seeds.md"), md)?;
+    std::fs::write(out.join(SEEDS_CSV), csv)?;
+    std::fs::write(out.join(SEEDS_MD), md)?;
     Ok(best)
 }
 

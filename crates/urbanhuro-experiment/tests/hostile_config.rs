@@ -214,101 +214,104 @@ fn unknown_keys_are_named() {
     );
 }
 
+/// Overrides that make one value impossible, each with the key its error must name.
+const EXACT: &[(&str, &str)] = &[
+    ("scenario.cell_m=0", "scenario.cell_m"),
+    ("scenario.cell_m=-50", "scenario.cell_m"),
+    ("scenario.cell_m=nan", "scenario.cell_m"),
+    ("scenario.cell_m=inf", "scenario.cell_m"),
+    ("sweep.rvs=[]", "sweep.rvs"),
+    ("sweep.rvs=[1000000]", "sweep.rvs"),
+    ("sweep.seeds=[]", "sweep.seeds"),
+    ("sweep.models=[]", "sweep.models"),
+    ("sweep.models=[\"nope\"]", "sweep.models"),
+    ("sim.duration_min=0", "sim.duration_min"),
+    ("sim.duration_min=5270401", "sim.duration_min"),
+    (
+        "sim.courier_speed_m_per_min=0",
+        "sim.courier_speed_m_per_min",
+    ),
+    ("sim.rv_speed_m_per_min=-1", "sim.rv_speed_m_per_min"),
+    ("sim.courier_capacity=0", "sim.courier_capacity"),
+    ("sim.rv_capacity=0", "sim.rv_capacity"),
+    ("sim.late_discount=1.5", "sim.late_discount"),
+    ("reward.nbr_weight=-1", "reward.nbr_weight"),
+    ("reward.penalty_per_order=nan", "reward.penalty_per_order"),
+    ("scenario.synthetic.days=0", "scenario.synthetic.days"),
+    ("scenario.synthetic.days=100000", "scenario.synthetic.days"),
+    (
+        "scenario.synthetic.restaurants=0",
+        "scenario.synthetic.restaurants",
+    ),
+    (
+        "scenario.synthetic.restaurants=4000000000",
+        "scenario.synthetic.restaurants",
+    ),
+    (
+        "scenario.synthetic.width_m=-5",
+        "scenario.synthetic.width_m",
+    ),
+    (
+        "scenario.synthetic.width_m=1e9",
+        "scenario.synthetic.width_m",
+    ),
+    (
+        "scenario.couriers.couriers_at_noon=4000000000",
+        "scenario.couriers.couriers_at_noon",
+    ),
+    (
+        "scenario.couriers.on_duty_by_hour=[1,2,3]",
+        "scenario.couriers.on_duty_by_hour",
+    ),
+    (
+        "scenario.couriers.on_duty_by_hour=[1,2,3,4,5,6,7,8,9,10,11,-12,13,14,15,16,17,18,19,20,21,22,23,24]",
+        "scenario.couriers.on_duty_by_hour",
+    ),
+    (
+        "scenario.preparation.quantiles_min=[[0.0,nan],[1.0,5.0]]",
+        "scenario.preparation.quantiles_min",
+    ),
+    (
+        "scenario.preparation.reach_min=-1",
+        "scenario.preparation.reach_min",
+    ),
+    (
+        "sim.overdue_penalty=nan",
+        "sim.overdue_penalty",
+    ),
+    (
+        "scenario.road_options.max_snap_m=-1",
+        "scenario.road_options.max_snap_m",
+    ),
+    (
+        "scenario.road_options.max_snap_m=nan",
+        "scenario.road_options.max_snap_m",
+    ),
+    (
+        "train.street_spacings_m=[200.0,-1.0]",
+        "train.street_spacings_m",
+    ),
+    (
+        "dsrqn.open_checkpoint_min_density=nan",
+        "dsrqn.open_checkpoint_min_density",
+    ),
+    (
+        "dsrqn.open_checkpoint_min_share=-0.5",
+        "dsrqn.open_checkpoint_min_share",
+    ),
+    (
+        "train.street_spacings_m=[nan]",
+        "train.street_spacings_m",
+    ),
+    ("load.couriers_at_noon=[]", "load.couriers_at_noon"),
+    ("load.couriers_at_noon=[0]", "load.couriers_at_noon"),
+    ("load.couriers_at_noon=[4000000000]", "load.couriers_at_noon"),
+    ("load.couriers_at_noon=[10,10]", "load.couriers_at_noon"),
+];
+
 #[test]
 fn impossible_values_name_the_key() {
-    let exact: &[(&str, &str)] = &[
-        ("scenario.cell_m=0", "scenario.cell_m"),
-        ("scenario.cell_m=-50", "scenario.cell_m"),
-        ("scenario.cell_m=nan", "scenario.cell_m"),
-        ("scenario.cell_m=inf", "scenario.cell_m"),
-        ("sweep.rvs=[]", "sweep.rvs"),
-        ("sweep.rvs=[1000000]", "sweep.rvs"),
-        ("sweep.seeds=[]", "sweep.seeds"),
-        ("sweep.models=[]", "sweep.models"),
-        ("sweep.models=[\"nope\"]", "sweep.models"),
-        ("sim.duration_min=0", "sim.duration_min"),
-        ("sim.duration_min=5270401", "sim.duration_min"),
-        (
-            "sim.courier_speed_m_per_min=0",
-            "sim.courier_speed_m_per_min",
-        ),
-        ("sim.rv_speed_m_per_min=-1", "sim.rv_speed_m_per_min"),
-        ("sim.courier_capacity=0", "sim.courier_capacity"),
-        ("sim.rv_capacity=0", "sim.rv_capacity"),
-        ("sim.late_discount=1.5", "sim.late_discount"),
-        ("reward.nbr_weight=-1", "reward.nbr_weight"),
-        ("reward.penalty_per_order=nan", "reward.penalty_per_order"),
-        ("scenario.synthetic.days=0", "scenario.synthetic.days"),
-        ("scenario.synthetic.days=100000", "scenario.synthetic.days"),
-        (
-            "scenario.synthetic.restaurants=0",
-            "scenario.synthetic.restaurants",
-        ),
-        (
-            "scenario.synthetic.restaurants=4000000000",
-            "scenario.synthetic.restaurants",
-        ),
-        (
-            "scenario.synthetic.width_m=-5",
-            "scenario.synthetic.width_m",
-        ),
-        (
-            "scenario.synthetic.width_m=1e9",
-            "scenario.synthetic.width_m",
-        ),
-        (
-            "scenario.couriers.couriers_at_noon=4000000000",
-            "scenario.couriers.couriers_at_noon",
-        ),
-        (
-            "scenario.couriers.on_duty_by_hour=[1,2,3]",
-            "scenario.couriers.on_duty_by_hour",
-        ),
-        (
-            "scenario.couriers.on_duty_by_hour=[1,2,3,4,5,6,7,8,9,10,11,-12,13,14,15,16,17,18,19,20,21,22,23,24]",
-            "scenario.couriers.on_duty_by_hour",
-        ),
-        (
-            "scenario.preparation.quantiles_min=[[0.0,nan],[1.0,5.0]]",
-            "scenario.preparation.quantiles_min",
-        ),
-        (
-            "scenario.preparation.reach_min=-1",
-            "scenario.preparation.reach_min",
-        ),
-        (
-            "sim.overdue_penalty=nan",
-            "sim.overdue_penalty",
-        ),
-        (
-            "scenario.road_options.max_snap_m=-1",
-            "scenario.road_options.max_snap_m",
-        ),
-        (
-            "scenario.road_options.max_snap_m=nan",
-            "scenario.road_options.max_snap_m",
-        ),
-        (
-            "train.street_spacings_m=[200.0,-1.0]",
-            "train.street_spacings_m",
-        ),
-        (
-            "dsrqn.open_checkpoint_min_density=nan",
-            "dsrqn.open_checkpoint_min_density",
-        ),
-        (
-            "dsrqn.open_checkpoint_min_share=-0.5",
-            "dsrqn.open_checkpoint_min_share",
-        ),
-        (
-            "train.street_spacings_m=[nan]",
-            "train.street_spacings_m",
-        ),
-        ("load.couriers_at_noon=[]", "load.couriers_at_noon"),
-        ("load.couriers_at_noon=[0]", "load.couriers_at_noon"),
-        ("load.couriers_at_noon=[4000000000]", "load.couriers_at_noon"),
-        ("load.couriers_at_noon=[10,10]", "load.couriers_at_noon"),
-    ];
+    let exact = EXACT;
     for (set, key) in exact {
         fails_naming(MIN, &[set], key, true);
     }

@@ -1,10 +1,9 @@
 //! `[scenario.mdrplib] rules = "urbanhuro"` is the grid simulator as it was before the MDRP rules
 //! existed: the six models on `0o100t100s1p100` with 50 robots give the event-log hashes that
 //! commit d729146 (the last without MDRP rules) gave, except UrbanHuRo's, whose model changed by
-//! design since (DSRQN state layout 2, the net sensing value, the 64-wide double-DQN
-//! checkpoint of 48 training episodes, 2026-12-18; the layout-3 networks and no density floor
-//! for the open one, 2026-12-24): its hash is the one this build gives, so that
-//! any later change of the grid path still shows. Skips without `../shared/data` outside CI.
+//! design since (the paper-state DSRQN of `experiments/train.toml`, the net sensing value, the
+//! lattice network below the open one's density floor on this 50-robot instance): its hash is the
+//! one this build gives, so that any later change of the grid path still shows. Skips without `../shared/data` outside CI.
 
 use std::path::Path;
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
@@ -18,7 +17,7 @@ const BEFORE: &[(&str, &str)] = &[
     ("jointds", "08115a584ecaba64"),
     ("lstalloc", "832f094cf0638595"),
     ("ajrp", "5035045183da2080"),
-    ("urbanhuro", "bf9f99a5d938912e"),
+    ("urbanhuro", "9249ed7d969a7509"),
 ];
 
 #[test]

@@ -3,8 +3,7 @@
 
 use proptest::prelude::*;
 use urbanhuro_policy::ksubmr::{
-    bench_dispatch, exact_modular, solve, InstOrder, Instance, KernelShape, KsubmrConfig,
-    Objective, Pair, Solution,
+    exact_modular, solve, InstOrder, Instance, KernelShape, KsubmrConfig, Objective, Pair, Solution,
 };
 
 /// A random instance: `n` orders within 3 km, `m` agents with capacity 0-3, random candidate
@@ -276,17 +275,4 @@ fn exact_matches_brute_force_on_a_contended_example() {
     let ex = exact_modular(&inst, 1.0);
     assert!((ex.objective - 19.8).abs() < 1e-9);
     assert_eq!(ex.pairs, vec![0, 3]);
-}
-
-#[test]
-fn bench_meets_its_targets_on_a_small_instance() {
-    let r = bench_dispatch(300, 900, 500, 7, Some(2), &KsubmrConfig::default());
-    assert_eq!(r.orders, 300);
-    assert!(r.candidates > 0);
-    assert!(
-        r.ratio >= 0.97 && r.ratio <= 1.0 + 1e-9,
-        "ratio {}",
-        r.ratio
-    );
-    assert!(r.latency_p99_ms >= r.latency_p50_ms);
 }

@@ -159,6 +159,67 @@ impl std::fmt::Debug for RouteTable {
     }
 }
 
+/// The uniform move costs outside the core and the box of the cells that differ from them: of
+/// the candidates one cell in from each corner of `grid` (every move allowed, one cost for
+/// straight and one for diagonal moves), the one whose box is smallest; `None` without a
+/// candidate. `moves(c)` is the cost of each move out of `c`.
+fn uniform_outside(
+    grid: &Grid,
+    moves: &dyn Fn(CellId) -> [Option<f64>; 8],
+) -> Option<(Option<Rect>, f64, f64)> {
+    let (w, h) = (grid.width as i32, grid.height as i32);
+    // Candidate uniform costs: one cell in from each corner, with every move allowed and one
+    // cost for straight and one for diagonal moves.
+    let mut best: Option<(Option<Rect>, f64, f64)> = None;
+    let mut tried = Vec::new();
+    for (x, y) in [(1, 1), (w - 2, 1), (1, h - 2), (w - 2, h - 2)] {
+        let m = moves(grid.cell(x, y).expect("inside"));
+        let Some(m) = m.iter().copied().collect::<Option<Vec<f64>>>() else {
+            continue;
+        };
+        let (s, d) = (m[0], m[1]);
+        let uniform = (0..8).all(|i| m[i] == if i % 2 == 0 { s } else { d });
+        // Staircases are least-cost paths outside only when a diagonal costs no less than
+        // a straight move and no more than two (the octile metric; here `d = sqrt 2 s`).
+        if !(uniform && s > 0.0 && s.is_finite() && d >= s && d <= 2.0 * s) {
+            continue;
+        }
+        if tried.contains(&(s.to_bits(), d.to_bits())) {
+            continue;
+        }
+        tried.push((s.to_bits(), d.to_bits()));
+        let mut inner: Option<Rect> = None;
+        for c in 0..grid.len() as CellId {
+            let m = moves(c);
+            let plain = Dir::ALL.iter().enumerate().all(|(i, &dir)| {
+                grid.neighbour(c, dir).is_none() || m[i] == Some(if i % 2 == 0 { s } else { d })
+            });
+            if !plain {
+                let (x, y) = grid.xy(c);
+                inner = Some(match inner {
+                    None => Rect {
+                        x0: x,
+                        y0: y,
+                        x1: x,
+                        y1: y,
+                    },
+                    Some(r) => Rect {
+                        x0: r.x0.min(x),
+                        y0: r.y0.min(y),
+                        x1: r.x1.max(x),
+                        y1: r.y1.max(y),
+                    },
+                });
+            }
+        }
+        let size = |r: &Option<Rect>| r.map_or(0, |r| r.cells());
+        if best.as_ref().is_none_or(|b| size(&inner) < size(&b.0)) {
+            best = Some((inner, s, d));
+        }
+    }
+    best
+}
+
 impl RouteTable {
     /// The table of `grid`'s moves priced by `cost(cell, dir, neighbour)` (`None`: not allowed),
     /// or `None` when no uniform outside is found (no candidate reference cell, see below) or
@@ -177,56 +238,7 @@ impl RouteTable {
         let moves = |c: CellId| -> [Option<f64>; 8] {
             Dir::ALL.map(|d| grid.neighbour(c, d).and_then(|n| cost(c, d, n)))
         };
-        // Candidate uniform costs: one cell in from each corner, with every move allowed and one
-        // cost for straight and one for diagonal moves.
-        let mut best: Option<(Option<Rect>, f64, f64)> = None;
-        let mut tried = Vec::new();
-        for (x, y) in [(1, 1), (w - 2, 1), (1, h - 2), (w - 2, h - 2)] {
-            let m = moves(grid.cell(x, y).expect("inside"));
-            let Some(m) = m.iter().copied().collect::<Option<Vec<f64>>>() else {
-                continue;
-            };
-            let (s, d) = (m[0], m[1]);
-            let uniform = (0..8).all(|i| m[i] == if i % 2 == 0 { s } else { d });
-            // Staircases are least-cost paths outside only when a diagonal costs no less than
-            // a straight move and no more than two (the octile metric; here `d = sqrt 2 s`).
-            if !(uniform && s > 0.0 && s.is_finite() && d >= s && d <= 2.0 * s) {
-                continue;
-            }
-            if tried.contains(&(s.to_bits(), d.to_bits())) {
-                continue;
-            }
-            tried.push((s.to_bits(), d.to_bits()));
-            let mut inner: Option<Rect> = None;
-            for c in 0..grid.len() as CellId {
-                let m = moves(c);
-                let plain = Dir::ALL.iter().enumerate().all(|(i, &dir)| {
-                    grid.neighbour(c, dir).is_none() || m[i] == Some(if i % 2 == 0 { s } else { d })
-                });
-                if !plain {
-                    let (x, y) = grid.xy(c);
-                    inner = Some(match inner {
-                        None => Rect {
-                            x0: x,
-                            y0: y,
-                            x1: x,
-                            y1: y,
-                        },
-                        Some(r) => Rect {
-                            x0: r.x0.min(x),
-                            y0: r.y0.min(y),
-                            x1: r.x1.max(x),
-                            y1: r.y1.max(y),
-                        },
-                    });
-                }
-            }
-            let size = |r: &Option<Rect>| r.map_or(0, |r| r.cells());
-            if best.as_ref().is_none_or(|b| size(&inner) < size(&b.0)) {
-                best = Some((inner, s, d));
-            }
-        }
-        let (inner, straight, diagonal) = best?;
+        let (inner, straight, diagonal) = uniform_outside(grid, &moves)?;
         let core = match inner {
             None => Rect {
                 x0: 0,

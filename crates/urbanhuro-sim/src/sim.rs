@@ -554,65 +554,10 @@ impl Simulator {
         // one cell of budget and a diagonal's extra carries as debt (at most sqrt(2) - 1).
         let on_roads = self.city.grid.courier_roads.is_some();
         for substep in 0u32.. {
-            let mut any = false;
             // Couriers: fastest route to the next stop.
-            for a in self.city.couriers() {
-                let ag = &self.city.agents[a as usize];
-                if ag.budget < 1.0 || ag.busy_until > t {
-                    continue;
-                }
-                let Some((_, stop)) = self.city.next_stop(a) else {
-                    self.city.agents[a as usize].budget = 0.0;
-                    continue;
-                };
-                let step = self.city.courier_next_step(ag.cell, stop);
-                if let Some((_, cost)) = step {
-                    if on_roads && ag.budget < cost {
-                        continue; // saving up for a slow road or off-road move
-                    }
-                }
-                any = true;
-                match step {
-                    None => self.city.agents[a as usize].budget -= 1.0, // waiting for food
-                    Some((d, cost)) => {
-                        let next = self
-                            .city
-                            .grid
-                            .neighbour(ag.cell, d)
-                            .expect("step toward a cell");
-                        let ag = &mut self.city.agents[a as usize];
-                        ag.cell = next;
-                        ag.budget -= cost;
-                        self.sense(t, a, next);
-                        self.serve(t, a);
-                    }
-                }
-            }
+            let any = self.move_couriers(t, on_roads);
             // Robots: the routing policy, masked.
-            self.movers.clear();
-            self.forced.clear();
-            for a in self.city.robots() {
-                let ag = &self.city.agents[a as usize];
-                if ag.budget < 1.0 || ag.busy_until > t {
-                    continue;
-                }
-                let elapsed = slot_elapsed(ag.budget, speed_r);
-                let mask = self.city.rv_move_mask(a, elapsed);
-                if !ag.orders.is_empty() && !mask.iter().any(|&m| m) {
-                    // No deadline-safe move: follow the shortest path to the next stop.
-                    let step = self
-                        .city
-                        .next_stop(a)
-                        .and_then(|(_, stop)| self.city.grid.rv_next_step(ag.cell, stop));
-                    self.forced.push((a, step));
-                } else {
-                    self.movers.push(Mover {
-                        agent: a,
-                        mask,
-                        substep,
-                    });
-                }
-            }
+            self.collect_movers(t, substep, speed_r);
             if !any && self.movers.is_empty() && self.forced.is_empty() {
                 break;
             }
@@ -627,44 +572,7 @@ impl Simulator {
             let movers = std::mem::take(&mut self.movers);
             for (i, m) in movers.iter().enumerate() {
                 let choice = choices.get(i).copied().flatten();
-                let dir = match choice {
-                    Some(d) if m.mask[d.index()] => Some(d),
-                    Some(d) => {
-                        let blocked = self
-                            .city
-                            .grid
-                            .neighbour(self.city.agent(m.agent).cell, d)
-                            .is_none_or(|n| !self.city.grid.rv_accessible(n));
-                        self.events.push(Event::Rejected {
-                            t,
-                            agent: Some(m.agent),
-                            order: None,
-                            reason: if blocked {
-                                RejectReason::BlockedMove
-                            } else {
-                                RejectReason::UnsafeMove
-                            },
-                        });
-                        // Fallback: toward the next stop when holding orders, else stay.
-                        self.fallback_step(m.agent, &m.mask)
-                    }
-                    None => {
-                        let ag = self.city.agent(m.agent);
-                        let elapsed = slot_elapsed(ag.budget, speed_r);
-                        if self.city.rv_stay_safe(m.agent, elapsed) {
-                            None
-                        } else {
-                            // Staying would make a held order late: take the plan's next step.
-                            self.events.push(Event::Rejected {
-                                t,
-                                agent: Some(m.agent),
-                                order: None,
-                                reason: RejectReason::UnsafeMove,
-                            });
-                            self.fallback_step(m.agent, &m.mask)
-                        }
-                    }
-                };
+                let dir = self.checked_move(t, m, choice, speed_r);
                 let fb = self.move_robot(t, m.agent, dir, false);
                 rv_moves += fb.dir.is_some() as u32;
                 rv_idle += fb.dir.is_none() as u32;
@@ -714,6 +622,125 @@ impl Simulator {
             rv_idle,
         });
         routing_s
+    }
+
+    /// Moves every courier that has budget one step along its fastest route to its next stop
+    /// (serving stops it reaches); whether any courier used budget.
+    fn move_couriers(&mut self, t: u32, on_roads: bool) -> bool {
+        let mut any = false;
+        for a in self.city.couriers() {
+            let ag = &self.city.agents[a as usize];
+            if ag.budget < 1.0 || ag.busy_until > t {
+                continue;
+            }
+            let Some((_, stop)) = self.city.next_stop(a) else {
+                self.city.agents[a as usize].budget = 0.0;
+                continue;
+            };
+            let step = self.city.courier_next_step(ag.cell, stop);
+            if let Some((_, cost)) = step {
+                if on_roads && ag.budget < cost {
+                    continue; // saving up for a slow road or off-road move
+                }
+            }
+            any = true;
+            match step {
+                None => self.city.agents[a as usize].budget -= 1.0, // waiting for food
+                Some((d, cost)) => {
+                    let next = self
+                        .city
+                        .grid
+                        .neighbour(ag.cell, d)
+                        .expect("step toward a cell");
+                    let ag = &mut self.city.agents[a as usize];
+                    ag.cell = next;
+                    ag.budget -= cost;
+                    self.sense(t, a, next);
+                    self.serve(t, a);
+                }
+            }
+        }
+        any
+    }
+
+    /// The robots that move in sub-step `substep`: `self.movers` with their deadline masks, and
+    /// in `self.forced` those holding orders with no deadline-safe move (their shortest-path
+    /// step).
+    fn collect_movers(&mut self, t: u32, substep: u32, speed_r: f64) {
+        self.movers.clear();
+        self.forced.clear();
+        for a in self.city.robots() {
+            let ag = &self.city.agents[a as usize];
+            if ag.budget < 1.0 || ag.busy_until > t {
+                continue;
+            }
+            let elapsed = slot_elapsed(ag.budget, speed_r);
+            let mask = self.city.rv_move_mask(a, elapsed);
+            if !ag.orders.is_empty() && !mask.iter().any(|&m| m) {
+                // No deadline-safe move: follow the shortest path to the next stop.
+                let step = self
+                    .city
+                    .next_stop(a)
+                    .and_then(|(_, stop)| self.city.grid.rv_next_step(ag.cell, stop));
+                self.forced.push((a, step));
+            } else {
+                self.movers.push(Mover {
+                    agent: a,
+                    mask,
+                    substep,
+                });
+            }
+        }
+    }
+
+    /// The move a robot makes for the policy's `choice`: the choice where its mask allows it;
+    /// else (a rejected move, or staying when that makes a held order late) an
+    /// `Event::Rejected` and the fallback step.
+    fn checked_move(
+        &mut self,
+        t: u32,
+        m: &Mover,
+        choice: Option<Dir>,
+        speed_r: f64,
+    ) -> Option<Dir> {
+        match choice {
+            Some(d) if m.mask[d.index()] => Some(d),
+            Some(d) => {
+                let blocked = self
+                    .city
+                    .grid
+                    .neighbour(self.city.agent(m.agent).cell, d)
+                    .is_none_or(|n| !self.city.grid.rv_accessible(n));
+                self.events.push(Event::Rejected {
+                    t,
+                    agent: Some(m.agent),
+                    order: None,
+                    reason: if blocked {
+                        RejectReason::BlockedMove
+                    } else {
+                        RejectReason::UnsafeMove
+                    },
+                });
+                // Fallback: toward the next stop when holding orders, else stay.
+                self.fallback_step(m.agent, &m.mask)
+            }
+            None => {
+                let ag = self.city.agent(m.agent);
+                let elapsed = slot_elapsed(ag.budget, speed_r);
+                if self.city.rv_stay_safe(m.agent, elapsed) {
+                    None
+                } else {
+                    // Staying would make a held order late: take the plan's next step.
+                    self.events.push(Event::Rejected {
+                        t,
+                        agent: Some(m.agent),
+                        order: None,
+                        reason: RejectReason::UnsafeMove,
+                    });
+                    self.fallback_step(m.agent, &m.mask)
+                }
+            }
+        }
     }
 
     fn fallback_step(&self, a: AgentIdx, mask: &[bool; 8]) -> Option<Dir> {

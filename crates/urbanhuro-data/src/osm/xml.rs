@@ -110,8 +110,56 @@ pub(super) struct WayBuild {
     pub(super) line: u64,
 }
 
-/// Reads the nodes, the ways (with the tags the loader uses) and the bounds of an OSM XML file.
-pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadError> {
+/// The value of attribute `key` of `e`, if it has one; `bad` makes the error of a malformed
+/// attribute.
+fn attr_value(
+    e: &BytesStart,
+    key: &str,
+    bad: &dyn Fn(String) -> LoadError,
+) -> Result<Option<String>, LoadError> {
+    for a in e.attributes() {
+        let a = a.map_err(|x| bad(format!("bad attribute: {x}")))?;
+        if a.key.as_ref() == key {
+            let v = a
+                .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                .map_err(|x| bad(format!("bad attribute value: {x}")))?;
+            return Ok(Some(v.into_owned()));
+        }
+    }
+    Ok(None)
+}
+
+/// The finite number in attribute `key` of the `<what>` element `e`.
+fn num_attr(
+    e: &BytesStart,
+    key: &str,
+    what: &str,
+    bad: &dyn Fn(String) -> LoadError,
+) -> Result<f64, LoadError> {
+    let v = attr_value(e, key, bad)?.unwrap_or_default();
+    v.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| bad(format!("<{what}> needs a numeric `{key}`, got {v:?}")).in_column(key))
+}
+
+/// The integer in attribute `key` of the `<what>` element `e`.
+fn int_attr(
+    e: &BytesStart,
+    key: &str,
+    what: &str,
+    bad: &dyn Fn(String) -> LoadError,
+) -> Result<i64, LoadError> {
+    let v = attr_value(e, key, bad)?.unwrap_or_default();
+    v.trim()
+        .parse::<i64>()
+        .map_err(|_| bad(format!("<{what}> needs an integer `{key}`, got {v:?}")).in_column(key))
+}
+
+/// `data` as text without a leading byte-order mark (not markup), or the error naming the line
+/// of the first byte that is not UTF-8.
+fn utf8_text<'a>(file: &Path, data: &'a [u8]) -> Result<&'a str, LoadError> {
     let text = std::str::from_utf8(data).map_err(|e| {
         let line = data[..e.valid_up_to()]
             .iter()
@@ -125,8 +173,12 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
         )
         .at_line(line)
     })?;
-    // A leading byte-order mark is not markup.
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    Ok(text.strip_prefix('\u{feff}').unwrap_or(text))
+}
+
+/// Reads the nodes, the ways (with the tags the loader uses) and the bounds of an OSM XML file.
+pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadError> {
+    let text = utf8_text(file, data)?;
     let mut reader = quick_xml::Reader::from_str(text);
     // Elements open at the current position: a file that ends inside one is truncated.
     let mut open: Vec<String> = Vec::new();
@@ -179,56 +231,10 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
         if !empty {
             open.push(name.clone());
         }
-        let attr = |key: &str| -> Result<Option<String>, LoadError> {
-            for a in e.attributes() {
-                let a = a.map_err(|x| {
-                    err_at(
-                        pos,
-                        LoadErrorKind::Unparsable,
-                        format!("bad attribute: {x}"),
-                    )
-                })?;
-                if a.key.as_ref() == key {
-                    let v = a
-                        .normalized_value(quick_xml::XmlVersion::Implicit1_0)
-                        .map_err(|x| {
-                            err_at(
-                                pos,
-                                LoadErrorKind::Unparsable,
-                                format!("bad attribute value: {x}"),
-                            )
-                        })?;
-                    return Ok(Some(v.into_owned()));
-                }
-            }
-            Ok(None)
-        };
-        let num = |key: &str, what: &str| -> Result<f64, LoadError> {
-            let v = attr(key)?.unwrap_or_default();
-            v.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| {
-                    err_at(
-                        pos,
-                        LoadErrorKind::Unparsable,
-                        format!("<{what}> needs a numeric `{key}`, got {v:?}"),
-                    )
-                    .in_column(key)
-                })
-        };
-        let int = |key: &str, what: &str| -> Result<i64, LoadError> {
-            let v = attr(key)?.unwrap_or_default();
-            v.trim().parse::<i64>().map_err(|_| {
-                err_at(
-                    pos,
-                    LoadErrorKind::Unparsable,
-                    format!("<{what}> needs an integer `{key}`, got {v:?}"),
-                )
-                .in_column(key)
-            })
-        };
+        let bad = |m: String| err_at(pos, LoadErrorKind::Unparsable, m);
+        let attr = |key: &str| attr_value(&e, key, &bad);
+        let num = |key: &str, what: &str| num_attr(&e, key, what, &bad);
+        let int = |key: &str, what: &str| int_attr(&e, key, what, &bad);
         match name.as_str() {
             "osm" => root_seen = true,
             "bounds" => {

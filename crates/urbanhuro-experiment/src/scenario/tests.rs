@@ -1,6 +1,7 @@
 //! Tests of the scenario builder.
 
 use super::*;
+use crate::config::scenario::CourierRouting;
 use std::path::PathBuf;
 
 fn cfg(text: &str) -> ExperimentConfig {

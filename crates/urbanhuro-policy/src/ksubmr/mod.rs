@@ -5,8 +5,8 @@
 //! ([`candidates`]); the objective `R_d(S) + V(S) (1 - rho(S))` with incremental gains
 //! ([`objective`]); the map round, Top-N on `M` logical partitions in parallel ([`top_n`]); the
 //! reduce round, threshold greedy with capacities ([`threshold`]), a fill pass and RandGreeDi's
-//! safeguard ([`solve`]). [`exact`] is the exact reference for the modular case, [`bench`] the
-//! benchmark instance and report. Before the solve, [`rescue`] (beyond the paper) gives orders
+//! safeguard ([`solve`]). [`exact`] is the exact reference for the modular case (the benchmark
+//! instance and report are in the `urbanhuro-bench` crate). Before the solve, [`rescue`] (beyond the paper) gives orders
 //! already past their deadline to the agents that hand them over soonest.
 //!
 //! **Robot values.** In the `urbanhuro` model the robots' `v_s` comes from the DSRQN router's
@@ -19,7 +19,6 @@
 //! 2016) for the two-round scheme; Barbosa et al. (RandGreeDi) for the safeguard; Ohsaka & Yoshida
 //! (2015) for k-submodular threshold greedy.
 
-pub mod bench;
 pub mod candidates;
 pub mod config;
 pub mod exact;
@@ -31,7 +30,6 @@ pub mod split;
 pub mod threshold;
 pub mod top_n;
 
-pub use bench::{bench_dispatch, sweep_top_n, BenchReport, TopNPoint};
 pub use config::{KernelShape, KsubmrConfig, PlanSlack, Rescue};
 pub use exact::{exact_modular, ExactSolution};
 pub use instance::{InstOrder, Instance, Pair};

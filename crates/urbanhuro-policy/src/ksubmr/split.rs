@@ -215,30 +215,3 @@ pub fn solve_split(inst: &Instance, cfg: &KsubmrConfig) -> Solution {
         .reduce(inst, cfg, results)
         .expect("every partition has a result")
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::ksubmr::bench::bench_instance;
-
-    #[test]
-    fn split_equals_solve_on_geometric_instances() {
-        for seed in 1..=6u64 {
-            for (redundancy, cover) in [(true, 1.0), (false, 0.0), (true, 0.0)] {
-                let cfg = KsubmrConfig {
-                    redundancy,
-                    contention_cover: cover,
-                    partitions: 1 + (seed as u32 % 5) * 3,
-                    ..Default::default()
-                };
-                let inst = bench_instance(300, 400, 250, seed, &cfg);
-                inst.check().unwrap();
-                let a = crate::ksubmr::solve(&inst, &cfg);
-                let b = solve_split(&inst, &cfg);
-                assert_eq!(a.pairs, b.pairs, "seed {seed}");
-                assert_eq!(a.objective.to_bits(), b.objective.to_bits());
-                assert_eq!(a.stats, b.stats);
-            }
-        }
-    }
-}

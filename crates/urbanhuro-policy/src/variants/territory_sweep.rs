@@ -132,7 +132,7 @@ impl TerritorySweep {
         }
     }
 
-    /// The sweep as a guide ([`urbanhuro_dsrqn::Dsrqn::with_guide_first`]): a robot with nothing
+    /// The sweep as a guide ([`crate::variants::guided_territory`]): a robot with nothing
     /// left to sense this hour heads back into its own territory instead of waiting, since the
     /// network would move it and it would start the next hour far from home. On seeds 101-110
     /// under `urbanhuro-guided-territory` (then with the guide bonus of 100 and the home cell
@@ -140,7 +140,7 @@ impl TerritorySweep {
     /// 1,677,061 without, with 1.32 overdue orders per hour against 1.46, and halved the run's
     /// time; alone (`ksubmr-territory`, whose robots wait where they are) it covered 1,678,424
     /// against 1,678,485 with 1.45 overdue orders per hour against 1.29, so the sweep alone keeps
-    /// waiting (`results/territory/README.md`).
+    /// waiting (`results/studies/territory/README.md`).
     pub fn homing(mut self) -> TerritorySweep {
         self.homing = true;
         self

@@ -1,10 +1,11 @@
 //! Criterion bench of KSubMR dispatch over instance sizes, against the exact min-cost flow on the
-//! same candidate set (instances from `ksubmr::bench::bench_instance`).
-//!   cargo bench -p urbanhuro-policy --bench dispatch
+//! same candidate set (instances from `urbanhuro_bench::dispatch::bench_instance`).
+//!   cargo bench -p urbanhuro-bench --bench dispatch
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
-use urbanhuro_policy::ksubmr::{bench::bench_instance, exact_modular, solve, KsubmrConfig};
+use urbanhuro_bench::dispatch::bench_instance;
+use urbanhuro_policy::ksubmr::{exact_modular, solve, KsubmrConfig};
 
 fn dispatch(c: &mut Criterion) {
     let cfg = KsubmrConfig::default();

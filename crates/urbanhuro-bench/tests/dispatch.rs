@@ -1,8 +1,11 @@
-//! The dispatch benchmark as an ignored test that prints JSON (the CLI calls the same function):
-//!   cargo test -p urbanhuro-policy --test ksubmr_bench -- --ignored --nocapture
+//! The dispatch benchmark: its targets on a small instance, and as ignored tests that print JSON
+//! (the CLI calls the same function):
+//!   cargo test --release -p urbanhuro-bench --test dispatch -- --ignored --nocapture
 //! Sizes from the environment: KSUBMR_BENCH="orders,agents,rvs" (default 2000,6200,4000).
 
-use urbanhuro_policy::ksubmr::{bench_dispatch, sweep_top_n, KsubmrConfig};
+use urbanhuro_bench::dispatch::{bench_dispatch, bench_instance, sweep_top_n};
+use urbanhuro_policy::ksubmr::split::solve_split;
+use urbanhuro_policy::ksubmr::{solve, KsubmrConfig};
 
 fn sizes() -> (usize, usize, usize) {
     let s = std::env::var("KSUBMR_BENCH").unwrap_or_else(|_| "2000,6200,4000".into());
@@ -84,4 +87,40 @@ fn peak_slot_latency_in_the_simulator() {
         p(0.99),
         sorted[sorted.len() - 1]
     );
+}
+
+#[test]
+fn bench_meets_its_targets_on_a_small_instance() {
+    let r = bench_dispatch(300, 900, 500, 7, Some(2), &KsubmrConfig::default());
+    assert_eq!(r.orders, 300);
+    assert!(r.candidates > 0);
+    assert!(
+        r.ratio >= 0.97 && r.ratio <= 1.0 + 1e-9,
+        "ratio {}",
+        r.ratio
+    );
+    assert!(r.latency_p99_ms >= r.latency_p50_ms);
+}
+
+/// The two-round split of KSubMR (the distributed driver's map and reduce) gives the in-process
+/// solve's pairs, objective and statistics on geometric instances.
+#[test]
+fn split_equals_solve_on_geometric_instances() {
+    for seed in 1..=6u64 {
+        for (redundancy, cover) in [(true, 1.0), (false, 0.0), (true, 0.0)] {
+            let cfg = KsubmrConfig {
+                redundancy,
+                contention_cover: cover,
+                partitions: 1 + (seed as u32 % 5) * 3,
+                ..Default::default()
+            };
+            let inst = bench_instance(300, 400, 250, seed, &cfg);
+            inst.check().unwrap();
+            let a = solve(&inst, &cfg);
+            let b = solve_split(&inst, &cfg);
+            assert_eq!(a.pairs, b.pairs, "seed {seed}");
+            assert_eq!(a.objective.to_bits(), b.objective.to_bits());
+            assert_eq!(a.stats, b.stats);
+        }
+    }
 }

@@ -1,4 +1,4 @@
-//! The dispatch benchmark: a geometric instance like a peak slot of the default
+//! The dispatch benchmark (paper Sec. III-B.2, KSubMR against the exact reference): a geometric instance like a peak slot of the default
 //! synthetic scenario, solved by KSubMR and by the exact min-cost flow on the same candidate set.
 //!
 //! The instance is built directly as plain arrays ([`Instance`]), without a `City`: the benchmark
@@ -16,15 +16,13 @@
 //!
 //! Deterministic for a seed (ChaCha8); timings are wall-clock medians over repetitions.
 
-use super::config::KsubmrConfig;
-use super::exact::exact_modular;
-use super::instance::{InstOrder, Instance, Pair};
-use super::objective::Objective;
-use super::solve::solve;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::time::Instant;
+use urbanhuro_policy::ksubmr::{
+    exact_modular, solve, InstOrder, Instance, KsubmrConfig, Objective, Pair,
+};
 
 /// What [`bench_dispatch`] measured.
 #[derive(Clone, Debug, Serialize)]
