@@ -129,32 +129,22 @@ fn attr_value(
     Ok(None)
 }
 
-/// The finite number in attribute `key` of the `<what>` element `e`.
-fn num_attr(
+/// The value of attribute `key` of the `<what>` element `e` parsed as a `T` that `ok` accepts;
+/// else an error naming the attribute (`kind`: "a numeric", "an integer").
+fn parsed_attr<T: std::str::FromStr>(
     e: &BytesStart,
     key: &str,
     what: &str,
+    kind: &str,
+    ok: impl Fn(&T) -> bool,
     bad: &dyn Fn(String) -> LoadError,
-) -> Result<f64, LoadError> {
+) -> Result<T, LoadError> {
     let v = attr_value(e, key, bad)?.unwrap_or_default();
     v.trim()
-        .parse::<f64>()
+        .parse::<T>()
         .ok()
-        .filter(|x| x.is_finite())
-        .ok_or_else(|| bad(format!("<{what}> needs a numeric `{key}`, got {v:?}")).in_column(key))
-}
-
-/// The integer in attribute `key` of the `<what>` element `e`.
-fn int_attr(
-    e: &BytesStart,
-    key: &str,
-    what: &str,
-    bad: &dyn Fn(String) -> LoadError,
-) -> Result<i64, LoadError> {
-    let v = attr_value(e, key, bad)?.unwrap_or_default();
-    v.trim()
-        .parse::<i64>()
-        .map_err(|_| bad(format!("<{what}> needs an integer `{key}`, got {v:?}")).in_column(key))
+        .filter(|x| ok(x))
+        .ok_or_else(|| bad(format!("<{what}> needs {kind} `{key}`, got {v:?}")).in_column(key))
 }
 
 /// `data` as text without a leading byte-order mark (not markup), or the error naming the line
@@ -233,8 +223,11 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
         }
         let bad = |m: String| err_at(pos, LoadErrorKind::Unparsable, m);
         let attr = |key: &str| attr_value(&e, key, &bad);
-        let num = |key: &str, what: &str| num_attr(&e, key, what, &bad);
-        let int = |key: &str, what: &str| int_attr(&e, key, what, &bad);
+        let num = |key: &str, what: &str| {
+            parsed_attr(&e, key, what, "a numeric", |x: &f64| x.is_finite(), &bad)
+        };
+        let int =
+            |key: &str, what: &str| parsed_attr(&e, key, what, "an integer", |_: &i64| true, &bad);
         match name.as_str() {
             "osm" => root_seen = true,
             "bounds" => {

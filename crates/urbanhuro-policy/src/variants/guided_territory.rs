@@ -12,8 +12,9 @@
 //! bonus of 100 the first version used, chosen on seeds 101-110 from 1, 3 and 100), without the
 //! forward passes such a bonus makes useless.
 //!
-//! Measured (default city, seeds 1-30, `docs/results/table1.md`): it covers as much as
-//! `ksubmr-territory` and goes about as fast as `urbanhuro`.
+//! Measured (default city, Table I seeds 1-3, `docs/results/table1.md`): it covers as much as
+//! `ksubmr-territory` (1.068x the best baseline at 500 robots, 100.0 % of the ceiling from 1,000)
+//! with 1.5-1.7 overdue orders per hour and UrbanHuRo's courier income.
 
 use crate::variants::territory_sweep::TerritorySweep;
 use urbanhuro_dsrqn::router::Claims;

@@ -2,8 +2,9 @@
 //! `ksubmr-territory` under KSubMR dispatch, and the guide of `urbanhuro-guided-territory`
 //! ([`crate::variants::guided_territory`]).
 //!
-//! Measured (default city, seeds 1-30, `docs/results/table1.md`): 1.068x JointDS's coverage at
-//! 500 robots and 100 % of the ceiling from 1,000 robots, with KSubMR's overdue orders.
+//! Measured (default city, Table I seeds 1-3, `docs/results/table1.md`): 1.068x the best
+//! baseline's (JointDS's) coverage at 500 robots (99.9 % of the ceiling) and 100.0 % of the
+//! ceiling from 1,000 robots, with 1.5-1.9 overdue orders per hour (UrbanHuRo 1.4-1.7).
 //!
 //! Coverage is counted per clock hour (distinct cells sensed in each hour, paper Sec. IV-A.2;
 //! [`urbanhuro_sim::metrics`]), so a fleet that visits every robot-open cell once in every clock
