@@ -273,6 +273,11 @@ impl TrainConfig {
         self.fleets[e as usize % self.fleets.len()]
     }
 
+    /// First minute of episode `e` (`episode_starts` in turn).
+    pub fn start_of(&self, e: u32) -> u32 {
+        self.episode_starts[e as usize % self.episode_starts.len()]
+    }
+
     /// Which of `layouts` scenarios episode `e` runs on (see `street_spacings_m`).
     pub fn layout_of(&self, e: u32, layouts: usize) -> usize {
         (e as usize / self.fleets.len().max(1)) % layouts.max(1)

@@ -337,11 +337,6 @@ impl Dsrqn {
         self
     }
 
-    /// The network.
-    pub fn mlp(&self) -> &Mlp {
-        &self.net
-    }
-
     /// The moves decided before the network is asked, one per mover: `Some(step)` for a robot
     /// holding a late order (its shortest-path step) or with no allowed move (`Some(None)`),
     /// `None` where the network chooses.

@@ -692,7 +692,7 @@ fn episode_sim(
     e: u32,
 ) -> Result<Simulator, TrainError> {
     let mut sc = SimConfig {
-        start_minute: cfg.episode_starts[e as usize % cfg.episode_starts.len()],
+        start_minute: cfg.start_of(e),
         duration_min: cfg.episode_minutes,
         ..sim_cfg.clone()
     };
@@ -766,7 +766,7 @@ pub fn train(
     observer.started(ep0, cfg.episodes);
     for e in ep0..cfg.episodes {
         let scenario = &scenarios[cfg.layout_of(e, scenarios.len())];
-        let start = cfg.episode_starts[e as usize % cfg.episode_starts.len()];
+        let start = cfg.start_of(e);
         let mut sim = episode_sim(cfg, scenario, sim_cfg, reward_cfg, e)?;
         let mut ledger = MetricsCollector::for_city(sim.city());
         {

@@ -286,14 +286,6 @@ impl ModelKind {
         MODELS.iter().map(|m| m.kind)
     }
 
-    /// The paper's six models, in Table I order.
-    pub fn paper() -> impl Iterator<Item = ModelKind> {
-        MODELS
-            .iter()
-            .filter(|m| m.family == Family::Paper)
-            .map(|m| m.kind)
-    }
-
     /// This model's facts.
     pub fn info(self) -> &'static ModelInfo {
         MODELS
@@ -489,7 +481,11 @@ mod tests {
             assert_eq!(k.rank(), i);
             assert_eq!(display_name(k.name()), k.display_name());
         }
-        let paper: Vec<&str> = ModelKind::paper().map(ModelKind::name).collect();
+        let paper: Vec<&str> = MODELS
+            .iter()
+            .filter(|m| m.family == Family::Paper)
+            .map(|m| m.name)
+            .collect();
         assert_eq!(
             paper,
             ["highs", "fastd", "jointds", "lstalloc", "ajrp", "urbanhuro"]
