@@ -34,8 +34,10 @@
 //! for the block (robots x the block's open cells / all open cells), so the feature means the
 //! same at 500 and at 4,000 robots; it is 0 where a block has no open cell.
 //!
-//! Block unsensed fractions are computed once per slot from [`City::is_unsensed`] and cached by
-//! `(city.now, grid size)` ([`BlockCache`]): within a slot they are up to one slot stale, the
+//! Block unsensed fractions are read once per slot from the city's incremental tally of 5x5
+//! blocks ([`City::tally`], what [`City::is_unsensed`] says by block; no pass over the cells),
+//! summed to the 15- and 45-cell tilings and cached by `(city.now, grid size)` ([`BlockCache`]):
+//! within a slot they are up to one slot stale, the
 //! neighbour cells (20..28) are always live. Robot positions (28..36, 61..71) are recounted at
 //! every [`Featurizer::prepare`], i.e. every sub-step: they are live. A featurization costs a few
 //! dozen loads.
@@ -59,17 +61,15 @@ pub const PAR_MIN_STATES: usize = 256;
 const SMALL: i32 = 5;
 const LARGE: i32 = 15;
 const COARSE: i32 = 45;
-const _: () = assert!(LARGE % SMALL == 0 && COARSE % LARGE == 0);
+const _: () = assert!(
+    LARGE % SMALL == 0 && COARSE % LARGE == 0 && SMALL as u32 == urbanhuro_sim::TALLY_BLOCK
+);
 const ORDER_SLOTS: usize = 2;
 
 /// Per-block unsensed fractions at three scales, valid for one slot of one grid.
 #[derive(Default, Clone, Debug)]
 pub struct BlockCache {
     key: Option<(u32, u32, u32)>,
-    /// The grid's robot-open cells with their 5x5 block, for the grid of size `open_key`
-    /// (the open cells do not change within an episode; [`BlockCache::reset`] forgets them).
-    open_key: Option<(u32, u32)>,
-    open_cells: Vec<(CellId, u32)>,
     small: Blocks,
     large: Blocks,
     coarse: Blocks,
@@ -87,29 +87,39 @@ struct Blocks {
 }
 
 impl Blocks {
-    /// The tiling of `size x size` blocks of the whole grid, from a pass over the cells.
+    /// The tiling of `size x size` blocks of the whole grid, from a pass over the cells,
+    /// unsensed as [`City::is_unsensed`] (the reference the tally is tested against).
     #[cfg(test)]
     fn rebuild(&mut self, city: &City, size: i32) {
-        let open = open_cells(city, size);
-        self.count(city, size, &open);
-    }
-
-    /// The tiling of `size x size` blocks from the grid's open cells `open` (each with its
-    /// block index at this size, from [`open_cells`]), unsensed as [`City::is_unsensed`].
-    fn count(&mut self, city: &City, size: i32, open: &[(CellId, u32)]) {
         let g = &city.grid;
         self.size = size;
         self.bw = (g.width as i32 + size - 1) / size;
         self.bh = (g.height as i32 + size - 1) / size;
         let n = (self.bw * self.bh) as usize;
-        self.open.clear();
-        self.open.resize(n, 0);
-        self.unsensed.clear();
-        self.unsensed.resize(n, 0);
-        for &(c, b) in open {
-            self.open[b as usize] += 1;
-            self.unsensed[b as usize] += city.is_unsensed(c) as u32;
+        self.open = vec![0; n];
+        self.unsensed = vec![0; n];
+        for c in 0..g.len() as CellId {
+            if g.rv_accessible(c) {
+                let (x, y) = g.xy(c);
+                let b = ((y / size) * self.bw + x / size) as usize;
+                self.open[b] += 1;
+                self.unsensed[b] += city.is_unsensed(c) as u32;
+            }
         }
+        self.fractions();
+    }
+
+    /// The tiling of [`SMALL`]-cell blocks, read from the city's sensing tally.
+    fn read_tally(&mut self, city: &City) {
+        let t = city.tally();
+        let (bw, bh) = t.blocks();
+        self.size = SMALL;
+        (self.bw, self.bh) = (bw as i32, bh as i32);
+        let n = (bw * bh) as usize;
+        self.open.clear();
+        self.open.extend((0..n).map(|b| t.open(b)));
+        self.unsensed.clear();
+        self.unsensed.extend((0..n).map(|b| t.unsensed(b)));
         self.fractions();
     }
 
@@ -159,43 +169,18 @@ impl Blocks {
     }
 }
 
-/// The robot-open cells of the grid, in cell order, each with its index in the tiling of
-/// `size x size` blocks.
-fn open_cells(city: &City, size: i32) -> Vec<(CellId, u32)> {
-    let g = &city.grid;
-    let bw = (g.width as i32 + size - 1) / size;
-    let mut out = Vec::new();
-    for y in 0..g.height as i32 {
-        let row = (y / size) * bw;
-        for x in 0..g.width as i32 {
-            let c = (y as u32) * g.width + x as u32;
-            if g.rv_accessible(c) {
-                out.push((c, (row + x / size) as u32));
-            }
-        }
-    }
-    out
-}
-
 impl BlockCache {
     /// Forgets the cached slot (call when the city changes, e.g. a new episode).
     pub fn reset(&mut self) {
         self.key = None;
-        self.open_key = None;
     }
 
     /// Recomputes the block statistics if `city` is at another slot or grid than the cache:
-    /// one pass over the grid's open cells (listed once per grid).
+    /// one pass over the tally's blocks.
     pub fn refresh(&mut self, city: &City) {
-        let size = (city.grid.width, city.grid.height);
-        if self.open_key != Some(size) {
-            self.open_cells = open_cells(city, SMALL);
-            self.open_key = Some(size);
-            self.key = None;
-        }
-        let key = (city.now, size.0, size.1);
+        let key = (city.now, city.grid.width, city.grid.height);
         if self.key != Some(key) {
-            self.small.count(city, SMALL, &self.open_cells);
+            self.small.read_tally(city);
             self.large.coarsen(&self.small, LARGE / SMALL);
             self.coarse.coarsen(&self.large, COARSE / LARGE);
             self.key = Some(key);
@@ -521,15 +506,23 @@ mod tests {
         assert_eq!(batched, one_by_one);
     }
 
-    /// The 15- and 45-cell tilings summed from the 5-cell one equal a pass over the cells, on a
-    /// grid whose sides are no multiple of the block sizes, after robots sensed some cells.
+    /// The 5-cell tiling read from the city's tally, and the 15- and 45-cell tilings summed
+    /// from it, equal a pass over the cells, on a grid whose sides are no multiple of the block
+    /// sizes, after robots sensed some cells.
     #[test]
     fn coarse_tilings_summed_from_fine_ones_equal_a_pass_over_the_cells() {
         let (w, h) = (101u32, 97u32);
-        let sim = east_bound(w, h, 40, 2_473, 20);
+        // 75 minutes: the cells sensed in the first 15 have left the 60-minute memory.
+        let sim = east_bound(w, h, 40, 2_473, 75);
         let city = sim.city();
         let mut small = Blocks::default();
-        small.rebuild(city, SMALL);
+        small.read_tally(city);
+        let mut direct = Blocks::default();
+        direct.rebuild(city, SMALL);
+        assert_eq!(
+            (small.bw, small.bh, &small.open, &small.unsensed),
+            (direct.bw, direct.bh, &direct.open, &direct.unsensed)
+        );
         for (k, size) in [(LARGE / SMALL, LARGE), (COARSE / SMALL, COARSE)] {
             let mut direct = Blocks::default();
             direct.rebuild(city, size);

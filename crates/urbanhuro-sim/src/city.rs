@@ -124,6 +124,8 @@ pub struct City {
     pub(crate) pending: Vec<OrderIdx>,
     /// Minute each cell was last sensed (`i64::MIN / 2` = never).
     pub(crate) last_sensed: Vec<i64>,
+    /// Sensed-within-memory counts per block, kept with `last_sensed` ([`crate::tally`]).
+    pub(crate) tally: crate::tally::SensingTally,
     /// Spatial index of available agents, rebuilt before each dispatch.
     pub(crate) index: AgentIndex,
     /// Couriers' state under MDRP rules ([`crate::mdrp`]), when the scenario has them.
@@ -612,6 +614,12 @@ impl City {
         } else {
             self.is_unsensed(c)
         }
+    }
+
+    /// Robot-open cells sensed within the memory per block of [`crate::TALLY_BLOCK`] cells, up to
+    /// date at [`City::now`] (what [`City::is_unsensed`] says of every cell, by block).
+    pub fn tally(&self) -> &crate::tally::SensingTally {
+        &self.tally
     }
 
     /// Minute `c` was last sensed, if ever.

@@ -23,6 +23,7 @@ pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod streets;
+pub mod tally;
 pub mod territories;
 
 pub use city::{Agent, AgentKind, City, Nearby, Order, OrderState};
@@ -38,4 +39,5 @@ pub use route_table::RouteTable;
 pub use run::{check_conservation, run_to_end, run_until, ConservationError, RunOutcome};
 pub use scenario::{CourierSpec, Environment, OrderSpec, Scenario, ScenarioError};
 pub use sim::{OrderCounts, SimError, Simulator, SlotTiming};
+pub use tally::{SensingTally, TALLY_BLOCK};
 pub use territories::{Territories, NO_TERRITORY};

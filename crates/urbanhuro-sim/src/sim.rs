@@ -25,6 +25,7 @@ use crate::mdrp::{Bundle, MdrpState, Place};
 use crate::policy::{Model, MoveFeedback, Mover, SensingValue};
 use crate::reward;
 use crate::scenario::{Scenario, ScenarioError};
+use crate::tally::SensingTally;
 use std::time::Instant;
 
 /// Why a simulator could not be built.
@@ -163,6 +164,7 @@ impl Simulator {
             });
         }
         let n_cells = scenario.grid.len();
+        let tally = SensingTally::new(&scenario.grid, cfg.sensing_memory_min, start);
         let city = City {
             cfg,
             reward,
@@ -174,6 +176,7 @@ impl Simulator {
             orders,
             pending: Vec::new(),
             last_sensed: vec![i64::MIN / 2; n_cells],
+            tally,
             index: AgentIndex::default(),
             mdrp: scenario.mdrp.as_ref().map(|r| MdrpState::new(r, &kept)),
             road_paths: Default::default(),
@@ -276,6 +279,8 @@ impl Simulator {
         self.close_slot(t);
         model.routing.slot_end(&self.city, &self.penalties);
         self.city.now = t + 1;
+        let c = &mut self.city;
+        c.tally.advance(&c.grid, c.now, &c.last_sensed);
         timing.total_s = t_slot.elapsed().as_secs_f64();
         timing
     }
@@ -464,7 +469,10 @@ impl Simulator {
     /// Marks `cell` sensed by `agent`; returns whether it was unsensed before.
     fn sense(&mut self, t: u32, agent: AgentIdx, cell: CellId) -> bool {
         let fresh = self.city.is_unsensed(cell);
-        self.city.last_sensed[cell as usize] = t as i64;
+        let c = &mut self.city;
+        c.tally
+            .sense(&c.grid, cell, t, c.last_sensed[cell as usize], fresh);
+        c.last_sensed[cell as usize] = t as i64;
         self.city.agents[agent as usize].last_sensed = cell;
         self.events.push(Event::Sensed {
             t,

@@ -28,7 +28,9 @@
 
 use crate::routers::shortest::step_to_next_stop;
 use serde::{Deserialize, Serialize};
-use urbanhuro_sim::{AgentIdx, CellId, City, Dir, Grid, Mover, RoutingPolicy, SensingValue};
+use urbanhuro_sim::{
+    AgentIdx, CellId, City, Dir, Grid, Mover, RoutingPolicy, SensingValue, TALLY_BLOCK,
+};
 
 /// REASSIGN parameters (`[baselines.reassign]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,6 +69,8 @@ pub struct Reassign {
     slot: Option<u32>,
     last_rebalance: Option<u32>,
     dirty: bool,
+    /// The (score, robot, block) pairs of the last rebalance, kept to reuse the allocation.
+    pairs: Vec<(f64, AgentIdx, u32)>,
 }
 
 impl SensingValue for Reassign {}
@@ -112,11 +116,35 @@ impl Reassign {
         block_cells(&city.grid, self.cfg.block_cells as i32, bx, by)
     }
 
-    fn block_value(&self, city: &City, bx: i32, by: i32) -> f64 {
-        self.block_cells(city, bx, by)
-            .filter(|&c| city.grid.rv_accessible(c) && city.is_unsensed(c))
-            .map(|c| city.grid.weight(c) as f64)
-            .sum()
+    /// Summed weight of the robot-open cells of every block unsensed now: from the city's
+    /// sensing tally when a block is a whole number of tally blocks (the default, 10 = 2 x 5),
+    /// else by a pass over the cells.
+    fn block_values(&self, city: &City) -> Vec<f64> {
+        let (bw, bh) = self.blocks(city);
+        let mut value = vec![0.0f64; (bw * bh) as usize];
+        let b = self.cfg.block_cells;
+        if b % TALLY_BLOCK == 0 {
+            let k = b / TALLY_BLOCK;
+            let t = city.tally();
+            let (tw, th) = t.blocks();
+            for ty in 0..th {
+                for tx in 0..tw {
+                    let i = ((ty / k) * bw as u32 + tx / k) as usize;
+                    value[i] += t.unsensed_weight((ty * tw + tx) as usize);
+                }
+            }
+            return value;
+        }
+        for by in 0..bh {
+            for bx in 0..bw {
+                value[(by * bw + bx) as usize] = self
+                    .block_cells(city, bx, by)
+                    .filter(|&c| city.grid.rv_accessible(c) && city.is_unsensed(c))
+                    .map(|c| city.grid.weight(c) as f64)
+                    .sum();
+            }
+        }
+        value
     }
 
     /// Recomputes every idle robot's target (see the module doc).
@@ -129,16 +157,12 @@ impl Reassign {
         self.last_rebalance = Some(city.now);
         self.dirty = false;
         let (bw, bh) = self.blocks(city);
-        let mut value = vec![0.0f64; (bw * bh) as usize];
-        for by in 0..bh {
-            for bx in 0..bw {
-                value[(by * bw + bx) as usize] = self.block_value(city, bx, by);
-            }
-        }
+        let value = self.block_values(city);
         let b = self.cfg.block_cells as i32;
         let s = self.cfg.search_radius_blocks as i32;
         // (score, robot, block)
-        let mut pairs: Vec<(f64, AgentIdx, u32)> = Vec::new();
+        let mut pairs = std::mem::take(&mut self.pairs);
+        pairs.clear();
         let idle: Vec<AgentIdx> = city
             .robots()
             .filter(|&a| city.agent(a).orders.is_empty())
@@ -163,7 +187,8 @@ impl Reassign {
                 }
             }
         }
-        pairs.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)).then(p.2.cmp(&q.2)));
+        // A total order (score, then robot, then block), so the unstable sort is deterministic.
+        pairs.sort_unstable_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)).then(p.2.cmp(&q.2)));
         let mut count = vec![0u32; value.len()];
         for round in 0..self.cfg.max_robots_per_block.max(1) {
             for &(_, a, bi) in &pairs {
@@ -176,6 +201,7 @@ impl Reassign {
         for &a in &idle {
             self.parked[a as usize] = self.target[a as usize].is_none();
         }
+        self.pairs = pairs;
     }
 
     fn step(&mut self, city: &City, m: &Mover) -> Option<Dir> {
