@@ -18,9 +18,9 @@
 //!   `sim.courier_speed_m_per_min`) and the two service times; never below 0. The number of
 //!   orders capped is reported. `false` keeps the draw as it is. `reach_min` is one of the two
 //!   parameters the default city was calibrated with, beside `sim.courier_speed_m_per_min`
-//!   (FastD at 1,000 robots on the default streets at 350 m/min, evaluation seeds 101-110: 18.7
-//!   overdue orders per hour with 15, 15.8 with 17, 12.8 with 20; the README's calibration
-//!   table); with it the mean preparation of the default day is 11.5 minutes.
+//!   (FastD at 1,000 robots on the default box at 300 m/min, evaluation seeds 101-110: 16.5
+//!   overdue orders per hour with 15, 13.7 with 17, 11.4 with 20; docs/city.md's calibration
+//!   table).
 //! * Random stream [`PREPARATION_STREAM`] of the seed, one draw per order in order index: the
 //!   same seed gives the same ready times, and changing another part of the scenario never
 //!   shifts them.

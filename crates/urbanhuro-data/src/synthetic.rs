@@ -2,15 +2,20 @@
 //! statistics of a real one-day Ele.me export for central Shanghai listed in
 //! `shared/data/README.md`). Fully determined by its seed; needs no data file.
 //!
-//! * City: a `width_m x height_m` box (default 20 km x 20 km) with a generated street network:
-//!   a lattice of streets one cell wide every `street_spacing_m` (default 200 m, 4 cells: blocks
-//!   of 150 m x 150 m between them), [`urbanhuro_sim::StreetLattice`]. Couriers and robots move
-//!   only on street cells, along the streets (no diagonal moves); blocks are entered by nobody and
-//!   so are not sensed (the sensed city is its streets). At 200 m, 43.75 % of the cells of the
-//!   default box are streets. `street_spacing_m = 0` gives the open grid (every cell open to
-//!   every agent, octile moves) of earlier versions. Every pickup, drop-off and courier start is
-//!   moved to the nearest street cell (a door is on a street); robots start uniformly over the
-//!   street cells.
+//! * Sensing box: the grid, `sensing_width_m x sensing_height_m` (default 70.5 km x 42.2 km,
+//!   1,410 x 844 cells of 50 m: the study box of the paper's authors, lon 121.135-121.8833,
+//!   lat 31.0-31.3821, `shared/docs/paper-regime.md` section 6). Coverage counts all of it.
+//!   0 makes it the delivery city's box.
+//! * Delivery city: a `width_m x height_m` box (default 20 km x 20 km) inside the sensing box,
+//!   centred at `city_centre_m` (default 31.56 km east, 26.51 km north of the box's south-west
+//!   corner: lon 121.47, lat 31.24, the centre of the real orders' core). Every shop, pickup,
+//!   drop-off and courier start lies in it.
+//! * Streets: none by default (every cell open to every agent, octile moves), as in the
+//!   authors' grid. `street_spacing_m > 0` lays a lattice of streets one cell wide every
+//!   `street_spacing_m` over the whole grid, [`urbanhuro_sim::StreetLattice`]: couriers and
+//!   robots move only on street cells, along the streets; blocks are entered and sensed by
+//!   nobody. At 200 m, 43.75 % of the cells are streets. Every pickup, drop-off and courier
+//!   start is then moved to the nearest street cell (a door is on a street).
 //! * Restaurants: `restaurants` shops (default 2,250). A share `tail_share` (default 2 %) lies
 //!   uniformly over the whole box (the long tail of a real day, out to the edge); the others are
 //!   scattered around `hotspots` hot spots (default 40) whose centres follow a normal law around
@@ -29,7 +34,8 @@
 //!   without ready times, [`crate::preparation`]).
 //! * Couriers: `[scenario.couriers]` ([`crate::supply::CourierSupply`]: by default the paper's
 //!   authors' hourly on-duty counts, 2,192 at 11:00), shifts starting near a random shop.
-//! * Robots: start cells uniform over the open cells; the first `n` of the list form the fleet of a
+//! * Robots: start cells uniform over the open cells of the whole sensing box (as the
+//!   authors' robots start); the first `n` of the list form the fleet of a
 //!   run with `n` robots, so smaller fleets are subsets of larger ones.
 
 use crate::supply::{normal, CourierSupply};
@@ -83,9 +89,16 @@ const PROMISE_Q: [(f64, f64); 8] = [
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SyntheticConfig {
-    /// Box width in metres.
+    /// Width of the sensing box (the grid) in metres; 0: the delivery city's `width_m`.
+    pub sensing_width_m: f64,
+    /// Height of the sensing box in metres; 0: the delivery city's `height_m`.
+    pub sensing_height_m: f64,
+    /// Centre of the delivery city in the sensing box, metres east and north of its south-west
+    /// corner (ignored when the sensing box is the city's box).
+    pub city_centre_m: [f64; 2],
+    /// Width of the delivery city in metres.
     pub width_m: f64,
-    /// Box height in metres.
+    /// Height of the delivery city in metres.
     pub height_m: f64,
     /// Number of simulated days of orders and shifts.
     pub days: u32,
@@ -109,6 +122,9 @@ pub struct SyntheticConfig {
 impl Default for SyntheticConfig {
     fn default() -> Self {
         SyntheticConfig {
+            sensing_width_m: 70_500.0,
+            sensing_height_m: 42_200.0,
+            city_centre_m: [31_560.0, 26_510.0],
             width_m: 20_000.0,
             height_m: 20_000.0,
             days: 1,
@@ -118,7 +134,7 @@ impl Default for SyntheticConfig {
             restaurants: 2_250,
             restaurant_spread_m: 250.0,
             tail_share: 0.02,
-            street_spacing_m: 200.0,
+            street_spacing_m: 0.0,
         }
     }
 }
@@ -166,11 +182,55 @@ impl SyntheticConfig {
                 return err(k, "must be a positive number of metres".into());
             }
         }
-        let cells = (self.width_m / cell_m).ceil() * (self.height_m / cell_m).ceil();
+        for (k, v) in [
+            ("synthetic.sensing_width_m", self.sensing_width_m),
+            ("synthetic.sensing_height_m", self.sensing_height_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(
+                    k,
+                    "must be 0 (the city's box) or a positive number of metres".into(),
+                );
+            }
+        }
+        let (bw, bh) = self.sensing_box();
+        if bw < self.width_m || bh < self.height_m {
+            return err(
+                if bw < self.width_m {
+                    "synthetic.width_m"
+                } else {
+                    "synthetic.height_m"
+                },
+                format!(
+                    "the delivery city ({} m x {} m) does not fit in the sensing box ({bw} m x {bh} m; `synthetic.sensing_width_m`, `sensing_height_m`)",
+                    self.width_m, self.height_m
+                ),
+            );
+        }
+        let cells = (bw / cell_m).ceil() * (bh / cell_m).ceil();
         if cells.is_nan() || cells > MAX_CELLS {
             return err(
-                "synthetic.width_m",
+                if self.sensing_width_m > 0.0 {
+                    "synthetic.sensing_width_m"
+                } else {
+                    "synthetic.width_m"
+                },
                 format!("the grid would have {cells:.0} cells, more than {MAX_CELLS:e}"),
+            );
+        }
+        let [cx, cy] = self.city_centre_m;
+        let fits = |c: f64, half: f64, side: f64| {
+            c.is_finite() && c - half >= -1e-9 && c + half <= side + 1e-9
+        };
+        if self.is_boxed()
+            && !(fits(cx, self.width_m / 2.0, bw) && fits(cy, self.height_m / 2.0, bh))
+        {
+            return err(
+                "synthetic.city_centre_m",
+                format!(
+                    "a {} m x {} m city centred at [{cx}, {cy}] does not fit in the {bw} m x {bh} m sensing box",
+                    self.width_m, self.height_m
+                ),
             );
         }
         for (k, v, lo, hi) in [
@@ -211,6 +271,31 @@ impl SyntheticConfig {
             );
         }
         Ok(())
+    }
+
+    /// Whether the sensing box is larger than the delivery city (else they are one box).
+    fn is_boxed(&self) -> bool {
+        (self.sensing_width_m > 0.0 && self.sensing_width_m != self.width_m)
+            || (self.sensing_height_m > 0.0 && self.sensing_height_m != self.height_m)
+    }
+
+    /// Width and height of the sensing box (the grid), metres.
+    pub fn sensing_box(&self) -> (f64, f64) {
+        let or = |v: f64, city: f64| if v > 0.0 { v } else { city };
+        (
+            or(self.sensing_width_m, self.width_m),
+            or(self.sensing_height_m, self.height_m),
+        )
+    }
+
+    /// South-west corner of the delivery city in the sensing box, metres.
+    pub fn city_origin(&self) -> (f64, f64) {
+        if self.is_boxed() {
+            let [cx, cy] = self.city_centre_m;
+            (cx - self.width_m / 2.0, cy - self.height_m / 2.0)
+        } else {
+            (0.0, 0.0)
+        }
     }
 }
 
@@ -271,17 +356,22 @@ pub fn generate(
     rvs: usize,
 ) -> Result<Scenario, SyntheticError> {
     cfg.validate(cell_m)?;
-    let mut grid = Grid::covering(cfg.width_m, cfg.height_m, cell_m);
+    let (bw, bh) = cfg.sensing_box();
+    let mut grid = Grid::covering(bw, bh, cell_m);
     if cfg.street_spacing_m > 0.0 {
         grid.streets = Some(StreetLattice {
             spacing: (cfg.street_spacing_m / cell_m).round() as u32,
         });
     }
+    // Shops and orders are drawn in the city's frame, `[0, w) x [0, h)`, then moved to the
+    // city's place in the sensing box.
     let (w, h) = (cfg.width_m, cfg.height_m);
+    let (ox, oy) = cfg.city_origin();
     let clamp = |x: f64, y: f64| (x.clamp(0.0, w - 1e-6), y.clamp(0.0, h - 1e-6));
-    // The street cell nearest to a point (the point's own cell without streets).
+    // The street cell nearest to a point of the city (the point's own cell without streets).
     let cell_at = |x: f64, y: f64| {
         let (x, y) = clamp(x, y);
+        let (x, y) = ((x + ox).min(bw - 1e-6), (y + oy).min(bh - 1e-6));
         grid.nearest_street(
             grid.cell_of_point(x, y)
                 .expect("clamped point lies inside the box"),
@@ -367,7 +457,8 @@ pub fn generate(
 
     // Robots.
     let mut r = rng(seed, Stream::Robots);
-    // Uniform over the street cells: redrawn until one is (about 2.3 draws at 200 m spacing).
+    // Uniform over the open cells of the sensing box: redrawn until one is (about 2.3 draws
+    // at 200 m street spacing).
     let rv_starts = (0..rvs)
         .map(|_| loop {
             let c = r.random_range(0..grid.len() as u32);
@@ -392,8 +483,11 @@ pub fn generate(
 mod tests {
     use super::*;
 
+    /// A 5 km city that is its own sensing box.
     fn small() -> SyntheticConfig {
         SyntheticConfig {
+            sensing_width_m: 0.0,
+            sensing_height_m: 0.0,
             width_m: 5_000.0,
             height_m: 5_000.0,
             orders_per_day: 2_000,
@@ -426,7 +520,7 @@ mod tests {
         // 3.3 km x 3.5 km, a tail out to the edge of the box.
         let cfg = SyntheticConfig::default();
         let s = gen(&cfg, 50.0, 3, 0).unwrap();
-        let (cx, cy) = (cfg.width_m / 2.0, cfg.height_m / 2.0);
+        let [cx, cy] = cfg.city_centre_m;
         let mut inside = 0usize;
         let mut far = 0usize;
         for o in &s.orders {
@@ -446,8 +540,49 @@ mod tests {
     }
 
     #[test]
+    fn the_city_lies_in_the_sensing_box_and_robots_spread_over_it() {
+        let cfg = SyntheticConfig {
+            orders_per_day: 2_000,
+            ..Default::default()
+        };
+        let s = gen(&cfg, 50.0, 4, 2_000).unwrap();
+        let g = &s.grid;
+        assert_eq!((g.width, g.height), (1_410, 844));
+        assert_eq!(g.cells_open_to_any() as usize, g.len());
+        let (ox, oy) = cfg.city_origin();
+        let near_city = |c, m: f64| {
+            let (x, y) = g.centre(c);
+            (ox - m..ox + cfg.width_m + m).contains(&x)
+                && (oy - m..oy + cfg.height_m + m).contains(&y)
+        };
+        let in_city = |c| near_city(c, 0.0);
+        assert!(s
+            .orders
+            .iter()
+            .all(|o| in_city(o.pickup) && in_city(o.dropoff)));
+        // A courier starts within a normal 300 m (sd) of a shop.
+        assert!(s.couriers.iter().all(|c| near_city(c.start, 2_000.0)));
+        // Robots uniform over the box: the city holds 400 / 2,975 = 13.4 % of its area.
+        let share = s.rv_starts.iter().filter(|&&c| in_city(c)).count() as f64 / 2_000.0;
+        assert!((0.11..0.16).contains(&share), "{share}");
+        s.validate(2_000).unwrap();
+        let off = SyntheticConfig {
+            city_centre_m: [5_000.0, 20_000.0],
+            ..cfg
+        };
+        assert_eq!(
+            off.validate(50.0).unwrap_err().key,
+            "synthetic.city_centre_m"
+        );
+    }
+
+    #[test]
     fn everything_lies_on_the_streets() {
-        let s = gen(&small(), 50.0, 5, 50).unwrap();
+        let streets = SyntheticConfig {
+            street_spacing_m: 200.0,
+            ..small()
+        };
+        let s = gen(&streets, 50.0, 5, 50).unwrap();
         let g = &s.grid;
         assert_eq!(g.streets, Some(StreetLattice { spacing: 4 }));
         assert!(s
@@ -459,22 +594,13 @@ mod tests {
         s.validate(50).unwrap();
         let open = g.cells_open_to_any() as f64 / g.len() as f64;
         assert!((0.43..0.45).contains(&open), "{open}");
-        let flat = gen(
-            &SyntheticConfig {
-                street_spacing_m: 0.0,
-                ..small()
-            },
-            50.0,
-            5,
-            50,
-        )
-        .unwrap();
+        let flat = gen(&small(), 50.0, 5, 50).unwrap();
         assert_eq!(flat.grid.streets, None);
         assert_eq!(flat.grid.cells_open_to_any() as usize, flat.grid.len());
         for bad in [50.0, -1.0, f64::NAN, 1e6] {
             let cfg = SyntheticConfig {
                 street_spacing_m: bad,
-                ..small()
+                ..streets.clone()
             };
             assert_eq!(
                 gen(&cfg, 50.0, 1, 1).unwrap_err().key,
@@ -591,10 +717,10 @@ mod tests {
             ),
             (
                 SyntheticConfig {
-                    width_m: 1e9,
+                    sensing_width_m: 1e9,
                     ..small()
                 },
-                "synthetic.width_m",
+                "synthetic.sensing_width_m",
             ),
         ];
         for (cfg, key) in cases {

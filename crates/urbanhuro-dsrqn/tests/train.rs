@@ -42,13 +42,16 @@ impl DispatchPolicy for Nearest {
     }
 }
 
+/// The tiny city on the 200 m street lattice (the default city's layout until the sensing box).
 fn scenario() -> Scenario {
-    city(SyntheticConfig::default().street_spacing_m)
+    city(200.0)
 }
 
 /// The tiny city with streets every `street_spacing_m` (0: the open grid).
 fn city(street_spacing_m: f64) -> Scenario {
     let cfg = SyntheticConfig {
+        sensing_width_m: 0.0,
+        sensing_height_m: 0.0,
         width_m: 3_000.0,
         height_m: 3_000.0,
         orders_per_day: 2_000,

@@ -8,6 +8,8 @@ use urbanhuro_sim::{run_to_end, RewardConfig, RunOutcome, Scenario, SimConfig, S
 /// A 4 km x 4 km city with 1,500 orders a day and 120 couriers at noon.
 pub fn tiny_scenario(seed: u64, rvs: usize) -> Scenario {
     let cfg = SyntheticConfig {
+        sensing_width_m: 0.0,
+        sensing_height_m: 0.0,
         width_m: 4_000.0,
         height_m: 4_000.0,
         orders_per_day: 1_500,

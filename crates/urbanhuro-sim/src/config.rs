@@ -14,12 +14,11 @@ pub struct SimConfig {
     /// Number of 1-minute slots to simulate (paper: 1,440 per day).
     pub duration_min: u32,
     /// Courier speed in metres per minute before weather, along the path the courier follows.
-    /// Default 350 (21 km/h, an e-bike under China's 25 km/h limit). Deviation: the spec says 300
-    /// (18 km/h) for straight-line travel on the open grid; on the default city's streets
-    /// (Manhattan paths, about 1.27 x the straight line) 350 m/min is about 275 m/min of
-    /// straight-line progress. Chosen with `scenario.preparation.reach_min` by calibrating FastD
-    /// at 1,000 robots on the default city to the paper's 14-16 overdue orders per hour
-    /// (evaluation seeds 101-110: 15.8; README "Calibration").
+    /// Default 300 (18 km/h), the spec's, on the default city's open grid; with
+    /// `scenario.preparation.reach_min = 17` it gives FastD 13.7 overdue orders per hour at 1,000
+    /// robots on evaluation seeds 101-110, the paper's 14-16 (docs/city.md, "Calibration"). On a
+    /// street lattice (Manhattan paths, about 1.27 x the straight line) 350 keeps about 275 m/min
+    /// of straight-line progress (`experiments/city20km.toml`).
     pub courier_speed_m_per_min: f64,
     /// Robot speed in metres per minute before weather (spec: 200).
     pub rv_speed_m_per_min: f64,
@@ -57,7 +56,7 @@ impl Default for SimConfig {
         SimConfig {
             start_minute: 0,
             duration_min: 1440,
-            courier_speed_m_per_min: 350.0,
+            courier_speed_m_per_min: 300.0,
             rv_speed_m_per_min: 200.0,
             courier_capacity: 3,
             rv_capacity: 2,

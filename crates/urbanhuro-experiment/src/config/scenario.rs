@@ -69,7 +69,10 @@ pub struct ElemeSourceConfig {
     /// Margin around the data's bounding box, metres (when no explicit box).
     #[serde(default = "default_margin")]
     pub margin_m: f64,
-    /// Explicit box in degrees, `[south, west, north, east]` (points outside are rejected).
+    /// The sensing box in degrees, `[south, west, north, east]`: the grid covers it and
+    /// coverage counts all of it (outside the road extract it is open grid); orders with a point
+    /// outside it are rejected and counted. Absent: the orders' bounding box plus `margin_m`.
+    /// `experiments/eleme.toml` gives the paper's authors' study box.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bbox_deg: Option<[f64; 4]>,
     /// Fees above this times the median are repaired to the median.

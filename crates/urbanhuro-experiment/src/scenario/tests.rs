@@ -314,7 +314,7 @@ fn config_errors_are_clear() {
 
 #[test]
 fn synthetic_city_is_the_generator_plus_drawn_preparation() {
-    let city = "[scenario.synthetic]\nwidth_m = 3000.0\nheight_m = 3000.0\norders_per_day = 300\nrestaurants = 20\nhotspots = 3\n[scenario.couriers]\ncouriers_at_noon = 20\n";
+    let city = "[scenario.synthetic]\nsensing_width_m = 0.0\nsensing_height_m = 0.0\nwidth_m = 3000.0\nheight_m = 3000.0\norders_per_day = 300\nrestaurants = 20\nhotspots = 3\n[scenario.couriers]\ncouriers_at_noon = 20\n";
     let c = cfg(&format!("{city}[scenario.preparation]\nmode = \"none\"\n"));
     let b = build_scenario_with_report(&c, 4, 6).unwrap();
     let direct = urbanhuro_data::synthetic::generate(
