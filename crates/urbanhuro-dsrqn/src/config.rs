@@ -6,93 +6,20 @@
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// `[dsrqn]`: the networks the DSRQN models load (inference only).
+/// `[dsrqn]`: the network the DSRQN models load (inference only).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DsrqnConfig {
     /// Checkpoint the `urbanhuro` model loads its Q-network from (weights-only or full training
     /// checkpoint). Relative paths are taken from the working directory, then from the
-    /// workspace root. Default: the shipped `models/dsrqn-default.ckpt`. On open grids
-    /// `open_checkpoint` runs instead: to run this network everywhere, set
-    /// `open_checkpoint_min_share` above 1 as well.
+    /// workspace root. Default: the shipped `models/dsrqn-default.ckpt`.
     pub checkpoint: Option<PathBuf>,
-    /// A second network for open layouts (beyond the paper, which trains on one city): where
-    /// at least `open_checkpoint_min_share` of the grid's cells are open to robots and the fleet
-    /// is not too sparse (`open_checkpoint_min_density`), the DSRQN models that load
-    /// `checkpoint` load this one instead ([`DsrqnConfig::checkpoint_for`]). A
-    /// network learns the layout it was trained on and transfers neither from the street lattice
-    /// to the open grid nor back (DESIGN.md, "Two DSRQN networks"). Default: the shipped
-    /// `models/dsrqn-open.ckpt`. `None`: `checkpoint` everywhere.
-    pub open_checkpoint: Option<PathBuf>,
-    /// The share of robot-open cells from which `open_checkpoint` is used (default
-    /// [`OPEN_MIN_SHARE`], 0.875, chosen on the synthetic layouts only); above 1, never.
-    pub open_checkpoint_min_share: f64,
-    /// The fewest robots per 1,000 robot-open cells for `open_checkpoint` (default
-    /// [`OPEN_MIN_DENSITY`]): below it the fleet is too sparse for the open network, and
-    /// `checkpoint` runs.
-    pub open_checkpoint_min_density: f64,
 }
-
-/// The default `open_checkpoint_min_share`: midway between 3/4 (the 100 m street lattice of
-/// 50 m cells, the most open layout on which the lattice network covers more than the open one:
-/// 67 % and 91 % of the ceiling against 33 % and 56 % at 500 and 2,000 robots, seeds 101-110)
-/// and 1 (the open grid, where the open network covers 78 % against 39 %, means of 500 and
-/// 2,000 robots; `results/studies/layouts/`).
-pub const OPEN_MIN_SHARE: f64 = (3.0 / 4.0 + 1.0) / 2.0;
-
-/// The default `open_checkpoint_min_density`, robots per 1,000 robot-open cells: midway between
-/// 200 and 500 robots on the open synthetic grid (160,000 cells: 1.25 and 3.125), the fleets
-/// between which the open network starts to cover more than the lattice one (seeds 101-110:
-/// at 50 and 200 robots the lattice network covers 1.15x and 1.15x the open one's cell-hours;
-/// `results/studies/layouts/`).
-pub const OPEN_MIN_DENSITY: f64 = (1.25 + 3.125) / 2.0;
 
 impl Default for DsrqnConfig {
     fn default() -> Self {
         DsrqnConfig {
             checkpoint: Some(PathBuf::from("models/dsrqn-default.ckpt")),
-            open_checkpoint: Some(PathBuf::from("models/dsrqn-open.ckpt")),
-            open_checkpoint_min_share: OPEN_MIN_SHARE,
-            open_checkpoint_min_density: OPEN_MIN_DENSITY,
-        }
-    }
-}
-
-impl DsrqnConfig {
-    /// Rejects values no run can use; the error names the key.
-    pub fn validate(&self) -> Result<(), (String, String)> {
-        if !(self.open_checkpoint_min_share.is_finite() && self.open_checkpoint_min_share >= 0.0) {
-            return Err((
-                "dsrqn.open_checkpoint_min_share".into(),
-                "must be a finite number >= 0 (above 1: never)".into(),
-            ));
-        }
-        if !(self.open_checkpoint_min_density.is_finite()
-            && self.open_checkpoint_min_density >= 0.0)
-        {
-            return Err((
-                "dsrqn.open_checkpoint_min_density".into(),
-                "must be a finite number of robots per 1,000 cells >= 0".into(),
-            ));
-        }
-        Ok(())
-    }
-
-    /// The checkpoint the `urbanhuro` model loads with `rvs` robots on a grid of `cells` cells,
-    /// `open_cells` of them open to robots: `open_checkpoint` where the open share is at least
-    /// `open_checkpoint_min_share` and the fleet at least `open_checkpoint_min_density` robots
-    /// per 1,000 open cells, else `checkpoint`.
-    pub fn checkpoint_for(&self, rvs: usize, open_cells: usize, cells: usize) -> Option<&PathBuf> {
-        let share = open_cells as f64 / cells.max(1) as f64;
-        let density = rvs as f64 * 1_000.0 / open_cells.max(1) as f64;
-        match &self.open_checkpoint {
-            Some(open)
-                if share >= self.open_checkpoint_min_share
-                    && density >= self.open_checkpoint_min_density =>
-            {
-                Some(open)
-            }
-            _ => self.checkpoint.as_ref(),
         }
     }
 }

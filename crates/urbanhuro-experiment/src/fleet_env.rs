@@ -191,7 +191,7 @@ pub(crate) fn prepare(
     let run_cfg = runner.config();
     let sim = Simulator::new(&scenario, rvs, run_cfg.sim.clone(), run_cfg.reward.clone())
         .map_err(|e| EnvError::Other(e.to_string()))?;
-    let model = urbanhuro_policy::build(kind, &run_cfg.policy.for_grid(&scenario.grid, rvs), seed)
+    let model = urbanhuro_policy::build(kind, &run_cfg.policy, seed)
         .map_err(|e| EnvError::Other(e.to_string()))?;
     Ok((sim, model))
 }

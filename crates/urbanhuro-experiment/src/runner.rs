@@ -54,7 +54,7 @@ pub struct RunRecord {
     /// Wall-clock seconds of the run (not deterministic; kept out of hashed results).
     pub wall_s: f64,
     /// The DSRQN checkpoint the model loaded, as configured (`None` for models without DSRQN
-    /// robots): on a grid with an open-grid network this says which of the two ran.
+    /// robots).
     pub dsrqn_checkpoint: Option<std::path::PathBuf>,
     /// What the scenario's inputs did (set by [`run_sweep`]; written as `load_report.*`).
     pub inputs: Option<Arc<ScenarioInputs>>,
@@ -158,8 +158,7 @@ pub fn run_one_with(
     let t0 = Instant::now();
     let mut sim = Simulator::new(scenario, spec.rvs, cfg.sim.clone(), cfg.reward.clone())
         .map_err(|e| fail(e.to_string()))?;
-    let policy = cfg.policy.for_grid(&scenario.grid, spec.rvs);
-    let mut model = build_with_solver(spec.model, &policy, spec.seed, solver)
+    let mut model = build_with_solver(spec.model, &cfg.policy, spec.seed, solver)
         .map_err(|e| fail(e.to_string()))?;
     observer.started(spec, cfg.sim.duration_min);
     let mut solution = sim
@@ -186,7 +185,7 @@ pub fn run_one_with(
         couriers: scenario.couriers.len(),
         outcome,
         wall_s: t0.elapsed().as_secs_f64(),
-        dsrqn_checkpoint: urbanhuro_policy::dsrqn_checkpoint(spec.model, &policy).cloned(),
+        dsrqn_checkpoint: urbanhuro_policy::dsrqn_checkpoint(spec.model, &cfg.policy).cloned(),
         inputs: None,
         mdrp: solution.map(SolutionRecorder::finish),
         trajectory: trajectory.map(TrajectoryRecorder::finish),

@@ -136,8 +136,6 @@ pub fn evaluate_seeds(
             e.sweep.models = vec!["urbanhuro".into()];
             e.sweep.seeds = eval_seeds.to_vec();
             e.policy.dsrqn.checkpoint = Some(std::path::absolute(weights_of(seed))?);
-            // The trained network on every layout, never the shipped open-grid one.
-            e.policy.dsrqn.open_checkpoint = None;
             if let Some(spacing) = layout {
                 e.scenario.synthetic.street_spacing_m = spacing;
             }

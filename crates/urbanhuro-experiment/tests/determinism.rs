@@ -51,46 +51,6 @@ fn different_seed_different_event_hash() {
     assert_ne!(a[0].outcome.event_hash, b[0].outcome.event_hash);
 }
 
-/// The runner builds UrbanHuRo with the network of the run's layout and fleet: on the open grid
-/// it loads `dsrqn.open_checkpoint` (here a file that does not exist, so the run fails naming
-/// it); on the street lattice, or with a fleet below `dsrqn.open_checkpoint_min_density`,
-/// `dsrqn.checkpoint`.
-#[test]
-fn urbanhuro_loads_the_network_of_the_layout() {
-    let run = |set: &[&str]| {
-        let mut o = vec![
-            "sim.duration_min=10",
-            r#"sweep.models=["urbanhuro"]"#,
-            "sweep.seeds=[1]",
-            r#"dsrqn.open_checkpoint="no-such-open-network.ckpt""#,
-        ];
-        o.extend_from_slice(set);
-        run_sweep(&tiny(&o), 1, &Quiet)
-    };
-    // 4 km x 4 km of 50 m cells: 6,400 cells; 20 robots are 3.1 per 1,000 open cells.
-    let open = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[20]"];
-    let err = run(&open).map(|_| ()).unwrap_err().to_string();
-    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
-    let lattice = tiny(&[])
-        .policy
-        .dsrqn
-        .checkpoint
-        .expect("tiny.toml names a network");
-    let ran = |set: &[&str]| run(set).expect("runs")[0].dsrqn_checkpoint.clone();
-    assert_eq!(ran(&["sweep.rvs=[20]"]).as_ref(), Some(&lattice));
-    // A fleet below the density floor on the open grid gets the lattice network; with no
-    // floor, the open one.
-    let sparse = ["scenario.synthetic.street_spacing_m=0", "sweep.rvs=[10]"];
-    assert_eq!(ran(&sparse).as_ref(), Some(&lattice));
-    let unfloored = [
-        "scenario.synthetic.street_spacing_m=0",
-        "sweep.rvs=[10]",
-        "dsrqn.open_checkpoint_min_density=0",
-    ];
-    let err = run(&unfloored).map(|_| ()).unwrap_err().to_string();
-    assert!(err.contains("no-such-open-network.ckpt"), "{err}");
-}
-
 /// `summary.csv` names the network each run's DSRQN robots loaded, and nothing for models
 /// without them.
 #[test]

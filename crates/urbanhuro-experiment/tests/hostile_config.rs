@@ -292,14 +292,6 @@ const EXACT: &[(&str, &str)] = &[
         "train.street_spacings_m",
     ),
     (
-        "dsrqn.open_checkpoint_min_density=nan",
-        "dsrqn.open_checkpoint_min_density",
-    ),
-    (
-        "dsrqn.open_checkpoint_min_share=-0.5",
-        "dsrqn.open_checkpoint_min_share",
-    ),
-    (
         "train.street_spacings_m=[nan]",
         "train.street_spacings_m",
     ),

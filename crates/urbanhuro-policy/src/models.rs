@@ -65,23 +65,10 @@ impl Default for DsrqnAblations {
 }
 
 impl PolicyConfig {
-    /// The configuration a model is built with for `rvs` robots on `grid`: `[dsrqn] checkpoint`
-    /// becomes the network for the grid's layout and the fleet's density
-    /// ([`urbanhuro_dsrqn::DsrqnConfig::checkpoint_for`]).
-    pub fn for_grid(&self, grid: &urbanhuro_sim::Grid, rvs: usize) -> PolicyConfig {
-        let mut c = self.clone();
-        let open = grid.cells_open_to_rvs();
-        c.dsrqn.checkpoint = c.dsrqn.checkpoint_for(rvs, open, grid.len()).cloned();
-        c
-    }
-
     /// Rejects values no policy can use; the error names the dotted key (e.g. `ksubmr.top_n`).
     pub fn validate(&self) -> Result<(), urbanhuro_sim::ConfigError> {
         self.baselines.validate()?;
         self.territory.validate()?;
-        self.dsrqn
-            .validate()
-            .map_err(|(key, reason)| urbanhuro_sim::ConfigError { key, reason })?;
         self.ksubmr
             .validate()
             .map_err(|e| urbanhuro_sim::ConfigError {
@@ -149,7 +136,7 @@ pub enum Family {
 /// The DSRQN network a model loads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Network {
-    /// `[dsrqn] checkpoint` (or `open_checkpoint` on open grids, [`PolicyConfig::for_grid`]).
+    /// `[dsrqn] checkpoint`.
     Default,
     /// `[dsrqn_ablations] no_regional`.
     NoRegional,
@@ -441,34 +428,6 @@ pub fn build_with_solver(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use urbanhuro_sim::Grid;
-
-    /// The open network on grids at least `open_checkpoint_min_share` open to robots, the
-    /// default one below; without an open network, the default one everywhere.
-    #[test]
-    fn the_network_follows_the_layout() {
-        let cfg = PolicyConfig::default();
-        // 1,000 cells: 4 robots are 4 per 1,000 open cells on the open grid, 8 on the half.
-        let open = Grid::open(40, 25, 50.0);
-        let mut half = Grid::open(40, 25, 50.0);
-        half.rv_open = Some((0..1_000).map(|c| c % 2 == 0).collect());
-        assert_eq!(half.cells_open_to_rvs(), 500);
-        let on = |g: &Grid, c: &PolicyConfig, rvs| c.for_grid(g, rvs).dsrqn.checkpoint;
-        assert_eq!(on(&open, &cfg, 4), cfg.dsrqn.open_checkpoint);
-        assert_eq!(on(&half, &cfg, 4), cfg.dsrqn.checkpoint);
-        assert_ne!(cfg.dsrqn.open_checkpoint, cfg.dsrqn.checkpoint);
-        // Below the density floor (2.19 per 1,000 open cells) the lattice network runs.
-        assert_eq!(on(&open, &cfg, 2), cfg.dsrqn.checkpoint);
-        let mut at_half = cfg.clone();
-        at_half.dsrqn.open_checkpoint_min_share = 0.5;
-        assert_eq!(on(&half, &at_half, 4), cfg.dsrqn.open_checkpoint);
-        let mut never = cfg.clone();
-        never.dsrqn.open_checkpoint_min_share = 2.0;
-        assert_eq!(on(&open, &never, 4), cfg.dsrqn.checkpoint);
-        let mut one = cfg.clone();
-        one.dsrqn.open_checkpoint = None;
-        assert_eq!(on(&open, &one, 4), cfg.dsrqn.checkpoint);
-    }
 
     /// Every model has one row of facts, names are unique and round-trip, the paper's six come
     /// first in Table I order, and exactly the models with a network run DSRQN.
