@@ -10,7 +10,8 @@ use urbanhuro_experiment::records::stats;
 use urbanhuro_experiment::runner::{self, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 
-/// The built-in benchmark experiment: default scenario, FastD, 4,000 robots, one day.
+/// The built-in benchmark experiment: default scenario, FastD, 4,000 robots, one day
+/// (`--set sweep.models=[...]` benchmarks several models in turn).
 pub const SIM_BENCH: &str = r#"
 name = "bench-sim"
 [sweep]
@@ -27,21 +28,13 @@ pub fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// `bench sim`: one run of [`SIM_BENCH`] (with `set`'s overrides): wall, step times, peak memory.
-pub fn sim(set: &[String]) -> Result<Value> {
-    let cfg = ExperimentConfig::from_toml_str(SIM_BENCH, Path::new("<bench sim>"), set)?;
-    let specs = runner::plan(&cfg);
-    if specs.len() != 1 {
-        bail!(
-            "bench sim runs exactly one model, fleet size and seed; the overrides give {} runs",
-            specs.len()
-        );
-    }
-    let spec = &specs[0];
-    let t0 = Instant::now();
-    let scenario = runner::build_scenario(&cfg, spec.seed, spec.rvs)?;
-    let scenario_s = t0.elapsed().as_secs_f64();
-    let record = runner::run_one(&cfg, &scenario, spec, &Quiet)?;
+/// One run of `spec` on `cfg`'s scenario: wall, step times.
+fn one_day(
+    cfg: &ExperimentConfig,
+    scenario: &urbanhuro_sim::Scenario,
+    spec: &runner::RunSpec,
+) -> Result<Value> {
+    let record = runner::run_one(cfg, scenario, spec, &Quiet)?;
     let steps: Vec<f64> = record
         .outcome
         .timings
@@ -49,23 +42,75 @@ pub fn sim(set: &[String]) -> Result<Value> {
         .map(|t| t.total_s * 1e3)
         .collect();
     let (mean, p50, p99) = stats(steps);
-    let out = serde_json::json!({
-        "bench": "sim",
-        "model": spec.model.name(),
-        "slots": record.outcome.timings.len(),
+    Ok(serde_json::json!({
         "wall_s": record.wall_s,
-        "scenario_s": scenario_s,
-        "rvs": spec.rvs,
-        "couriers": scenario.couriers.len(),
-        "orders": record.outcome.counts.total,
+        "slots": record.outcome.timings.len(),
+        "cells": scenario.grid.len(),
+        "open_cells": scenario.grid.cells_open_to_any(),
         "events": record.outcome.events,
+        "ceiling_share": record.outcome.metrics.coverage_ceiling_share(),
         "step_ms_mean": mean,
         "step_ms_p50": p50,
         "step_ms_p99": p99,
+    }))
+}
+
+/// `bench sim`: one day of every model of [`SIM_BENCH`]'s sweep (with `set`'s overrides; one
+/// fleet size and seed), and, with `against`, the same runs on the scenario of that experiment
+/// file (same overrides, same model, fleet and seed) side by side: each model's walls and
+/// their ratio. `peak_rss_mb` is the process's peak after the benchmark's own runs (they come
+/// first) and after all runs.
+pub fn sim(set: &[String], against: Option<&Path>) -> Result<Value> {
+    let cfg = ExperimentConfig::from_toml_str(SIM_BENCH, Path::new("<bench sim>"), set)?;
+    if cfg.sweep.rvs.len() != 1 || cfg.sweep.seeds.len() != 1 {
+        bail!("bench sim runs one fleet size and one seed; the overrides give several");
+    }
+    let specs = runner::plan(&cfg);
+    let (rvs, seed) = (cfg.sweep.rvs[0], cfg.sweep.seeds[0]);
+    let t0 = Instant::now();
+    let scenario = runner::build_scenario(&cfg, seed, rvs)?;
+    let scenario_s = t0.elapsed().as_secs_f64();
+    let mut runs = Vec::new();
+    for spec in &specs {
+        runs.push((spec.model.name(), one_day(&cfg, &scenario, spec)?));
+    }
+    let own_peak = peak_rss_mb();
+    drop(scenario);
+    if let Some(file) = against {
+        let mut set = set.to_vec();
+        set.push(format!(
+            "sweep.models=[{}]",
+            specs
+                .iter()
+                .map(|s| format!("\"{}\"", s.model.name()))
+                .collect::<Vec<_>>()
+                .join(",")
+        ));
+        set.push(format!("sweep.rvs=[{rvs}]"));
+        set.push(format!("sweep.seeds=[{seed}]"));
+        let other = ExperimentConfig::load(file, &set)?;
+        let scenario = runner::build_scenario(&other, seed, rvs)?;
+        for (spec, (_, run)) in runner::plan(&other).iter().zip(runs.iter_mut()) {
+            let theirs = one_day(&other, &scenario, spec)?;
+            let ratio = run["wall_s"].as_f64().unwrap_or(0.0)
+                / theirs["wall_s"].as_f64().unwrap_or(f64::NAN);
+            run["against"] = theirs;
+            run["wall_ratio"] = ratio.into();
+        }
+    }
+    let models: serde_json::Map<String, Value> =
+        runs.into_iter().map(|(m, v)| (m.to_string(), v)).collect();
+    Ok(serde_json::json!({
+        "bench": "sim",
+        "rvs": rvs,
+        "seed": seed,
+        "scenario_s": scenario_s,
+        "against": against.map(|p| p.display().to_string()),
+        "models": models,
+        "peak_rss_mb_own_runs": own_peak,
         "peak_rss_mb": peak_rss_mb(),
         "threads": rayon::current_num_threads(),
-    });
-    Ok(out)
+    }))
 }
 
 /// `bench roads`: `pairs` random courier route queries of `file`'s road scenario by the route

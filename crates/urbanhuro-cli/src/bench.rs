@@ -21,6 +21,10 @@ pub enum BenchCommand {
         /// Override a value of the built-in benchmark experiment.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Also run each model on this experiment file's scenario (same overrides, model, fleet
+        /// and seed), side by side, e.g. `experiments/city20km.toml`.
+        #[arg(long)]
+        against: Option<std::path::PathBuf>,
         /// Print JSON (the only output format; kept for scripts that pass it).
         #[arg(long)]
         json: bool,
@@ -129,7 +133,11 @@ pub enum BenchCommand {
 
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
-        BenchCommand::Sim { set, json: _ } => print(urbanhuro_bench::sim::sim(&set)?),
+        BenchCommand::Sim {
+            set,
+            against,
+            json: _,
+        } => print(urbanhuro_bench::sim::sim(&set, against.as_deref())?),
         BenchCommand::Train { seconds, json: _ } => {
             let b = urbanhuro_dsrqn::bench::bench_train(seconds);
             let v = serde_json::json!({

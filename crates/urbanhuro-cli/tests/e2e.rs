@@ -82,6 +82,8 @@ fn plan_prints_the_matrix() {
     assert!(text.contains("# run matrix: 4 runs"), "{text}");
 }
 
+/// `bench sim` runs every model of the sweep, and with `--against` the same runs on another
+/// city's scenario side by side (here the 20 km lattice city against the default box).
 #[test]
 fn bench_sim_prints_json() {
     let out = bin()
@@ -93,23 +95,42 @@ fn bench_sim_prints_json() {
             "sim.duration_min=20",
             "--set",
             "sweep.rvs=[100]",
+            "--set",
+            r#"sweep.models=["fastd","jointds"]"#,
+            "--against",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../experiments/city20km.toml"
+            ),
         ])
         .output()
         .unwrap();
     assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for k in [
-        "slots",
-        "wall_s",
         "rvs",
-        "couriers",
-        "orders",
-        "step_ms_p50",
-        "step_ms_p99",
+        "seed",
+        "models",
         "peak_rss_mb",
+        "peak_rss_mb_own_runs",
     ] {
         assert!(v.get(k).is_some(), "missing {k}: {v}");
     }
-    assert_eq!(v["slots"], 20);
     assert_eq!(v["rvs"], 100);
+    for m in ["fastd", "jointds"] {
+        let run = &v["models"][m];
+        for k in [
+            "slots",
+            "wall_s",
+            "step_ms_p50",
+            "step_ms_p99",
+            "ceiling_share",
+            "wall_ratio",
+        ] {
+            assert!(run.get(k).is_some(), "missing {m}.{k}: {v}");
+        }
+        assert_eq!(run["slots"], 20);
+        assert_eq!(run["cells"], 1_410 * 844);
+        assert_eq!(run["against"]["cells"], 400 * 400);
+    }
 }
