@@ -14,6 +14,7 @@ pub mod fleet_env;
 pub mod golden;
 pub mod load;
 pub mod mdrp_suite;
+pub mod paired;
 pub mod partial;
 pub mod plots;
 pub mod records;

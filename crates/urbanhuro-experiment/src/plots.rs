@@ -9,9 +9,10 @@
 //! * `fig5_ablation_{overdue,coverage}_rv<N>`: UrbanHuRo and its ablations by hour (Fig. 5), when
 //!   ablation runs are present (not the models beyond the paper);
 //! * `coverage_by_hour_rv<N>`: distinct cells sensed per hour per model;
-//! * `heatmap_<model>_rv<N>`: cell-hours sensed per 500 m block, one fleet size, first seed, with
-//!   a colour scale (0 to the largest block). On the street lattice a 500 m block holds two or
-//!   three streets in turn, so the map shows a checkerboard of that period.
+//! * `heatmap_<model>_rv<N>`: per 500 m block, the share of its open cell-hours sensed (so a
+//!   block of the street lattice, with two or three streets, is not drawn darker than its
+//!   neighbour for having fewer open cells), one fleet size, first seed, the whole grid, with a
+//!   colour scale (0 to the largest block).
 //!
 //! [`crate::load`] draws its two-panel figure (`load_overdue_income`) with the same line style
 //! through [`panels_chart`].
@@ -26,6 +27,14 @@ use urbanhuro_policy::ModelKind;
 
 const SIZE: (u32, u32) = (960, 560);
 const HEAT_SIZE: (u32, u32) = (760, 720);
+
+/// The figure size of a heat map of `width x height` blocks: [`HEAT_SIZE`]'s width, and a
+/// height that keeps the map's aspect (the map takes the width less the colour scale and the
+/// axes, about 600 pixels, and the caption and axes about 120 pixels of height).
+fn heat_size(width: u32, height: u32) -> (u32, u32) {
+    let map_h = 600.0 * f64::from(height.max(1)) / f64::from(width.max(1));
+    (HEAT_SIZE.0, (map_h.round() as u32 + 120).clamp(320, 1_200))
+}
 const PEAKS: [(f64, f64); 3] = [(7.0, 9.0), (11.0, 13.0), (17.0, 19.0)];
 
 fn fonts() {
@@ -207,7 +216,7 @@ pub(crate) fn panels_chart(
     write_figure(dir, stem, size, &Panels(specs), out)
 }
 
-/// A heat map of one run: blocks coloured by cell-hours sensed.
+/// A heat map of one run: blocks coloured by the share of their open cell-hours sensed.
 struct HeatSpec {
     title: String,
     width: u32,
@@ -236,7 +245,7 @@ fn ramp(t: f64) -> RGBColor {
 impl Figure for HeatSpec {
     fn draw<DB: Backend>(&self, root: &Area<DB>, path: &Path) -> Drawn {
         let (s, e) = (self, err(path));
-        let max = s.values.iter().copied().fold(0.0f64, f64::max).max(1.0);
+        let max = s.values.iter().copied().fold(0.0f64, f64::max).max(1e-3);
         let (w, h) = (s.width.max(1) as f64 * 0.5, s.height.max(1) as f64 * 0.5);
         // The map on the left, its colour scale (0 to the largest block) on the right.
         let (px, _) = root.dim_in_pixel();
@@ -251,7 +260,7 @@ impl Figure for HeatSpec {
         bar.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_desc("cell-hours per block")
+            .y_desc("share of open cell-hours sensed")
             .axis_desc_style(("sans-serif", 13))
             .label_style(("sans-serif", 12))
             .draw()
@@ -267,7 +276,7 @@ impl Figure for HeatSpec {
         .map_err(&e)?;
         let mut chart = ChartBuilder::on(&map)
             .caption(
-                format!("{} (max {max:.0} cell-hours per block)", s.title),
+                format!("{} (max {max:.2} per block)", s.title),
                 ("sans-serif", 20),
             )
             .margin(14)
@@ -446,10 +455,13 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
             let height = cells.iter().map(|c| c.y).max().unwrap_or(0) + 1;
             let mut values = vec![0.0; (width * height) as usize];
             for c in &cells {
-                values[(c.y * width + c.x) as usize] = c.cell_hours;
+                values[(c.y * width + c.x) as usize] = c.share;
             }
             let spec = HeatSpec {
-                title: format!("{}: sensed cell-hours, {r} RVs", display_name(m)),
+                title: format!(
+                    "{}: share of open cell-hours sensed, {r} RVs",
+                    display_name(m)
+                ),
                 width,
                 height,
                 values,
@@ -457,7 +469,7 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
             write_figure(
                 dir,
                 &format!("heatmap_{m}_rv{r}"),
-                HEAT_SIZE,
+                heat_size(width, height),
                 &spec,
                 &mut out,
             )?;

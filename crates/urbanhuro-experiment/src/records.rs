@@ -21,9 +21,11 @@
 //!   `coverage_cells` (distinct cells sensed in the hour), `courier_income_per_hour` (the paper's
 //!   income in the hour: revenue minus the penalty of the hour's courier-held overdue orders, per
 //!   courier-hour), `courier_revenue_per_hour` (revenue only), orders created and delivered,
-//!   `rv_coverage_cells`.
+//!   `rv_coverage_cells`, `delivered_by_rvs` (orders robots delivered in the hour).
 //! * `timing.csv`: per run, dispatch and routing wall time per slot (mean, p50, p99), in ms.
-//! * `heatmap.csv`: per run and block of 10 x 10 cells, the cell-hours sensed (for heat maps).
+//! * `heatmap.csv`: per model and fleet size, for the sweep's first seed only (what the heat
+//!   maps draw; all seeds would be tens of MB on the default box), and block of 10 x 10 cells:
+//!   the cell-hours sensed, the block's open cell-hours and their ratio, `share`.
 //! * `resolved.toml`: the configuration with every default filled in.
 //! * `load_report.md`, `load_report.json`: what the scenario's input files did (one report per
 //!   file, notes, `[sim]` values the inputs replaced); `weather.csv`: the weather series used.
@@ -102,6 +104,8 @@ pub const HOURLY_CSV: &str = "hourly.csv";
 pub const TIMING_CSV: &str = "timing.csv";
 /// Heat-map file name (cell-hours sensed per 500 m block).
 pub const HEATMAP_CSV: &str = "heatmap.csv";
+/// UrbanHuRo against each model, paired by seed, with 95 % intervals ([`crate::paired`]).
+pub const PAIRED_MD: &str = "paired.md";
 /// Resolved configuration file name.
 pub const RESOLVED_TOML: &str = "resolved.toml";
 
@@ -156,6 +160,7 @@ pub const HOURLY_COLUMNS: &[&str] = &[
     "orders_created",
     "orders_delivered",
     "rv_coverage_cells",
+    "delivered_by_rvs",
 ];
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -249,19 +254,31 @@ pub fn mdrp_row(r: &RunRecord, m: &urbanhuro_data::mdrplib_solution::MdrpMetrics
 
 fn write_heatmap(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
     let mut w = csv::Writer::from_path(path).map_err(io)?;
-    w.write_record(["model", "rvs", "seed", "block_x", "block_y", "cell_hours"])
-        .map_err(io)?;
-    for r in records {
+    w.write_record([
+        "model",
+        "rvs",
+        "seed",
+        "block_x",
+        "block_y",
+        "cell_hours",
+        "open_cell_hours",
+        "share",
+    ])
+    .map_err(io)?;
+    let first_seed = records.iter().map(|r| r.spec.seed).min();
+    for r in records.iter().filter(|r| Some(r.spec.seed) == first_seed) {
         let h = &r.outcome.heat;
         for (i, v) in h.cell_hours.iter().enumerate() {
-            let i = i as u32;
+            let b = i as u32;
             w.write_record([
                 r.spec.model.name().to_string(),
                 r.spec.rvs.to_string(),
                 r.spec.seed.to_string(),
-                (i % h.width).to_string(),
-                (i / h.width).to_string(),
+                (b % h.width).to_string(),
+                (b / h.width).to_string(),
                 v.to_string(),
+                (h.open_cells[i] * h.hours).to_string(),
+                format!("{:.4}", h.share(i)),
             ])
             .map_err(io)?;
         }
@@ -365,6 +382,7 @@ fn write_hourly(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
                 h.orders_created.to_string(),
                 h.orders_delivered.to_string(),
                 h.rv_coverage_cells.to_string(),
+                h.delivered_by_rvs.to_string(),
             ])
             .map_err(io)?;
         }
@@ -492,6 +510,10 @@ pub struct HeatRow {
     pub y: u32,
     /// Cell-hours sensed in the block.
     pub cell_hours: f64,
+    /// The block's open cell-hours (open cells x clock hours of the window).
+    pub open_cell_hours: f64,
+    /// `cell_hours / open_cell_hours` (0 for a block with no open cell).
+    pub share: f64,
 }
 
 /// Records read back from a run directory.

@@ -225,6 +225,9 @@ pub fn build_report(dir: &Path, title: &str) -> Result<Vec<PathBuf>, ReportError
     };
     write(TABLE1_MD, table1_markdown(&rec, title), &mut written)?;
     write(TABLE1_TEX, table1_latex(&rec, title), &mut written)?;
+    if let Some(text) = crate::paired::paired_markdown(&rec, title) {
+        write(crate::records::PAIRED_MD, text, &mut written)?;
+    }
     written.extend(crate::plots::all_plots(dir, &rec)?);
     Ok(written)
 }

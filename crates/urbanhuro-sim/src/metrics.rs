@@ -43,6 +43,8 @@ pub struct HourMetrics {
     pub orders_created: u64,
     /// Orders delivered in the hour.
     pub orders_delivered: u64,
+    /// Of them, orders delivered by robots.
+    pub delivered_by_rvs: u64,
 }
 
 /// `amount` per courier-hour of `courier_minutes` (0 with no courier on duty).
@@ -236,7 +238,9 @@ pub struct MetricsCollector {
 /// Side of a heat-map block, in cells (10 cells = 500 m at the default cell size).
 pub const HEAT_BLOCK: u32 = 10;
 
-/// Cell-hours sensed per block of `HEAT_BLOCK x HEAT_BLOCK` cells (for the coverage heat map).
+/// Cell-hours sensed per block of `HEAT_BLOCK x HEAT_BLOCK` cells (for the coverage heat map),
+/// with the block's open cell-hours (its cells open to any agent times the clock hours of the
+/// run window), so that a block's value is the share of its open cell-hours sensed.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct HeatMap {
     /// Blocks per row.
@@ -245,6 +249,22 @@ pub struct HeatMap {
     pub height: u32,
     /// Cell-hours sensed per block, row-major from the south-west corner.
     pub cell_hours: Vec<u32>,
+    /// Cells open to any agent per block.
+    pub open_cells: Vec<u32>,
+    /// Clock hours the run window touches (a cell counts once per clock hour).
+    pub hours: u32,
+}
+
+impl HeatMap {
+    /// Share of block `b`'s open cell-hours that were sensed (0 for a block with no open cell).
+    pub fn share(&self, b: usize) -> f64 {
+        let open = u64::from(self.open_cells[b]) * u64::from(self.hours);
+        if open == 0 {
+            0.0
+        } else {
+            f64::from(self.cell_hours[b]) / open as f64
+        }
+    }
 }
 
 impl MetricsCollector {
@@ -269,11 +289,21 @@ impl MetricsCollector {
             grid.width.div_ceil(HEAT_BLOCK),
             grid.height.div_ceil(HEAT_BLOCK),
         );
+        let mut open_cells = vec![0u32; (bw * bh) as usize];
+        for c in 0..n_cells as crate::CellId {
+            if grid.open_to_any(c) {
+                let (x, y) = grid.xy(c);
+                open_cells[((y as u32 / HEAT_BLOCK) * bw + x as u32 / HEAT_BLOCK) as usize] += 1;
+            }
+        }
+        let (first, end) = (cfg.start_minute, cfg.start_minute + cfg.duration_min.max(1));
         MetricsCollector {
             heat: HeatMap {
                 width: bw,
                 height: bh,
                 cell_hours: vec![0; (bw * bh) as usize],
+                open_cells,
+                hours: (end - 1) / 60 - first / 60 + 1,
             },
             grid_width: grid.width,
             n_couriers: n_couriers as u32,
@@ -351,6 +381,8 @@ impl MetricsCollector {
                     hm.orders_delivered += 1;
                     if courier {
                         hm.courier_revenue += reward;
+                    } else {
+                        hm.delivered_by_rvs += 1;
                     }
                 }
                 Event::OrderOverdue { t, order, agent } => {
