@@ -13,6 +13,10 @@ use crate::records::{display_name, Records, SummaryRow};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::collections::BTreeMap;
 
+/// Per ((model rank, model), fleet size): UrbanHuRo's overdue-per-hour difference, coverage ratio
+/// and income ratio, one entry per common seed.
+type Pairs = BTreeMap<((usize, String), u64), [Vec<f64>; 3]>;
+
 /// Mean and half-width of the two-sided 95 % Student-t interval of `v` (`None` below 2 values).
 pub fn mean_ci95(v: &[f64]) -> Option<(f64, f64)> {
     let n = v.len();
@@ -47,8 +51,7 @@ pub fn paired_markdown(rec: &Records, title: &str) -> Option<String> {
     for r in &rec.summary {
         by.insert((r.model.as_str(), r.rvs, r.seed), r);
     }
-    // ((rank, model), fleet) -> the three paired series.
-    let mut rows: BTreeMap<((usize, String), u64), [Vec<f64>; 3]> = BTreeMap::new();
+    let mut rows = Pairs::new();
     for (&(m, rvs, seed), r) in &by {
         if m == "urbanhuro" {
             continue;

@@ -183,16 +183,17 @@ mod tests {
             let (bw, bh) = tally.blocks();
             let mut unsensed = vec![0u32; (bw * bh) as usize];
             let mut weight = vec![0.0f64; unsensed.len()];
-            for c in 0..n {
-                if grid.rv_accessible(c as CellId) && next - last[c] >= i64::from(memory) {
-                    let b = tally.block_of(&grid, c as CellId);
+            for (c, &l) in last.iter().enumerate() {
+                let c = c as CellId;
+                if grid.rv_accessible(c) && next - l >= i64::from(memory) {
+                    let b = tally.block_of(&grid, c);
                     unsensed[b] += 1;
-                    weight[b] += f64::from(grid.weight(c as CellId));
+                    weight[b] += f64::from(grid.weight(c));
                 }
             }
-            for b in 0..unsensed.len() {
-                assert_eq!(tally.unsensed(b), unsensed[b], "minute {t}, block {b}");
-                assert_eq!(tally.unsensed_weight(b), weight[b], "minute {t}, block {b}");
+            for (b, (&u, &w)) in unsensed.iter().zip(&weight).enumerate() {
+                assert_eq!(tally.unsensed(b), u, "minute {t}, block {b}");
+                assert_eq!(tally.unsensed_weight(b), w, "minute {t}, block {b}");
             }
         }
     }

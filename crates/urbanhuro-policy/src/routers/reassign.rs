@@ -123,7 +123,7 @@ impl Reassign {
         let (bw, bh) = self.blocks(city);
         let mut value = vec![0.0f64; (bw * bh) as usize];
         let b = self.cfg.block_cells;
-        if b % TALLY_BLOCK == 0 {
+        if b.is_multiple_of(TALLY_BLOCK) {
             let k = b / TALLY_BLOCK;
             let t = city.tally();
             let (tw, th) = t.blocks();
