@@ -436,11 +436,7 @@ pub fn all_plots(dir: &Path, rec: &Records) -> Result<Vec<PathBuf>, ReportError>
     };
     write_figure(dir, "fig4_income_by_rvs", SIZE, &spec, &mut out)?;
     if !rec.heat.is_empty() {
-        let r = if rvs.contains(&1000) {
-            1000
-        } else {
-            *rvs.last().unwrap_or(&0)
-        };
+        let r = crate::records::heat_fleet(&rvs);
         let seed = rec.heat.iter().filter(|h| h.rvs == r).map(|h| h.seed).min();
         for m in &models {
             let cells: Vec<_> = rec

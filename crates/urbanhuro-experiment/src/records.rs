@@ -23,8 +23,9 @@
 //!   courier-hour), `courier_revenue_per_hour` (revenue only), orders created and delivered,
 //!   `rv_coverage_cells`, `delivered_by_rvs` (orders robots delivered in the hour).
 //! * `timing.csv`: per run, dispatch and routing wall time per slot (mean, p50, p99), in ms.
-//! * `heatmap.csv`: per model and fleet size, for the sweep's first seed only (what the heat
-//!   maps draw; all seeds would be tens of MB on the default box), and block of 10 x 10 cells:
+//! * `heatmap.csv`: per model, for the sweep's first seed and the fleet size the heat maps show
+//!   only ([`heat_fleet`]: all runs would be tens of MB on the default box), and block of 10 x 10
+//!   cells:
 //!   the cell-hours sensed, the block's open cell-hours and their ratio, `share`.
 //! * `resolved.toml`: the configuration with every default filled in.
 //! * `load_report.md`, `load_report.json`: what the scenario's input files did (one report per
@@ -266,7 +267,12 @@ fn write_heatmap(path: &Path, records: &[RunRecord]) -> std::io::Result<()> {
     ])
     .map_err(io)?;
     let first_seed = records.iter().map(|r| r.spec.seed).min();
-    for r in records.iter().filter(|r| Some(r.spec.seed) == first_seed) {
+    let fleets: Vec<u64> = records.iter().map(|r| r.spec.rvs as u64).collect();
+    let fleet = heat_fleet(&fleets);
+    for r in records
+        .iter()
+        .filter(|r| Some(r.spec.seed) == first_seed && r.spec.rvs as u64 == fleet)
+    {
         let h = &r.outcome.heat;
         for (i, v) in h.cell_hours.iter().enumerate() {
             let b = i as u32;
@@ -581,6 +587,16 @@ impl Records {
         v.sort_unstable();
         v.dedup();
         v
+    }
+}
+
+/// The fleet size the heat maps show among the sweep's sorted fleet sizes `rvs`: 1,000 robots
+/// when the sweep has it, else the largest (the only fleet `heatmap.csv` keeps).
+pub fn heat_fleet(rvs: &[u64]) -> u64 {
+    if rvs.contains(&1000) {
+        1000
+    } else {
+        rvs.iter().copied().max().unwrap_or(0)
     }
 }
 
