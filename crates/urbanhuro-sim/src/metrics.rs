@@ -297,6 +297,8 @@ impl MetricsCollector {
             }
         }
         let (first, end) = (cfg.start_minute, cfg.start_minute + cfg.duration_min.max(1));
+        // The ceiling's open cells are the heat blocks' (one pass over the grid, not two).
+        let open_total: u64 = open_cells.iter().map(|&n| u64::from(n)).sum();
         MetricsCollector {
             heat: HeatMap {
                 width: bw,
@@ -310,7 +312,7 @@ impl MetricsCollector {
             run: RunMetrics {
                 overdue_penalty: cfg.overdue_penalty,
                 window_min: u64::from(cfg.duration_min),
-                open_cells: grid.cells_open_to_any(),
+                open_cells: open_total,
                 ..RunMetrics::default()
             },
             overdue_penalty: cfg.overdue_penalty,
