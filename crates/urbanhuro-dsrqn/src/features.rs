@@ -50,6 +50,26 @@ use urbanhuro_sim::{AgentIdx, CellId, City, Dir, OrderState};
 
 /// Length of a state vector.
 pub const N_FEATURES: usize = 71;
+/// The range of each feature of the layout above (low, high): what the environments declare as
+/// their observation space. The order offsets, slack and fee are clamped to `[-2, 2]`, the
+/// sensing weight is a cell's configured weight (any value `>= 0`).
+pub fn feature_bounds() -> ([f32; N_FEATURES], [f32; N_FEATURES]) {
+    let mut lo = [0.0f32; N_FEATURES];
+    let mut hi = [1.0f32; N_FEATURES];
+    lo[0] = -1.0;
+    lo[1] = -1.0;
+    for k in 0..ORDER_SLOTS {
+        for i in 5 + 6 * k + 2..5 + 6 * k + 6 {
+            lo[i] = -2.0;
+            hi[i] = 2.0;
+        }
+    }
+    hi[19] = f32::INFINITY;
+    lo[20..28].fill(-1.0);
+    hi[61..71].fill(2.0);
+    (lo, hi)
+}
+
 /// Version of the feature layout, stored in checkpoints: a network trained on another layout is
 /// refused.
 pub const FEATURES_VERSION: u32 = 2;

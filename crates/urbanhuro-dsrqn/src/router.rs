@@ -281,20 +281,25 @@ pub fn late_order_step(city: &City, m: &Mover) -> Option<Option<Dir>> {
     Some(step)
 }
 
+/// The environment variable naming a folder that holds the shipped `models/` (the Python wheel
+/// sets it to the copy inside the package).
+pub const DATA_DIR_VAR: &str = "URBANHURO_DATA";
+
 /// Resolves a checkpoint path: as given (absolute, or relative to the working directory), else
-/// relative to the workspace root this crate was built in (so tests, which run in their crate's
-/// directory, find the shipped `models/` checkpoint).
+/// relative to the folder [`DATA_DIR_VAR`] names, else relative to the workspace root this
+/// crate was built in (so tests, which run in their crate's directory, find the shipped
+/// `models/` checkpoint).
 pub fn resolve_checkpoint(p: &std::path::Path) -> std::path::PathBuf {
     if p.is_absolute() || p.exists() {
         return p.to_path_buf();
     }
+    let data = std::env::var_os(DATA_DIR_VAR).map(std::path::PathBuf::from);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let alt = root.join(p);
-    if alt.exists() {
-        alt
-    } else {
-        p.to_path_buf()
-    }
+    data.into_iter()
+        .chain([root])
+        .map(|dir| dir.join(p))
+        .find(|alt| alt.exists())
+        .unwrap_or_else(|| p.to_path_buf())
 }
 
 /// The trained router (inference only).

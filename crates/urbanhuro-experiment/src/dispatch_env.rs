@@ -18,7 +18,7 @@
 //! orders whose deadline passed in that time.
 
 use crate::config::ExperimentConfig;
-use crate::fleet_env::{prepare, Driven, EnvError};
+use crate::fleet_env::{frame, prepare, Driven, EnvError, EnvOptions};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use urbanhuro_policy::ksubmr::candidates::build_instance;
@@ -49,6 +49,8 @@ pub struct DispatchStep {
     pub minute: u32,
     /// The run has ended.
     pub done: bool,
+    /// The city at this step ([`crate::frame`]), when the environment draws frames.
+    pub frame: Option<crate::frame::Frame>,
 }
 
 /// What accrues between steps.
@@ -64,6 +66,7 @@ struct External {
     policy: urbanhuro_policy::ksubmr::KsubmrConfig,
     max_pairs: usize,
     accrued: Arc<Mutex<Accrued>>,
+    frame_px: u32,
 }
 
 fn take(a: &Mutex<Accrued>) -> Accrued {
@@ -118,6 +121,7 @@ impl DispatchPolicy for External {
             overdue: acc.overdue,
             minute: city.now,
             done: false,
+            frame: frame(city, self.frame_px),
         };
         if self.out.send(step).is_err() {
             return Vec::new();
@@ -154,6 +158,7 @@ impl DispatchEnv {
         rvs: usize,
         seed: u64,
         max_pairs: usize,
+        opts: EnvOptions,
     ) -> Result<(DispatchEnv, DispatchStep), EnvError> {
         if max_pairs == 0 {
             return Err(EnvError::Other("max_pairs must be at least 1".into()));
@@ -168,6 +173,7 @@ impl DispatchEnv {
             policy: cfg.policy.ksubmr.clone(),
             max_pairs,
             accrued: Arc::clone(&accrued),
+            frame_px: opts.frame_px,
         });
         let acc = Arc::clone(&accrued);
         let on_slot = move |sim: &Simulator| {
@@ -191,10 +197,11 @@ impl DispatchEnv {
                 overdue: acc.overdue,
                 minute: sim.city().now,
                 done: true,
+                frame: frame(sim.city(), opts.frame_px),
             }
         };
         let (run, first) = Driven::spawn(
-            "urbanhuro-dispatch-env",
+            ("urbanhuro-dispatch-env", opts.threads),
             sim,
             model,
             (step_tx, step_rx),
@@ -209,15 +216,48 @@ impl DispatchEnv {
     /// Assigns the picked pairs (row indices of the last step, in the order given) and runs to
     /// the next slot with candidates.
     pub fn step(&mut self, picks: &[usize]) -> Result<DispatchStep, EnvError> {
-        if let Some(p) = picks.iter().find(|&&p| p >= self.last_len) {
-            return Err(EnvError::Other(format!(
-                "pair {p} is not one of this slot's {} candidates",
-                self.last_len
-            )));
-        }
+        self.check(picks)?;
         let s = self.run.answer(picks.to_vec())?;
         self.last_len = s.len;
         Ok(s)
+    }
+
+    /// Steps several runs at once: sends each its picks, then waits for them all (each run is on
+    /// its own thread). Every run's result is what [`DispatchEnv::step`] would give it alone.
+    pub fn step_all(
+        envs: &mut [&mut DispatchEnv],
+        picks: &[&[usize]],
+    ) -> Result<Vec<DispatchStep>, EnvError> {
+        if envs.len() != picks.len() {
+            return Err(EnvError::Other(format!(
+                "{} pick lists for {} runs",
+                picks.len(),
+                envs.len()
+            )));
+        }
+        for (env, p) in envs.iter().zip(picks) {
+            env.check(p)?;
+        }
+        for (env, p) in envs.iter_mut().zip(picks) {
+            env.run.send(p.to_vec())?;
+        }
+        envs.iter_mut()
+            .map(|e| {
+                let s = e.run.receive()?;
+                e.last_len = s.len;
+                Ok(s)
+            })
+            .collect()
+    }
+
+    fn check(&self, picks: &[usize]) -> Result<(), EnvError> {
+        match picks.iter().find(|&&p| p >= self.last_len) {
+            Some(p) => Err(EnvError::Other(format!(
+                "pair {p} is not one of this slot's {} candidates",
+                self.last_len
+            ))),
+            None => Ok(()),
+        }
     }
 
     /// The ended run's metrics and event hash.

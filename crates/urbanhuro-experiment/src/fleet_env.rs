@@ -18,6 +18,7 @@
 //! minus `r_pen` of the slots ended since).
 
 use crate::config::ExperimentConfig;
+use crate::frame::Frame;
 use crate::runner::{RunError, SweepRunner};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
@@ -49,6 +50,8 @@ pub struct FleetStep {
     pub minute: u32,
     /// The run has ended (no more steps).
     pub done: bool,
+    /// The city at this step ([`crate::frame`]), when the environment draws frames.
+    pub frame: Option<Frame>,
 }
 
 /// The environment could not start or the run failed.
@@ -72,6 +75,24 @@ struct External {
     /// Rewards since each robot's last step; the run thread takes the last ones at the end.
     reward: Arc<Mutex<Vec<f32>>>,
     buf: Vec<f32>,
+    /// Largest side of the frames drawn at each step (0: none).
+    frame_px: u32,
+}
+
+/// How an environment runs, beyond its run: frames, threads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EnvOptions {
+    /// With `frame_px > 0` every step carries a [`Frame`] of at most that many pixels a side.
+    pub frame_px: u32,
+    /// Threads of the run's own rayon pool (the simulator's and the models' parallel parts);
+    /// 0 uses the process's global pool. Several runs side by side each take a share of the
+    /// cores. Results are the same for every thread count.
+    pub threads: usize,
+}
+
+/// The frame of `city` in at most `px` pixels a side, if `px > 0`.
+pub(crate) fn frame(city: &City, px: u32) -> Option<Frame> {
+    (px > 0).then(|| crate::frame::draw(city, px))
 }
 
 fn take(reward: &Mutex<Vec<f32>>) -> Vec<f32> {
@@ -108,6 +129,7 @@ impl External {
             reward: take(&self.reward),
             minute: city.now,
             done,
+            frame: frame(city, self.frame_px),
         }
     }
 }
@@ -203,10 +225,10 @@ pub(crate) trait Last {
 
 impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
     /// Runs `sim` with `model` on a new thread (`on_slot` after each slot, `last` makes the
-    /// final step) and waits for the first step. The model's policy holds the other ends of
-    /// `steps` and `answers`.
+    /// final step) on its own pool of `threads` threads (0: the global pool) and waits for the
+    /// first step. The model's policy holds the other ends of `steps` and `answers`.
     pub(crate) fn spawn(
-        name: &str,
+        (name, threads): (&str, usize),
         mut sim: Simulator,
         mut model: urbanhuro_sim::Model,
         steps: (Sender<S>, Receiver<S>),
@@ -220,16 +242,26 @@ impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
         let run = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
-                let outcome = run_until(
-                    &mut sim,
-                    &mut model,
-                    |sim, _| on_slot(sim),
-                    || stop.load(std::sync::atomic::Ordering::Relaxed),
-                )
-                .map_err(|e| e.to_string())?
-                .ok_or_else(|| "abandoned".to_string());
-                let _ = tx.send(last(&sim));
-                outcome
+                let body = move || {
+                    let outcome = run_until(
+                        &mut sim,
+                        &mut model,
+                        |sim, _| on_slot(sim),
+                        || stop.load(std::sync::atomic::Ordering::Relaxed),
+                    )
+                    .map_err(|e| e.to_string())?
+                    .ok_or_else(|| "abandoned".to_string());
+                    let _ = tx.send(last(&sim));
+                    outcome
+                };
+                if threads == 0 {
+                    return body();
+                }
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| format!("the run's thread pool: {e}"))?
+                    .install(body)
             })
             .map_err(|e| EnvError::Other(format!("starting the run thread: {e}")))?;
         let mut d = Driven {
@@ -264,8 +296,8 @@ impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
         Ok(step)
     }
 
-    /// Sends the caller's answer and waits for the next step.
-    pub(crate) fn answer(&mut self, a: A) -> Result<S, EnvError> {
+    /// Sends the caller's answer without waiting (the run thread goes on to the next step).
+    pub(crate) fn send(&mut self, a: A) -> Result<(), EnvError> {
         if self.done {
             return Err(EnvError::Other(
                 "the run has ended: reset the environment".into(),
@@ -275,7 +307,17 @@ impl<S: Last + Send + 'static, A: Send + 'static> Driven<S, A> {
             .as_ref()
             .expect("open while running")
             .send(a)
-            .map_err(|_| EnvError::Other("the run thread ended".into()))?;
+            .map_err(|_| EnvError::Other("the run thread ended".into()))
+    }
+
+    /// Waits for the step after the answer [`Driven::send`] sent.
+    pub(crate) fn receive(&mut self) -> Result<S, EnvError> {
+        self.next()
+    }
+
+    /// Sends the caller's answer and waits for the next step.
+    pub(crate) fn answer(&mut self, a: A) -> Result<S, EnvError> {
+        self.send(a)?;
         self.next()
     }
 
@@ -310,6 +352,7 @@ impl FleetEnv {
         model: &str,
         rvs: usize,
         seed: u64,
+        opts: EnvOptions,
     ) -> Result<(FleetEnv, FleetStep), EnvError> {
         let (sim, mut model) = prepare(cfg, model, rvs, seed)?;
         let couriers = sim.city().n_couriers;
@@ -327,6 +370,7 @@ impl FleetEnv {
             robots,
             reward: Arc::clone(&reward),
             buf: Vec::with_capacity(robots * width),
+            frame_px: opts.frame_px,
         });
         // The end, with the rewards of the moves and slots after the last sub-step.
         let last = move |sim: &Simulator| FleetStep {
@@ -336,9 +380,10 @@ impl FleetEnv {
             reward: take(&reward),
             minute: sim.city().now,
             done: true,
+            frame: frame(sim.city(), opts.frame_px),
         };
         let (run, first) = Driven::spawn(
-            "urbanhuro-fleet-env",
+            ("urbanhuro-fleet-env", opts.threads),
             sim,
             model,
             (step_tx, step_rx),
@@ -358,6 +403,34 @@ impl FleetEnv {
     /// are ignored, an action the mask forbids is rejected by the simulator and the robot
     /// stays) and runs to the next sub-step.
     pub fn step(&mut self, actions: &[i64]) -> Result<FleetStep, EnvError> {
+        self.check(actions)?;
+        self.run.answer(actions.to_vec())
+    }
+
+    /// Steps several runs at once: sends each its actions, then waits for them all, so the runs
+    /// (each on its own thread) move side by side. Every run's result is what
+    /// [`FleetEnv::step`] would give it alone.
+    pub fn step_all(
+        envs: &mut [&mut FleetEnv],
+        actions: &[&[i64]],
+    ) -> Result<Vec<FleetStep>, EnvError> {
+        if envs.len() != actions.len() {
+            return Err(EnvError::Other(format!(
+                "{} action arrays for {} runs",
+                actions.len(),
+                envs.len()
+            )));
+        }
+        for (env, a) in envs.iter().zip(actions) {
+            env.check(a)?;
+        }
+        for (env, a) in envs.iter_mut().zip(actions) {
+            env.run.send(a.to_vec())?;
+        }
+        envs.iter_mut().map(|e| e.run.receive()).collect()
+    }
+
+    fn check(&self, actions: &[i64]) -> Result<(), EnvError> {
         if !self.run.done() && actions.len() != self.robots {
             return Err(EnvError::Other(format!(
                 "{} actions for {} robots",
@@ -370,7 +443,7 @@ impl FleetEnv {
                 "action {a} is not in 0..{N_ACTIONS} (8 moves, then stay)"
             )));
         }
-        self.run.answer(actions.to_vec())
+        Ok(())
     }
 
     /// The run's metrics and event hash, once it has ended.

@@ -11,6 +11,7 @@
 pub mod config;
 pub mod dispatch_env;
 pub mod fleet_env;
+pub mod frame;
 pub mod golden;
 pub mod load;
 pub mod mdrp_suite;

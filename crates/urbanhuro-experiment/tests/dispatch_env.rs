@@ -4,7 +4,15 @@
 
 use std::path::Path;
 use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
+use urbanhuro_experiment::fleet_env::EnvOptions;
 use urbanhuro_experiment::ExperimentConfig;
+
+fn framed(px: u32) -> EnvOptions {
+    EnvOptions {
+        frame_px: px,
+        threads: 1,
+    }
+}
 
 fn tiny() -> ExperimentConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/tiny.toml");
@@ -18,7 +26,8 @@ fn greedy(s: &DispatchStep) -> Vec<usize> {
 }
 
 fn drive(seed: u64, pick: fn(&DispatchStep) -> Vec<usize>) -> (Vec<DispatchStep>, f64) {
-    let (mut env, first) = DispatchEnv::start(&tiny(), "urbanhuro", 20, seed, 64).unwrap();
+    let (mut env, first) =
+        DispatchEnv::start(&tiny(), "urbanhuro", 20, seed, 64, EnvOptions::default()).unwrap();
     let mut steps = vec![first];
     while !steps.last().unwrap().done {
         let picks = pick(steps.last().unwrap());
@@ -54,7 +63,44 @@ fn a_dispatched_run_is_deterministic_and_earns() {
 
 #[test]
 fn picks_outside_the_candidates_are_errors() {
-    let (mut env, first) = DispatchEnv::start(&tiny(), "fastd", 20, 1, 8).unwrap();
+    let (mut env, first) =
+        DispatchEnv::start(&tiny(), "fastd", 20, 1, 8, EnvOptions::default()).unwrap();
     assert!(env.step(&[first.len]).is_err());
-    assert!(DispatchEnv::start(&tiny(), "fastd", 20, 1, 0).is_err());
+    assert!(DispatchEnv::start(&tiny(), "fastd", 20, 1, 0, EnvOptions::default()).is_err());
+}
+
+#[test]
+fn dispatch_runs_stepped_together_are_the_runs_alone() {
+    let alone = |seed: u64| {
+        let (mut env, mut s) =
+            DispatchEnv::start(&tiny(), "fastd", 20, seed, 16, framed(32)).unwrap();
+        let mut out = Vec::new();
+        while !s.done {
+            s = env.step(&greedy(&s)).unwrap();
+            out.push(s.clone());
+        }
+        out
+    };
+    let (a, fa) = DispatchEnv::start(&tiny(), "fastd", 20, 1, 16, framed(32)).unwrap();
+    let (b, fb) = DispatchEnv::start(&tiny(), "fastd", 20, 2, 16, framed(32)).unwrap();
+    assert!(fa.frame.is_some());
+    let (mut a, mut b) = (a, b);
+    let mut envs = [&mut a, &mut b];
+    let (mut last, mut got) = ([fa, fb], [Vec::new(), Vec::new()]);
+    while !(last[0].done && last[1].done) {
+        if last[0].done || last[1].done {
+            break;
+        }
+        let picks = [greedy(&last[0]), greedy(&last[1])];
+        let s = DispatchEnv::step_all(&mut envs, &[&picks[0], &picks[1]]).unwrap();
+        for (i, st) in s.into_iter().enumerate() {
+            got[i].push(st.clone());
+            last[i] = st;
+        }
+    }
+    let (ra, rb) = (alone(1), alone(2));
+    let n = got[0].len();
+    assert!(n > 3);
+    assert_eq!(got[0][..], ra[..n]);
+    assert_eq!(got[1][..], rb[..n]);
 }

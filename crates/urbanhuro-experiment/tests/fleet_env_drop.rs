@@ -4,7 +4,7 @@
 
 use std::path::Path;
 use std::time::{Duration, Instant};
-use urbanhuro_experiment::fleet_env::{FleetEnv, STAY};
+use urbanhuro_experiment::fleet_env::{EnvOptions, FleetEnv, STAY};
 use urbanhuro_experiment::ExperimentConfig;
 
 /// Threads of this process whose name starts with `prefix` (Linux: /proc/self/task/*/comm).
@@ -22,7 +22,8 @@ fn a_dropped_environment_stops_its_run() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/quick.toml");
     let cfg = ExperimentConfig::load(&path, &[]).unwrap();
     for _ in 0..2 {
-        let (mut env, _) = FleetEnv::start(&cfg, "urbanhuro", 1000, 1).unwrap();
+        let (mut env, _) =
+            FleetEnv::start(&cfg, "urbanhuro", 1000, 1, EnvOptions::default()).unwrap();
         for _ in 0..5 {
             env.step(&[STAY as i64; 1000]).unwrap();
         }

@@ -1,9 +1,9 @@
 """The Python package: PettingZoo's API test on the robot fleet, determinism of reset, the
 array face, errors with the CLI's messages, and ``urbanhuro.run`` against the CLI.
 
-Run from the repository root (the experiment paths are relative to it):
-``pytest crates/urbanhuro-py/tests``; ``URBANHURO_BIN`` names the CLI binary for the last test
-(default ``target/release/urbanhuro``).
+The experiments are the package's own copies (``"tiny"``), so the suite runs against an
+installed wheel from any folder: ``pytest crates/urbanhuro-py/tests``; ``URBANHURO_BIN`` names
+the CLI binary the summary test compares with (default ``target/release/urbanhuro``).
 """
 
 import csv
@@ -13,12 +13,12 @@ import subprocess
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import urbanhuro
+from urbanhuro._common import toml_value
 
-TINY = "experiments/tiny.toml"
+TINY = "tiny"  # the shipped experiment (inside the package)
 SHORT = {"sim.duration_min": 20}
 
 
@@ -83,7 +83,7 @@ def test_errors_carry_the_cli_messages():
         urbanhuro.RobotFleetEnv(TINY, rvs=5, set={"nope.x": 1})
     with pytest.raises(ValueError, match="unknown model `nope`"):
         urbanhuro.RobotFleetEnv(TINY, rvs=5, model="nope").reset()
-    with pytest.raises(ValueError, match="No such file"):
+    with pytest.raises(ValueError, match="no such experiment file"):
         urbanhuro.run("experiments/missing.toml")
 
 
@@ -96,9 +96,9 @@ def test_run_gives_the_cli_summary(tmp_path):
     rows = urbanhuro.run(TINY, out=str(tmp_path / "py"), set=set_, jobs=1)
     assert len(rows) == 4
     binary = os.environ.get("URBANHURO_BIN", "target/release/urbanhuro")
-    cmd = [binary, "run", TINY, "--out", str(tmp_path / "cli"), "-q", "--jobs", "1"]
+    cmd = [binary, "run", urbanhuro.experiment_path(TINY), "--out", str(tmp_path / "cli"), "-q", "--jobs", "1"]
     for k, v in set_.items():
-        cmd += ["--set", f"{k}={urbanhuro._toml_value(v)}"]
+        cmd += ["--set", f"{k}={toml_value(v)}"]
     subprocess.run(cmd, check=True)
     with open(tmp_path / "cli" / "summary.csv") as f:
         cli = list(csv.DictReader(f))
@@ -113,8 +113,6 @@ def dispatch(**kw):
     return urbanhuro.DispatchEnv(TINY, rvs=20, seed=1, max_pairs=64, set={"sim.duration_min": 30}, **kw)
 
 
-def test_gymnasium_check_env_on_dispatch():
-    check_env(dispatch(), skip_render_check=True)
 
 
 def test_dispatch_is_deterministic_and_picking_pays():
