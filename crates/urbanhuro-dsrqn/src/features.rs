@@ -325,20 +325,35 @@ impl Featurizer {
         let width = self.n_features();
         out.resize(start + at.len() * width, 0.0);
         let rows = &mut out[start..];
-        let one = |buf: &mut Vec<f32>, (row, &(a, c)): (&mut [f32], &(AgentIdx, CellId))| {
-            buf.clear();
-            self.features_at(city, a, c, buf);
-            row.copy_from_slice(buf);
+        // The cells the state of pair `i` reads most (its 3 x 3 neighbourhood's sensing times
+        // and robot counts) start loading two pairs ahead: on a large grid they are cache misses.
+        let prefetch = |i: usize| {
+            if let Some(&(_, c)) = at.get(i) {
+                city.prefetch_window(c, 1);
+                urbanhuro_sim::city::prefetch_window(&city.grid, &self.fleet.at, c, 1);
+            }
         };
+        let one =
+            |buf: &mut Vec<f32>,
+             (i, (row, &(a, c))): (usize, (&mut [f32], &(AgentIdx, CellId)))| {
+                prefetch(i + 2);
+                buf.clear();
+                self.features_at(city, a, c, buf);
+                row.copy_from_slice(buf);
+            };
         if at.len() >= PAR_MIN_STATES && rayon::current_num_threads() > 1 {
             rows.par_chunks_mut(width)
                 .zip(at)
+                .enumerate()
                 .with_min_len(PAR_MIN_STATES / 2)
                 .for_each_init(|| Vec::with_capacity(width), one);
         } else {
+            prefetch(0);
+            prefetch(1);
             let mut buf = Vec::with_capacity(width);
             rows.chunks_mut(width)
                 .zip(at)
+                .enumerate()
                 .for_each(|r| one(&mut buf, r));
         }
     }

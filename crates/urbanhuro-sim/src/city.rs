@@ -596,6 +596,48 @@ impl City {
         self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
     }
 
+    /// Appends, for the cells of row `y` from column `x0` to `x1` (inclusive), each one's
+    /// sensing weight if nobody sensed it within the memory ([`City::is_unsensed`]) and 0 if it
+    /// was sensed or lies outside the grid: one contiguous pass over the row (TSMTC's window).
+    pub fn unsensed_weights_row(&self, x0: i32, x1: i32, y: i32, out: &mut Vec<f64>) {
+        let (w, h) = (self.grid.width as i32, self.grid.height as i32);
+        if y < 0 || y >= h || x1 < 0 || x0 >= w {
+            out.extend(std::iter::repeat_n(0.0, (x1 - x0 + 1).max(0) as usize));
+            return;
+        }
+        let (a, b) = (x0.max(0), x1.min(w - 1));
+        out.extend(std::iter::repeat_n(0.0, (a - x0) as usize));
+        let base = (y * w) as usize;
+        let now = self.now as i64;
+        let memory = self.cfg.sensing_memory_min as i64;
+        let row = &self.last_sensed[base + a as usize..=base + b as usize];
+        match &self.grid.weight {
+            None => out.extend(row.iter().map(|&t| f64::from(u8::from(now - t >= memory)))),
+            Some(wt) => {
+                let wt = &wt[base + a as usize..=base + b as usize];
+                out.extend(row.iter().zip(wt).map(
+                    |(&t, &g)| {
+                        if now - t >= memory {
+                            g as f64
+                        } else {
+                            0.0
+                        }
+                    },
+                ))
+            }
+        }
+        out.extend(std::iter::repeat_n(0.0, (x1 - b) as usize));
+    }
+
+    /// Asks the CPU to start loading the sensing times of the square of cells within `r` cells
+    /// (Chebyshev) of `c`, which [`City::unsensed_weights_row`] or [`City::is_unsensed`] is
+    /// about to read: a router that reads a window around each robot in turn hides one robot's
+    /// cache misses behind the previous robot's work. Changes nothing else.
+    #[inline]
+    pub fn prefetch_window(&self, c: CellId, r: i32) {
+        prefetch_window(&self.grid, &self.last_sensed, c, r);
+    }
+
     /// Whether nobody sensed `c` in the current clock hour (the hour the coverage metric counts,
     /// [`crate::metrics`]), whatever the sensing memory.
     #[inline]
@@ -733,4 +775,32 @@ impl City {
         });
         ok
     }
+}
+
+/// A hint to the CPU to start loading the entries of `values` (one per cell of `grid`) within
+/// `r` cells (Chebyshev) of `c`: the first and last cell of each row of the square (a row of a
+/// small square spans one or two cache lines). It reads nothing and changes nothing; off x86-64
+/// it does nothing.
+#[inline]
+pub fn prefetch_window<T>(grid: &Grid, values: &[T], c: CellId, r: i32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let (w, h) = (grid.width as i32, grid.height as i32);
+        let (cx, cy) = grid.xy(c);
+        let (a, b) = ((cx - r).max(0), (cx + r).min(w - 1));
+        for y in (cy - r).max(0)..=(cy + r).min(h - 1) {
+            let base = (y * w) as usize;
+            for x in [a, b] {
+                if let Some(v) = values.get(base + x as usize) {
+                    let p = v as *const T as *const i8;
+                    // SAFETY: a prefetch of an address inside a live slice; it reads nothing.
+                    unsafe {
+                        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p)
+                    };
+                }
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (grid, values, c, r);
 }

@@ -104,30 +104,34 @@ impl Tsmtc {
         let (cx, cy) = city.grid.xy(c);
         let (ox, oy) = (cx - r - 1, cy - r - 1);
         for j in 0..side {
-            for i in 0..side {
-                let w = city
-                    .grid
-                    .cell(ox + i, oy + j)
-                    .filter(|&g| city.is_unsensed(g))
-                    .map_or(0.0, |g| city.grid.weight(g) as f64);
-                self.patch.push(w);
+            city.unsensed_weights_row(ox, ox + side - 1, oy + j, &mut self.patch);
+        }
+        // The 8 windows at once (8 independent chains the CPU overlaps), each summed in the
+        // order of a window alone: row by row, each row from its first cell, starting from the
+        // neutral element of `f64`'s `Sum`, so every potential has the bits of that order.
+        // The neighbour's window starts at patch column dx + 1, row dy + 1.
+        let start = Dir::ALL.map(|d| {
+            let (dx, dy) = d.delta();
+            (dy + 1) as usize * s + (dx + 1) as usize
+        });
+        let zero: f64 = std::iter::empty::<f64>().sum();
+        let mut out = [0.0f64; 8];
+        for wj in 0..win {
+            let dec = &self.decay[wj * win..(wj + 1) * win];
+            let mut row = [zero; 8];
+            for (k, &kk) in dec.iter().enumerate() {
+                for (r, &o) in row.iter_mut().zip(&start) {
+                    *r += self.patch[o + wj * s + k] * kk;
+                }
+            }
+            for (p, r) in out.iter_mut().zip(row) {
+                *p += r;
             }
         }
-        let mut out = [0.0; 8];
         for d in Dir::ALL {
             if city.grid.neighbour(c, d).is_none() {
-                continue;
+                out[d.index()] = 0.0;
             }
-            let (dx, dy) = d.delta();
-            // The neighbour's window starts at patch column dx + 1, row dy + 1.
-            let (i0, j0) = ((dx + 1) as usize, (dy + 1) as usize);
-            let mut p = 0.0;
-            for wj in 0..win {
-                let row = &self.patch[(j0 + wj) * s + i0..(j0 + wj) * s + i0 + win];
-                let dec = &self.decay[wj * win..(wj + 1) * win];
-                p += row.iter().zip(dec).map(|(w, k)| w * k).sum::<f64>();
-            }
-            out[d.index()] = p;
         }
         out
     }
@@ -267,7 +271,23 @@ pub fn nearest_unsensed(city: &City, c: CellId, r0: u32, r1: u32) -> Option<Cell
 
 impl RoutingPolicy for Tsmtc {
     fn route(&mut self, city: &City, movers: &[Mover]) -> Vec<Option<Dir>> {
-        movers.iter().map(|m| self.step(city, m)).collect()
+        // The window two robots ahead starts loading while this one is scored.
+        let r = self.cfg.radius as i32 + 1;
+        let prefetch = |i: usize| {
+            if let Some(m) = movers.get(i) {
+                city.prefetch_window(city.agent(m.agent).cell, r);
+            }
+        };
+        prefetch(0);
+        prefetch(1);
+        movers
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                prefetch(i + 2);
+                self.step(city, m)
+            })
+            .collect()
     }
 }
 
@@ -298,6 +318,36 @@ mod tests {
         // Mirror image: the robot goes west.
         let d = first(|x, _| if x < 20 { 1.0 } else { 0.0 });
         assert!(d.delta().0 < 0, "into the unsensed half, not {d:?}");
+    }
+
+    #[test]
+    fn row_weights_are_the_cells_unsensed_weights() {
+        let toy = Toy::new(9, 7)
+            .weights(|x, y| (x * 7 + y) as f32 * 0.25)
+            .robot(4, 3);
+        let mut sim = toy.sim(5);
+        let mut model = with_router(FastD::default(), Tsmtc::default());
+        for _ in 0..3 {
+            sim.step(&mut model);
+        }
+        let city = sim.city();
+        let sensed = (0..63).filter(|&c| !city.is_unsensed(c)).count();
+        assert!(sensed > 1, "the robot has sensed cells");
+        for y in -2..9 {
+            for (x0, x1) in [(-3, 2), (0, 8), (5, 12), (-4, 11), (9, 12), (-5, -1)] {
+                let mut got = Vec::new();
+                city.unsensed_weights_row(x0, x1, y, &mut got);
+                let want: Vec<f64> = (x0..=x1)
+                    .map(|x| {
+                        city.grid
+                            .cell(x, y)
+                            .filter(|&g| city.is_unsensed(g))
+                            .map_or(0.0, |g| city.grid.weight(g) as f64)
+                    })
+                    .collect();
+                assert_eq!(got, want, "row {y}, columns {x0}..={x1}");
+            }
+        }
     }
 
     #[test]
