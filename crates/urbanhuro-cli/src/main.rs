@@ -172,10 +172,39 @@ enum Command {
         #[command(flatten)]
         config: ConfigArgs,
     },
+    /// Generate input files (deterministic by seed; never committed data).
+    Gen {
+        #[command(subcommand)]
+        which: GenCommand,
+    },
     /// Benchmarks that print one JSON object.
     Bench {
         #[command(subcommand)]
         which: bench::BenchCommand,
+    },
+}
+
+/// What `urbanhuro gen` writes.
+#[derive(Subcommand, Debug)]
+enum GenCommand {
+    /// A real-size day in the Ele.me export format, with the published statistics of a real
+    /// export of central Shanghai and the faults real exports have (`urbanhuro_data::eleme_gen`);
+    /// prints the rows and the faults injected as JSON.
+    Eleme {
+        /// The CSV file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Orders of the day (the real export: 28,194).
+        #[arg(long, default_value_t = 28_194)]
+        orders: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The date of `create` (YYYY-MM-DD).
+        #[arg(long, default_value = "2024-03-15")]
+        date: String,
+        /// Write the rows without faults, in time order.
+        #[arg(long)]
+        no_faults: bool,
     },
 }
 
@@ -535,6 +564,36 @@ fn dispatch(cmd: Command) -> Result<()> {
             for f in files {
                 println!("{}", f.display());
             }
+            Ok(())
+        }
+        Command::Gen {
+            which:
+                GenCommand::Eleme {
+                    out,
+                    orders,
+                    seed,
+                    date,
+                    no_faults,
+                },
+        } => {
+            use urbanhuro_data::eleme_gen::{eleme_day, FaultRates};
+            let faults = if no_faults {
+                FaultRates::none()
+            } else {
+                FaultRates::default()
+            };
+            let city = urbanhuro_data::synthetic::SyntheticConfig::default();
+            let day = eleme_day(&city, orders, &date, seed, &faults)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            std::fs::write(&out, &day.csv).with_context(|| format!("writing {}", out.display()))?;
+            let json = serde_json::json!({
+                "file": out.display().to_string(),
+                "rows": day.rows,
+                "orders": day.orders,
+                "seed": seed,
+                "faults": day.faults,
+            });
+            println!("{json}");
             Ok(())
         }
         Command::Plan { config } => {

@@ -9,6 +9,7 @@
 
 pub mod csv_orders;
 pub mod eleme;
+pub mod eleme_gen;
 pub mod mdrplib;
 pub mod mdrplib_solution;
 pub mod osm;
