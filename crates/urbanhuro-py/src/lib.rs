@@ -11,6 +11,7 @@
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::pybacked::PyBackedBytes;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::{Path, PathBuf};
 use urbanhuro_experiment::dispatch_env::{DispatchEnv, DispatchStep, PAIR_FEATURES};
@@ -238,7 +239,7 @@ impl FleetCore {
         &mut self,
         py: Python<'_>,
         at: Vec<usize>,
-        actions: Vec<Vec<u8>>,
+        actions: Vec<PyBackedBytes>,
     ) -> PyResult<Vec<StepTuple>> {
         if actions.len() != at.len() {
             return Err(err(format!(

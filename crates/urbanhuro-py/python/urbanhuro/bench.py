@@ -5,8 +5,11 @@
   (``_core.drive_random``), side by side.
 * ``--vector N``: steps per second of one :class:`RobotFleetEnv` and of a
   :class:`RobotFleetVecEnv` of ``N`` runs (all runs' steps counted), and the same for
-  :class:`DispatchEnv` / :class:`DispatchVecEnv` (picking every candidate); ``ratio`` is the
-  vector form's over one run's (the target is at least ``0.8 N`` on ``N`` cores).
+  :class:`DispatchEnv` / :class:`DispatchVecEnv` (picking every candidate), in alternating
+  blocks; ``ratio`` is the vector form's over one run's in the step calls (the target is at
+  least ``0.8 N`` on ``N`` cores), ``ratio_with_policy`` counts the random policy's Python time
+  too. One run uses the process's thread pool (``RAYON_NUM_THREADS``); each of the vector form's
+  runs its share of the cores.
 * ``--render``: milliseconds per step of ``RobotFleetEnv`` with and without
   ``render_mode="rgb_array"`` (a frame every step) and the frame's size.
 
@@ -57,43 +60,80 @@ def python_vs_rust(a) -> dict:
     }
 
 
-def _fleet_rate(env, runs: int, steps: int, seed: int) -> float:
+def _interleaved(one_step, many_step, runs: int, steps: int, block: int = 10) -> dict:
+    """Steps per second of one run and of the vector form, measured in alternating blocks of
+    ``block`` steps so that both see the same host (timings on a shared machine drift by 2x
+    within seconds). ``env``: the step calls alone; ``loop``: with the random policy, which
+    runs in Python between steps. ``ratio_median``: the median over blocks."""
+    t = {"one_env": 0.0, "one_loop": 0.0, "many_env": 0.0, "many_loop": 0.0}
+    ratios = []
+    done = 0
+    while done < steps:
+        n = min(block, steps - done)
+        one = one_step(n)
+        many = many_step(n)
+        for k, v in (("one", one), ("many", many)):
+            t[k + "_env"] += v[0]
+            t[k + "_loop"] += v[1]
+        ratios.append(runs * one[0] / many[0])
+        done += n
+    return {
+        "steps_per_s_one_run": steps / t["one_env"],
+        "steps_per_s_vector": runs * steps / t["many_env"],
+        "ratio": runs * t["one_env"] / t["many_env"],
+        "ratio_median": float(np.median(ratios)),
+        "ratio_with_policy": runs * t["one_loop"] / t["many_loop"],
+    }
+
+
+def _stepper(step, mask, seed: int):
+    """``n -> (seconds in step calls, seconds with the policy)`` for ``n`` steps of ``step``
+    (``actions -> mask``) from ``mask``, with a uniformly random allowed action per robot."""
     rng = np.random.default_rng(seed)
-    obs, mask, _ = env.reset_arrays()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        obs, mask, _, _ = env.step_arrays(_random(rng, mask))
-    return runs * steps / (time.perf_counter() - t0)
+    state = {"mask": mask}
+
+    def run(n: int):
+        env_s, t0 = 0.0, time.perf_counter()
+        for _ in range(n):
+            a = _random(rng, state["mask"])
+            t = time.perf_counter()
+            state["mask"] = step(a)
+            env_s += time.perf_counter() - t
+        return env_s, time.perf_counter() - t0
+
+    return run
 
 
-def _dispatch_rate(env, runs: int, steps: int) -> float:
+def _fleet_stepper(env, seed: int):
+    _, mask, _ = env.reset_arrays()
+    return _stepper(lambda a: env.step_arrays(a)[1], mask, seed)
+
+
+def _dispatch_stepper(env):
     obs, _ = env.reset(seed=1)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        obs, *_ = env.step(obs["mask"].copy())
-    return runs * steps / (time.perf_counter() - t0)
+    state = {"obs": obs}
+
+    def step(_):
+        state["obs"] = env.step(state["obs"]["mask"].copy())[0]
+        return state["obs"]["mask"]
+
+    return _stepper(step, obs["mask"], 1)
 
 
 def vector(a) -> dict:
     n = a.vector
     kw = dict(experiment=a.experiment, rvs=a.rvs, seed=a.seed, model=a.model)
-    one = _fleet_rate(RobotFleetEnv(**kw), 1, a.steps, a.seed)
-    many = _fleet_rate(RobotFleetVecEnv(n, **kw), n, a.steps, a.seed)
+    fleet = _interleaved(_fleet_stepper(RobotFleetEnv(**kw), a.seed),
+                         _fleet_stepper(RobotFleetVecEnv(n, **kw), a.seed), n, a.steps)
     # Dispatch steps are slots (minutes): fewer of them fit in the window.
-    d_steps = min(a.steps, 300)
-    d_one = _dispatch_rate(DispatchEnv(**kw), 1, d_steps)
-    d_many = _dispatch_rate(DispatchVecEnv(n, **kw), n, d_steps)
-    return {
-        "bench": "vector",
-        "runs": n,
-        "fleet_steps_per_s_one_run": one,
-        "fleet_steps_per_s_vector": many,
-        "fleet_ratio": many / one,
-        "dispatch_steps_per_s_one_run": d_one,
-        "dispatch_steps_per_s_vector": d_many,
-        "dispatch_ratio": d_many / d_one,
-        "target_ratio": 0.8 * n,
-    }
+    dispatch = _interleaved(_dispatch_stepper(DispatchEnv(**kw)),
+                            _dispatch_stepper(DispatchVecEnv(n, **kw)), n, min(a.steps, 300),
+                            block=5)
+    out = {"bench": "vector", "runs": n, "target_ratio": 0.8 * n,
+           "rayon_num_threads": os.environ.get("RAYON_NUM_THREADS")}
+    for name, r in (("fleet", fleet), ("dispatch", dispatch)):
+        out.update({f"{name}_{k}": v for k, v in r.items()})
+    return out
 
 
 def render(a) -> dict:
