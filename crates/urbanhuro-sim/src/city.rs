@@ -134,9 +134,6 @@ pub struct City {
     pub(crate) road_paths: Memo<Option<GridPath>>,
     /// Robot path lengths over open cells already searched this run (see [`Memo`]).
     pub(crate) rv_lens: Memo<Option<f64>>,
-    /// Courier road costs by route table (remembered: a query between cells outside the
-    /// extract scans the table's ring, and the same pairs come back within and across slots).
-    pub(crate) road_costs: Memo<Option<f64>>,
 }
 
 /// Answers of a pure search by (from, to) cell: the courier road paths (`Grid::courier_path` at
@@ -262,11 +259,8 @@ impl City {
             // MDRP couriers travel in straight lines.
             AgentKind::Courier if self.mdrp.is_some() => self.grid.euclid(from, to),
             AgentKind::Courier if self.grid.courier_routes_tabled() => self
-                .road_costs
-                .get_or((from, to), || {
-                    self.grid
-                        .courier_cost(from, to, self.cfg.courier_speed_m_per_min)
-                })
+                .grid
+                .courier_cost(from, to, self.cfg.courier_speed_m_per_min)
                 .unwrap_or_else(|| self.grid.open_dist(from, to)),
             AgentKind::Courier => match self.courier_path(from, to) {
                 Some(p) => p.cost,

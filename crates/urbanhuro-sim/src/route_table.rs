@@ -351,6 +351,11 @@ impl RouteTable {
         self.n
     }
 
+    /// Whether cell `c` lies in the core (the box of the non-uniform moves and its ring).
+    pub fn in_core(&self, grid: &Grid, c: CellId) -> bool {
+        self.local(grid.xy(c)).is_some()
+    }
+
     /// The least cost from `a` to `b`, `None` when unreachable.
     pub fn cost(&self, grid: &Grid, a: CellId, b: CellId) -> Option<f64> {
         self.best(grid.xy(a), grid.xy(b)).map(|(c, _)| c)
@@ -406,13 +411,33 @@ impl RouteTable {
             .then(|| (y - self.core.y0) as usize * self.core.width() + (x - self.core.x0) as usize)
     }
 
+    /// The cost of a staircase from `a` to `b` (the octile distance at the outside's costs),
+    /// whether or not one avoids the inner box.
+    #[inline]
+    fn stair_cost(&self, a: (i32, i32), b: (i32, i32)) -> f64 {
+        let (ax, ay) = ((b.0 - a.0).abs(), (b.1 - a.1).abs());
+        let (m, k) = (ax.min(ay), ax.max(ay) - ax.min(ay));
+        f64::from(k) * self.straight + f64::from(m) * self.diagonal
+    }
+
+    /// The staircase between a cell outside the core and a ring cell on a face the cell lies
+    /// beyond, and its cost. It never meets the inner box: on the way, the coordinate across
+    /// that face stays on the cell's side of the ring (west face: every column at most the
+    /// ring's, which is left of the inner box), so the first staircase tried is the one
+    /// [`RouteTable::stair`] finds, without its box test.
+    #[inline]
+    fn ring_stair(&self, a: (i32, i32), b: (i32, i32)) -> (f64, Stair) {
+        let s = Stair {
+            diagonal_first: true,
+        };
+        debug_assert_eq!(self.stair(a, b).map(|x| x.1), Some(s));
+        (self.stair_cost(a, b), s)
+    }
+
     /// The cost of the staircase from `a` to `b` and which one, when one avoids the inner box.
     #[inline]
     fn stair(&self, a: (i32, i32), b: (i32, i32)) -> Option<(f64, Stair)> {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let (ax, ay) = (dx.abs(), dy.abs());
-        let (m, k) = (ax.min(ay), ax.max(ay) - ax.min(ay));
-        let cost = f64::from(k) * self.straight + f64::from(m) * self.diagonal;
+        let cost = self.stair_cost(a, b);
         let Some(inner) = self.inner else {
             return Some((
                 cost,
@@ -421,6 +446,9 @@ impl RouteTable {
                 },
             ));
         };
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let (ax, ay) = (dx.abs(), dy.abs());
+        let (m, k) = (ax.min(ay), ax.max(ay) - ax.min(ay));
         let (sx, sy) = (dx.signum(), dy.signum());
         let diag = (sx, sy);
         let straight = if ax >= ay { (sx, 0) } else { (0, sy) };
@@ -457,15 +485,13 @@ impl RouteTable {
                 continue;
             }
             let ring = self.ring_xy(r);
-            let stair = if entering {
-                self.stair(p, ring)
+            let (c, s) = if entering {
+                self.ring_stair(p, ring)
             } else {
-                self.stair(ring, p)
+                self.ring_stair(ring, p)
             };
-            if let Some((c, s)) = stair {
-                if c + row[r] < bound {
-                    best = Some((c + row[r], r, s));
-                }
+            if c + row[r] < bound {
+                best = Some((c + row[r], r, s));
             }
         }
         best
@@ -506,16 +532,13 @@ impl RouteTable {
                     let mut cheapest = f64::INFINITY;
                     for q in self.facing(b) {
                         let (x, y, _) = self.ring[q];
-                        if let Some((c, s)) = self.stair((x, y), b) {
-                            cheapest = cheapest.min(c);
-                            leave.push((q as u32, c, s));
-                        }
+                        let (c, s) = self.ring_stair((x, y), b);
+                        cheapest = cheapest.min(c);
+                        leave.push((q as u32, c, s));
                     }
                     for p in self.facing(a) {
                         let (x, y, lp) = self.ring[p];
-                        let Some((cp, sp)) = self.stair(a, (x, y)) else {
-                            continue;
-                        };
+                        let (cp, sp) = self.ring_stair(a, (x, y));
                         if cp + cheapest >= best.0 {
                             continue;
                         }

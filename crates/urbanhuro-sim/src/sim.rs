@@ -181,7 +181,6 @@ impl Simulator {
             mdrp: scenario.mdrp.as_ref().map(|r| MdrpState::new(r, &kept)),
             road_paths: Default::default(),
             rv_lens: Default::default(),
-            road_costs: Default::default(),
         };
         Ok(Simulator {
             city,
