@@ -114,17 +114,23 @@ pub fn sim(set: &[String], against: Option<&Path>) -> Result<Value> {
 }
 
 /// `bench roads`: `pairs` random courier route queries of `file`'s road scenario by the route
-/// table, A* with landmarks and Dijkstra, and the day with roads and on the open grid.
+/// table, A* with landmarks and Dijkstra, the day's trips by kind ([`trip_progress`]), and each
+/// model's day with roads and on the open grid.
 pub fn roads(file: &Path, pairs: usize, set: &[String]) -> Result<Value> {
     use rand::{Rng, SeedableRng};
     let text = std::fs::read_to_string(file)?;
     let mut set = set.to_vec();
-    set.push("sweep.models=[\"fastd\"]".into());
     let cfg = ExperimentConfig::from_toml_str(&text, file, &set)?;
-    let spec = runner::plan(&cfg)
-        .into_iter()
-        .next()
+    // One day per model of the file, at its first fleet and seed.
+    let plan = runner::plan(&cfg);
+    let spec = plan
+        .first()
+        .cloned()
         .ok_or_else(|| anyhow::anyhow!("the file's sweep is empty"))?;
+    let specs: Vec<_> = plan
+        .into_iter()
+        .filter(|s| (s.rvs, s.seed) == (spec.rvs, spec.seed))
+        .collect();
     let scenario = runner::build_scenario(&cfg, spec.seed, spec.rvs)?;
     let grid = &scenario.grid;
     let Some(roads) = grid.courier_roads.as_ref() else {
@@ -174,16 +180,28 @@ pub fn roads(file: &Path, pairs: usize, set: &[String]) -> Result<Value> {
             .count()
     };
     // The day with road routing runs on the scenario built above (its couriers have roads, so
-    // the file routes them on the roads); the day on the open grid needs its own scenario.
-    let day = |c: &ExperimentConfig, sc: &urbanhuro_sim::Scenario| -> Result<(f64, u64)> {
-        let rec = runner::run_one(c, sc, &spec, &Quiet)?;
-        Ok((rec.wall_s, rec.outcome.metrics.overdue))
-    };
-    let (roads_s, roads_overdue) = day(&cfg, &scenario)?;
+    // the file routes them on the roads); the day on the open grid needs its own scenario. Each
+    // model's two days run one after the other.
     set.push("scenario.road_options.courier_routing=\"grid\"".into());
     let grid_cfg = ExperimentConfig::from_toml_str(&text, file, &set)?;
     let grid_scenario = runner::build_scenario(&grid_cfg, spec.seed, spec.rvs)?;
-    let (grid_s, grid_overdue) = day(&grid_cfg, &grid_scenario)?;
+    let mut days = Vec::new();
+    let (mut roads_total, mut grid_total) = (0.0, 0.0);
+    for s in &specs {
+        let on_roads = runner::run_one(&cfg, &scenario, s, &Quiet)?;
+        let on_grid = runner::run_one(&grid_cfg, &grid_scenario, s, &Quiet)?;
+        roads_total += on_roads.wall_s;
+        grid_total += on_grid.wall_s;
+        days.push(serde_json::json!({
+            "model": s.model.name(),
+            "roads_wall_s": on_roads.wall_s,
+            "grid_wall_s": on_grid.wall_s,
+            "ratio": on_roads.wall_s / on_grid.wall_s,
+            "roads_overdue": on_roads.outcome.metrics.overdue,
+            "grid_overdue": on_grid.outcome.metrics.overdue,
+        }));
+    }
+    let trips = trip_progress(&scenario, reference);
     let per_us = |s: f64| s / pairs.max(1) as f64 * 1e6;
     let out = serde_json::json!({
         "bench": "roads",
@@ -199,17 +217,90 @@ pub fn roads(file: &Path, pairs: usize, set: &[String]) -> Result<Value> {
         "dijkstra_us_per_query": per_us(dijkstra_s),
         "dijkstra_graph_build_s": graph_s,
         "table_disagreements": disagree(&table),
+        "trips": trips,
         "astar_disagreements": disagree(&astar),
-        "day_model": spec.model.name(),
         "day_rvs": spec.rvs,
+        "day_seed": spec.seed,
         "day_orders": scenario.orders.len(),
-        "day_roads_wall_s": roads_s,
-        "day_grid_wall_s": grid_s,
-        "day_roads_overdue": roads_overdue,
-        "day_grid_overdue": grid_overdue,
+        "days": days,
+        "days_roads_wall_s": roads_total,
+        "days_grid_wall_s": grid_total,
+        "days_ratio": roads_total / grid_total,
         "threads": rayon::current_num_threads(),
     });
     Ok(out)
+}
+
+/// The day's order trips (pickup to drop-off) by kind: both ends in the route table's core
+/// (the road extract's box and its ring), both outside, or one of each (crossing). Per kind: the
+/// route queries' mean time, and the couriers' straight-line progress (metres a minute, sum of
+/// straight-line metres over sum of road minutes) by straight-line distance band.
+fn trip_progress(scenario: &urbanhuro_sim::Scenario, reference: f64) -> Value {
+    let grid = &scenario.grid;
+    let table = grid.courier_roads.as_ref().and_then(|r| r.table.as_ref());
+    let bands_km = [0.5, 1.0, 2.0, 4.0, f64::INFINITY];
+    let mut out = serde_json::Map::new();
+    for kind in ["inside", "outside", "crossing"] {
+        let pairs: Vec<(urbanhuro_sim::CellId, urbanhuro_sim::CellId)> = scenario
+            .orders
+            .iter()
+            .map(|o| (o.pickup, o.dropoff))
+            .filter(|&(a, b)| {
+                let inside = |c| table.is_some_and(|t| t.in_core(grid, c));
+                match (inside(a), inside(b)) {
+                    (true, true) => kind == "inside",
+                    (false, false) => kind == "outside",
+                    _ => kind == "crossing",
+                }
+            })
+            .collect();
+        let t = Instant::now();
+        let costs: Vec<Option<f64>> = pairs
+            .iter()
+            .map(|&(a, b)| grid.courier_cost(a, b, reference))
+            .collect();
+        let us = t.elapsed().as_secs_f64() / pairs.len().max(1) as f64 * 1e6;
+        let mut metres = vec![0.0; bands_km.len()];
+        let mut minutes = vec![0.0; bands_km.len()];
+        let mut trips = vec![0u64; bands_km.len()];
+        for (&(a, b), c) in pairs.iter().zip(&costs) {
+            let (Some(c), m) = (c, grid.euclid_m(a, b)) else {
+                continue;
+            };
+            if m == 0.0 {
+                continue;
+            }
+            let band = bands_km
+                .iter()
+                .position(|&k| m < k * 1000.0)
+                .expect("last is infinite");
+            metres[band] += m;
+            // A cost is cells at the reference speed.
+            minutes[band] += c * grid.cell_m / reference;
+            trips[band] += 1;
+        }
+        let bands: Vec<Value> = (0..bands_km.len())
+            .map(|i| {
+                serde_json::json!({
+                    "below_km": if bands_km[i].is_finite() { Value::from(bands_km[i]) } else { Value::Null },
+                    "trips": trips[i],
+                    "straight_m_per_min": (minutes[i] > 0.0).then(|| metres[i] / minutes[i]),
+                })
+            })
+            .collect();
+        let all_m: f64 = metres.iter().sum();
+        let all_min: f64 = minutes.iter().sum();
+        out.insert(
+            kind.into(),
+            serde_json::json!({
+                "trips": pairs.len(),
+                "us_per_query": us,
+                "straight_m_per_min": (all_min > 0.0).then(|| all_m / all_min),
+                "bands": bands,
+            }),
+        );
+    }
+    Value::Object(out)
 }
 
 /// `bench trajectories`: each run of `file` with and without trajectory recording (same events),

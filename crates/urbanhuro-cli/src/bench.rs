@@ -76,8 +76,10 @@ pub enum BenchCommand {
     },
     /// Courier road routing: the route table (`RouteTable`, when the scenario has one) and the
     /// grid A* with landmark bounds against plain Dijkstra on the same cell-move graph for random
-    /// cell pairs (times per query, and that they agree), and a FastD day of the file with road
-    /// routing and with `courier_routing = "grid"`, side by side.
+    /// cell pairs (times per query, and that they agree), the day's order trips by kind (inside,
+    /// outside, crossing the extract: query time, couriers' straight-line progress), and a day of
+    /// each of the file's models (its first fleet and seed) with road routing and with
+    /// `courier_routing = "grid"`, side by side.
     Roads {
         /// An experiment file with `roads` (default: the Ele.me sample with the shared extract).
         #[arg(default_value = "experiments/eleme.toml")]

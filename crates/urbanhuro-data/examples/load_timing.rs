@@ -43,7 +43,10 @@ fn main() {
     let net = osm::load_osm(&dir.join("roads/shanghai_central.osm"));
     let load_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let v = net.as_ref().ok().and_then(|n| n.calibrated_courier_speed());
+    let v = net
+        .as_ref()
+        .ok()
+        .and_then(|n| n.calibrated_courier_speed(300.0));
     println!(
         "osm: load {:.4} s, speed calibration {:.4} s ({v:?} m/min), {:?}",
         load_s,

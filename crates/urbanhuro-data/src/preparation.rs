@@ -14,8 +14,9 @@
 //!   largest there is 147; the end is cut at the benchmark's maximum click-to-door).
 //! * `fit_promise = true` (default): a platform promises what it can meet, so a drawn
 //!   preparation is capped at the promised duration minus `reach_min` (default 17: minutes kept
-//!   for a courier to reach the shop), the direct trip (octile cells at
-//!   `sim.courier_speed_m_per_min`) and the two service times; never below 0. The number of
+//!   for a courier to reach the shop), the direct trip (the couriers' route at
+//!   `sim.courier_speed_m_per_min`: the road graph's when roads are loaded, else octile cells)
+//!   and the two service times; never below 0. The number of
 //!   orders capped is reported. `false` keeps the draw as it is. `reach_min` is one of the two
 //!   parameters the default city was calibrated with, beside `sim.courier_speed_m_per_min`
 //!   (FastD at 1,000 robots on the default box at 300 m/min, evaluation seeds 101-110: 16.5
@@ -189,7 +190,11 @@ impl Preparation {
         for o in orders.iter_mut() {
             let mut prep = self.minutes_at(r.random::<f64>()).round();
             if self.fit_promise {
-                let trip = grid.octile(o.pickup, o.dropoff) * grid.cell_m / courier_m_per_min;
+                // The couriers' own route: the road graph's when one is loaded.
+                let cells = grid
+                    .courier_cost(o.pickup, o.dropoff, courier_m_per_min)
+                    .unwrap_or_else(|| grid.octile(o.pickup, o.dropoff));
+                let trip = cells * grid.cell_m / courier_m_per_min;
                 let room = (f64::from(o.deadline.saturating_sub(o.created))
                     - trip
                     - service_min

@@ -309,10 +309,8 @@ fn osm(data: &[u8]) -> Result<RoadNetwork, LoadError> {
     match &r {
         Ok(net) => {
             check_report(&net.report);
-            assert!(net.edges.iter().all(|e| e.len_m.is_finite()
-                && e.speed_m_per_min.is_finite()
-                && e.speed_m_per_min > 0.0));
-            if let Some(v) = net.calibrated_courier_speed() {
+            assert!(net.edges.iter().all(|e| e.len_m.is_finite()));
+            if let Some(v) = net.calibrated_courier_speed(300.0) {
                 assert!(v.is_finite() && v > 0.0, "{v}");
             }
             // On a 2 km grid about the extract's centre, with a small scenario snapped to it.

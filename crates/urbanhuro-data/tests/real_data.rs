@@ -81,8 +81,9 @@ fn osm_extract_counts_match_the_readme() {
     assert_eq!(st.components, 1300, "{st:?}");
     assert_eq!(st.largest_component_nodes, 1505, "{st:?}");
     println!("{st:?}\n{}", net.report);
-    let v = net.calibrated_courier_speed().unwrap();
-    assert!(v > 50.0 && v < 400.0, "{v}");
+    // The extract's shortest road paths are about twice the straight line (one-way streets).
+    let v = net.calibrated_courier_speed(300.0).unwrap();
+    assert!(v > 100.0 && v <= 300.0, "{v}");
 }
 
 #[test]
@@ -185,8 +186,8 @@ fn osm_pbf_of_the_extract_loads_to_the_same_graph() {
     );
     b.report.check().unwrap();
     assert_eq!(
-        a.calibrated_courier_speed().map(f64::to_bits),
-        b.calibrated_courier_speed().map(f64::to_bits)
+        a.calibrated_courier_speed(300.0).map(f64::to_bits),
+        b.calibrated_courier_speed(300.0).map(f64::to_bits)
     );
     let bytes = std::fs::read(&pbf).unwrap();
     assert_eq!(osm::load_osm_bytes(&pbf, &bytes).unwrap(), b);
@@ -245,7 +246,7 @@ fn courier_astar_matches_dijkstra_on_the_extract() {
     let Some((net, proj, mut grid)) = extract_grid(0.0) else {
         return;
     };
-    let roads = net.courier_roads(&grid, &|lat, lon| proj.project(lat, lon));
+    let roads = net.courier_roads(&grid, &|lat, lon| proj.project(lat, lon), 300.0);
     let reference = 250.0;
     let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
     grid.courier_roads = Some(roads);
@@ -288,7 +289,12 @@ fn route_tables_match_dijkstra_on_the_extract_in_a_wider_grid() {
         *o |= out;
     }
     grid.rv_open = Some(open);
-    let roads = osm::open_outside(net.courier_roads(&grid, &to_metres), &grid, &outside, 240.0);
+    let roads = osm::open_outside(
+        net.courier_roads(&grid, &to_metres, 300.0),
+        &grid,
+        &outside,
+        240.0,
+    );
     let reference = 250.0;
     let reference_graph = osm::CourierMoveGraph::new(&grid, &roads, reference);
     let tabled = roads

@@ -81,13 +81,13 @@ pub(super) fn largest_component(n: usize, edges: &[RoadEdge]) -> Largest {
     }
 }
 
-/// The road graph weighted by travel minutes (`len_m / speed_m_per_min`).
-pub(super) fn travel_minutes(n: usize, edges: &[RoadEdge]) -> DiGraph<(), f64, u32> {
-    road_graph(n, edges, |e| e.len_m / e.speed_m_per_min)
+/// The road graph weighted by length in metres (at the couriers' one speed, travel time).
+pub(super) fn lengths(n: usize, edges: &[RoadEdge]) -> DiGraph<(), f64, u32> {
+    road_graph(n, edges, |e| e.len_m)
 }
 
 /// The least total weight from `source` to every node (infinite where unreachable), or from
-/// every node to `source` when `reversed`: on [`travel_minutes`], the fastest travel minutes.
+/// every node to `source` when `reversed`: on [`lengths`], the shortest road metres.
 pub(super) fn least_costs(g: &DiGraph<(), f64, u32>, source: usize, reversed: bool) -> Vec<f64> {
     let mut dist = vec![f64::INFINITY; g.node_count()];
     let s = NodeIndex::new(source);

@@ -111,13 +111,13 @@ impl RoadNetwork {
     }
 
     /// Courier move speeds on `grid` (see the module doc): each kept edge, rasterized as in
-    /// [`RoadNetwork::road_cells`], gives its class speed to the moves between consecutive cells
-    /// in its direction (the fastest edge wins); moves no road makes get
-    /// [`OFFROAD_COURIER_KMH`].
+    /// [`RoadNetwork::road_cells`], makes the moves between consecutive cells in its direction at
+    /// `m_per_min`; moves no road makes get [`OFFROAD_COURIER_KMH`].
     pub fn courier_roads(
         &self,
         grid: &Grid,
         to_metres: &dyn Fn(f64, f64) -> (f64, f64),
+        m_per_min: f64,
     ) -> CourierRoads {
         let xy: Vec<(f64, f64)> = self.nodes.iter().map(|n| to_metres(n.lat, n.lon)).collect();
         let mut speed = vec![[0.0f32; 8]; grid.len()];
@@ -127,8 +127,7 @@ impl RoadNetwork {
                 if let Some(p) = prev.filter(|&p| p != c) {
                     let ((px, py), (x, y)) = (grid.xy(p), grid.xy(c));
                     if let Some(d) = Dir::from_delta(x - px, y - py) {
-                        let v = &mut speed[p as usize][d.index()];
-                        *v = v.max(e.speed_m_per_min as f32);
+                        speed[p as usize][d.index()] = m_per_min as f32;
                     }
                 }
                 prev = Some(c);
@@ -170,9 +169,10 @@ impl RoadNetwork {
             .collect()
     }
 
-    /// The courier speed (m/min) at which octile travel times match road-graph travel times on
-    /// average (see the module doc); `None` when the kept network has too few node pairs.
-    pub fn calibrated_courier_speed(&self) -> Option<f64> {
+    /// The courier speed (m/min) at which octile travel times match road-graph travel times at
+    /// `m_per_min` on average (see the module doc); `None` when the kept network has too few
+    /// node pairs.
+    pub fn calibrated_courier_speed(&self, m_per_min: f64) -> Option<f64> {
         let proj = self.centre_projection();
         let xy: Vec<(f64, f64)> = self
             .nodes
@@ -185,9 +185,9 @@ impl RoadNetwork {
         if kept.len() < 2 {
             return None;
         }
-        let graph = graph::travel_minutes(self.nodes.len(), &self.edges);
+        let graph = graph::lengths(self.nodes.len(), &self.edges);
         let mut r = ChaCha8Rng::seed_from_u64(0);
-        let (mut sum_m, mut sum_min) = (0.0, 0.0);
+        let (mut sum_m, mut sum_road_m) = (0.0, 0.0);
         for _ in 0..64 {
             let s = kept[r.random_range(0..kept.len())] as usize;
             let dist = graph::least_costs(&graph, s, false);
@@ -203,11 +203,11 @@ impl RoadNetwork {
                 }
                 let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
                 sum_m += hi + (std::f64::consts::SQRT_2 - 1.0) * lo;
-                sum_min += dist[t];
+                sum_road_m += dist[t];
                 found += 1;
             }
         }
-        (sum_min > 0.0).then_some(sum_m / sum_min)
+        (sum_road_m > 0.0).then_some(m_per_min * sum_m / sum_road_m)
     }
 }
 

@@ -9,7 +9,7 @@
 //! tags, so the same graph. PBF errors name the element's id instead of a line, and a way's line
 //! in the report is its position among the file's ways. For XML:
 //! `<node id lat lon>` elements, `<way>` elements with `<nd ref>` children and `<tag k v>` tags
-//! (`highway`, `oneway`, `junction`, `maxspeed`), and the optional `<bounds>`; everything else is
+//! (`highway`, `oneway`, `junction`), and the optional `<bounds>`; everything else is
 //! skipped. Parsed with `quick-xml`; a leading byte-order mark is skipped. Structural faults stop
 //! the load with a [`LoadError`] naming the file and line (and the attribute, as the column, when
 //! one is at fault): bytes that are not UTF-8, XML that is not well formed (including a file that
@@ -44,14 +44,15 @@
 //! | `note.partly_outside_largest_component` | some, not all, of its segments were dropped |
 //! | `note.oneway` | the way is one-way (oneway honoured) |
 //!
-//! # Speeds by road class
+//! # Courier speed
 //!
-//! Courier (e-bike) speeds in km/h: motorway and trunk 20, primary and secondary 18, tertiary 16,
-//! unclassified 14, residential 12, service 10, living_street 8, pedestrian, footway, path,
-//! cycleway, track 10, any other class 12; `*_link` as its class. A `maxspeed` tag (km/h, or
-//! `N mph`) caps the class speed; a value below [`MIN_MAXSPEED_KMH`] (1 km/h, not a speed limit of
-//! a road; `0`, `1e-300`) or one that is not a number (`walk`, `none`) is ignored. These are documented assumptions for central-city riding,
-//! not values fitted to a data set.
+//! Couriers ride e-bikes at one speed on every road, the experiment's
+//! `sim.courier_speed_m_per_min` (the spec's 300 m/min, 18 km/h, below the 25 km/h design limit
+//! of China's e-bike standard GB 17761-2018): the road network gives their routes (detours,
+//! one-way streets), not their pace. OSM's road classes and `maxspeed` tags describe cars, and an
+//! e-bike in city traffic is not faster on a primary road than on a residential one; the class
+//! speeds this loader once used (10-20 km/h) gave 140 m/min of straight-line progress, under half
+//! the 314-320 m/min MDRPLIB's couriers make (DESIGN.md, "Courier speed on roads").
 //!
 //! # On the grid
 //!
@@ -70,17 +71,17 @@
 //!   (`note.outside_extract`), robots may use those cells, and [`open_outside`] gives courier
 //!   moves into or out of them the open grid's speed: a partial extract keeps the day.
 //! * Courier routing ([`RoadNetwork::courier_roads`]): couriers follow the road graph on the
-//!   grid. Each kept edge, rasterized as above, gives its class speed to the moves between its
-//!   consecutive cells in its own direction (so one-way streets are one-way moves; where several
-//!   edges make the same move the fastest wins). A move that no road makes has the off-road
+//!   grid. Each kept edge, rasterized as above, makes the moves between its consecutive cells in
+//!   its own direction at the courier speed (so one-way streets are one-way moves). A move that
+//!   no road makes has the off-road
 //!   speed [`OFFROAD_COURIER_KMH`] (4 km/h), so a courier can still reach a cell that a clipped
 //!   extract cut off, at a walking pace. The simulator's A* over these move times
 //!   (`Grid::courier_path`) gives couriers' routes and travel times, for movement and for every
 //!   dispatch estimate. Rasterizing on 50 m cells is the documented approximation: two roads
 //!   crossing one cell are joined there, and a road's length is its grid path's length.
 //! * [`RoadNetwork::calibrated_courier_speed`] gives the one speed at which open-grid (octile)
-//!   travel times equal road-graph travel times on average:
-//!   `sum of octile metres / sum of fastest-path minutes` over node pairs of the kept network
+//!   travel times equal road-graph travel times on average: the courier speed times
+//!   `sum of octile metres / sum of shortest-path metres` over node pairs of the kept network
 //!   (64 sources drawn from a ChaCha8 stream of seed 0, 4 targets each at least 200 m away
 //!   straight). The experiment uses it only when road routing is turned off
 //!   (`courier_routing = "calibrated"`), and reports it either way.
@@ -119,9 +120,6 @@ pub const NOT_ROADS: &[&str] = &[
     "services",
 ];
 
-/// Smallest `maxspeed` honoured, km/h (see the module doc).
-pub const MIN_MAXSPEED_KMH: f64 = 1.0;
-
 /// Rule names of this loader.
 pub mod rules {
     pub use crate::report::rules::DUPLICATE_ID;
@@ -149,33 +147,6 @@ pub mod rules {
     pub const OFF_ROAD_NETWORK: &str = "off_road_network";
 }
 
-/// Courier speed of a class in km/h (see the module doc).
-pub fn class_speed_kmh(highway: &str) -> f64 {
-    let base = highway.strip_suffix("_link").unwrap_or(highway);
-    match base {
-        "motorway" | "trunk" => 20.0,
-        "primary" | "secondary" => 18.0,
-        "tertiary" => 16.0,
-        "unclassified" => 14.0,
-        "residential" => 12.0,
-        "service" => 10.0,
-        "living_street" => 8.0,
-        "pedestrian" | "footway" | "path" | "cycleway" | "track" => 10.0,
-        _ => 12.0,
-    }
-}
-
-fn parse_maxspeed(v: &str) -> Option<f64> {
-    let v = v.trim();
-    let (num, mph) = match v.strip_suffix("mph") {
-        Some(n) => (n.trim(), true),
-        None => (v, false),
-    };
-    let n: f64 = num.parse().ok()?;
-    let kmh = if mph { n * 1.609_344 } else { n };
-    (kmh.is_finite() && kmh >= MIN_MAXSPEED_KMH).then_some(kmh)
-}
-
 /// A node of the file.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RoadNode {
@@ -196,8 +167,6 @@ pub struct RoadEdge {
     pub to: u32,
     /// Length, metres.
     pub len_m: f64,
-    /// Courier speed, metres per minute.
-    pub speed_m_per_min: f64,
     /// Index of the way in the file's ways.
     pub way: u32,
 }
@@ -308,7 +277,7 @@ fn centre_of(bounds: Option<(f64, f64, f64, f64)>, nodes: &[RoadNode]) -> Equire
     }
 }
 
-/// The per-way rules: duplicate ids, roads, direction, speed, segments between present nodes.
+/// The per-way rules: duplicate ids, roads, direction, segments between present nodes.
 fn way_edges(file: &Path, x: &mut Extract) -> WayEdges {
     let Extract {
         nodes,
@@ -355,11 +324,6 @@ fn way_edges(file: &Path, x: &mut Extract) -> WayEdges {
                 (true, !implied)
             }
         };
-        let kmh = match w.maxspeed.as_deref().and_then(parse_maxspeed) {
-            Some(m) => class_speed_kmh(hw).min(m),
-            None => class_speed_kmh(hw),
-        };
-        let speed = kmh * 1000.0 / 60.0;
         let mut missing = false;
         for pair in w.refs.windows(2) {
             let (a, b) = (index.get(&pair[0]), index.get(&pair[1]));
@@ -377,7 +341,6 @@ fn way_edges(file: &Path, x: &mut Extract) -> WayEdges {
                     from: a,
                     to: b,
                     len_m,
-                    speed_m_per_min: speed,
                     way: wi as u32,
                 });
             }
@@ -386,7 +349,6 @@ fn way_edges(file: &Path, x: &mut Extract) -> WayEdges {
                     from: b,
                     to: a,
                     len_m,
-                    speed_m_per_min: speed,
                     way: wi as u32,
                 });
             }

@@ -143,7 +143,6 @@ fn way(file: &Path, w: &osmpbf::Way<'_>, ordinal: u64) -> Result<WayBuild, LoadE
         highway: None,
         oneway: None,
         junction: None,
-        maxspeed: None,
         line: ordinal,
     };
     for (k, v) in w.raw_tags() {
@@ -151,7 +150,6 @@ fn way(file: &Path, w: &osmpbf::Way<'_>, ordinal: u64) -> Result<WayBuild, LoadE
             "highway" => &mut b.highway,
             "oneway" => &mut b.oneway,
             "junction" => &mut b.junction,
-            "maxspeed" => &mut b.maxspeed,
             _ => continue,
         };
         *slot = Some(text(v)?.to_string());

@@ -64,10 +64,10 @@ fn graph_components_and_report() {
     assert_eq!(r.rows_accepted, 2);
     assert!(!net.in_largest[4]);
     assert_eq!(net.bounds, Some((31.229, 121.469, 31.237, 121.474)));
-    let v = net.calibrated_courier_speed().unwrap();
-    // Residential at 12 km/h = 200 m/min; detours make the calibrated speed lower, the
-    // diagonal 3-1 service way (10 km/h) is slower too.
-    assert!(v > 100.0 && v < 260.0, "{v}");
+    let v = net.calibrated_courier_speed(300.0).unwrap();
+    // Detours make the open-grid equivalent slower than the speed on the roads.
+    assert!(v > 150.0 && v <= 300.0, "{v}");
+    assert_eq!(net.calibrated_courier_speed(150.0), Some(v / 2.0));
 }
 
 #[test]
@@ -181,7 +181,7 @@ fn structural_faults() {
     );
     let net = load("<osm></osm>").unwrap();
     assert_eq!(net.stats.components, 0);
-    assert_eq!(net.calibrated_courier_speed(), None);
+    assert_eq!(net.calibrated_courier_speed(300.0), None);
 }
 
 #[test]
@@ -198,26 +198,9 @@ fn random_bytes_never_panic() {
         b.extend_from_slice(&bytes[(cut + i % 7).min(bytes.len())..]);
         if let Ok(net) = load_osm_bytes(Path::new("r.osm"), &b) {
             net.report.check().unwrap();
-            let _ = net.calibrated_courier_speed();
+            let _ = net.calibrated_courier_speed(300.0);
         }
     }
-}
-
-#[test]
-fn maxspeed_caps_class_speed() {
-    assert_eq!(parse_maxspeed("30"), Some(30.0));
-    assert!((parse_maxspeed("10 mph").unwrap() - 16.09344).abs() < 1e-9);
-    assert_eq!(parse_maxspeed("signals"), None);
-    // Below 1 km/h is no speed limit: honouring it would make the calibrated courier speed
-    // vanish (1e-300 km/h gave 1e-298 m/min).
-    for v in ["0", "0.5", "1e-300", "0.5 mph", "-5", "inf", "NaN"] {
-        assert_eq!(parse_maxspeed(v), None, "{v}");
-    }
-    assert_eq!(parse_maxspeed("1"), Some(1.0));
-    assert_eq!(class_speed_kmh("primary_link"), 18.0);
-    let net = load(&xml()).unwrap();
-    // The spur (primary capped at 10 km/h) is dropped; kept edges are 12 and 10 km/h.
-    assert!(net.edges.iter().all(|e| e.speed_m_per_min <= 200.0 + 1e-9));
 }
 
 #[test]
@@ -225,10 +208,17 @@ fn courier_roads_follow_edges_and_their_direction() {
     let net = load(&xml()).unwrap();
     let (proj, mut grid) = square_box(&net);
     let to_m = |lat, lon| proj.project(lat, lon);
-    let roads = net.courier_roads(&grid, &to_m);
-    let residential = (class_speed_kmh("residential") * 1000.0 / 60.0) as f32;
+    // Every road at the one courier speed (the residential ways, the service way and the
+    // spur's `maxspeed` tag alike).
+    let riding = 280.0f32;
+    let roads = net.courier_roads(&grid, &to_m, f64::from(riding));
     assert!(roads.road_moves() >= 8, "{}", roads.road_moves());
-    assert_eq!(roads.max_m_per_min, residential);
+    assert_eq!(roads.max_m_per_min, riding);
+    assert!(roads
+        .speed
+        .iter()
+        .flatten()
+        .all(|&v| v == 0.0 || v == riding));
     assert!(
         (f64::from(roads.offroad_m_per_min) - OFFROAD_COURIER_KMH * 1000.0 / 60.0).abs() < 1e-3
     );
@@ -242,7 +232,7 @@ fn courier_roads_follow_edges_and_their_direction() {
             }
         }
     }
-    // Along the south side (nodes 1 -> 2, residential) the route costs its road minutes.
+    // Along the south side (nodes 1 -> 2) the route costs its road minutes.
     grid.courier_roads = Some(roads);
     let cell = |n: usize| {
         let (x, y) = to_m(net.nodes[n].lat, net.nodes[n].lon);
@@ -250,7 +240,7 @@ fn courier_roads_follow_edges_and_their_direction() {
     };
     let (a, b) = (cell(0), cell(1));
     let p = grid.courier_path(a, b, 300.0).unwrap();
-    let road_cost = grid.octile(a, b) * 300.0 / f64::from(residential);
+    let road_cost = grid.octile(a, b) * 300.0 / f64::from(riding);
     assert!(
         (p.cost - road_cost).abs() < 1e-6,
         "{} vs {road_cost}",
@@ -278,7 +268,6 @@ fn one_way_edge_gives_one_way_moves() {
             from: 0,
             to: 1,
             len_m: 400.0,
-            speed_m_per_min: 250.0,
             way: 0,
         }],
         in_largest: vec![true, true],
@@ -287,7 +276,7 @@ fn one_way_edge_gives_one_way_moves() {
         report: LoadReport::new("t.osm"),
     };
     // Node 1 at x = 25 m, node 2 at x = 475 m (cells 0 and 9).
-    let roads = net.courier_roads(&grid, &|_, lon| (25.0 + 450.0 * lon, 25.0));
+    let roads = net.courier_roads(&grid, &|_, lon| (25.0 + 450.0 * lon, 25.0), 250.0);
     for c in 0..9usize {
         assert_eq!(roads.speed[c][Dir::E.index()], 250.0, "cell {c}");
         assert_eq!(roads.speed[c + 1][Dir::W.index()], 0.0, "cell {c}");

@@ -106,7 +106,6 @@ pub(super) struct WayBuild {
     pub(super) highway: Option<String>,
     pub(super) oneway: Option<String>,
     pub(super) junction: Option<String>,
-    pub(super) maxspeed: Option<String>,
     pub(super) line: u64,
 }
 
@@ -261,7 +260,6 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
                     highway: None,
                     oneway: None,
                     junction: None,
-                    maxspeed: None,
                     line: lines.line(pos),
                 };
                 if empty {
@@ -284,7 +282,6 @@ pub(super) fn read_extract(file: &Path, data: &[u8]) -> Result<Extract, LoadErro
                         "highway" => w.highway = Some(v),
                         "oneway" => w.oneway = Some(v),
                         "junction" => w.junction = Some(v),
-                        "maxspeed" => w.maxspeed = Some(v),
                         _ => {}
                     }
                 }

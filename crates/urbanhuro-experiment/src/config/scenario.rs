@@ -180,8 +180,7 @@ pub struct RoadOptions {
 #[serde(rename_all = "snake_case")]
 pub enum OutsideExtract {
     /// The open grid (the default): orders there are kept where they are, robots may use those
-    /// cells, couriers move into, out of and between them at the road-calibrated speed (else
-    /// `sim.courier_speed_m_per_min`).
+    /// cells, couriers move into, out of and between them at `sim.courier_speed_m_per_min`.
     #[default]
     OpenGrid,
     /// As inside: every point snapped to the nearest road cell, and orders farther than

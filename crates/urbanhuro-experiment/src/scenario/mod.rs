@@ -36,9 +36,9 @@
 //!   component; pickups, drop-offs and courier starts snapped to the nearest road cell; orders
 //!   farther than `max_snap_m` from every road cell rejected; outside the extract's box
 //!   (`[scenario.road_options] outside = "open_grid"`, the default) the open grid instead: points
-//!   stay, orders are kept, robots may go there and couriers move at the road-calibrated speed
+//!   stay, orders are kept, robots may go there and couriers move at the open grid's speed
 //!   (`outside = "reject"` snaps and rejects there too); couriers routed on the road graph
-//!   with class speeds (`courier_routing = "roads"`, the default), or on the open grid at the
+//!   at their one speed (`courier_routing = "roads"`, the default), or on the open grid at the
 //!   speed calibrated on the road graph (`"calibrated"`) or at `sim.courier_speed_m_per_min`
 //!   (`"grid"`) (see `urbanhuro_data::osm`). Data in degrees (CSV in lat/lng, Ele.me) is placed by its own
 //!   projection; data in metres (synthetic, MDRPLIB, CSV in x/y) has no geographic anchor, so the

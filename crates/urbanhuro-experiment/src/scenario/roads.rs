@@ -95,7 +95,7 @@ pub(super) fn add(
     ));
     st.inputs.reports.push(snap);
     st.own_starts = false;
-    let calibrated = net.calibrated_courier_speed();
+    let calibrated = net.calibrated_courier_speed(cfg.sim.courier_speed_m_per_min);
     if let Some(v) = calibrated {
         st.inputs.notes.push(format!(
             "courier speed calibrated on the road graph (open-grid equivalent): {v:.1} m/min"
@@ -103,10 +103,16 @@ pub(super) fn add(
     }
     match sc.road_options.courier_routing {
         CourierRouting::Roads => {
-            let mut roads = net.courier_roads(&st.scenario.grid, &*to_metres);
+            let mut roads = net.courier_roads(
+                &st.scenario.grid,
+                &*to_metres,
+                cfg.sim.courier_speed_m_per_min,
+            );
             if let Some(out) = &outside {
-                let open_speed = calibrated.unwrap_or(cfg.sim.courier_speed_m_per_min);
-                roads = osm::open_outside(roads, &st.scenario.grid, out, open_speed as f32);
+                // Outside the extract, the open grid at the couriers' speed, as on the
+                // synthetic city (DESIGN.md, "Courier speed on roads").
+                let open_speed = cfg.sim.courier_speed_m_per_min as f32;
+                roads = osm::open_outside(roads, &st.scenario.grid, out, open_speed);
             }
             let roads = roads.with_table(&st.scenario.grid, sc.road_options.route_table_max_cells);
             st.inputs.notes.push(match &roads.table {

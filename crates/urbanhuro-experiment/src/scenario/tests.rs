@@ -43,7 +43,7 @@ fn weather_csv() -> String {
 }
 
 /// A partial extract: orders beyond the extract's box are kept on the open grid by default
-/// (robots may go there, couriers move at the calibrated speed), rejected with
+/// (robots may go there, couriers move at the open grid's speed), rejected with
 /// `outside = "reject"`; a run on the kept day accounts for every order.
 #[test]
 fn partial_extract_keeps_the_day_on_the_open_grid() {
