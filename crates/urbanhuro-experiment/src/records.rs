@@ -466,6 +466,9 @@ pub struct SummaryRow {
     pub seed: u64,
     /// Overdue orders over the run.
     pub overdue: f64,
+    /// Orders cancelled over the run (never delivered; 0 in records that predate the column).
+    #[serde(default)]
+    pub cancelled: f64,
     /// Cell-hours sensed.
     pub coverage_cells: f64,
     /// C_N when the `urbanhuro` run is present.

@@ -3,7 +3,8 @@
 //! of [`crate::plots`]. Table I is in the paper's units:
 //!
 //! * overdue orders per hour (the mean over the run's hours, as the paper's Table I), with the
-//!   day's figure (24 x per hour) beside it;
+//!   day's figure (24 x per hour) beside it, and the orders cancelled in the run where there
+//!   are any;
 //! * normalized coverage C_N, with the coverage ceiling share beside it (cell-hours over every
 //!   open cell sensed every hour: near 100 % the coverage figure is saturated);
 //! * courier income as the paper defines it (revenue minus overdue penalties, per courier-hour),
@@ -30,6 +31,9 @@ pub const TABLE1_METRICS: [&str; 3] = [
 pub const TABLE1_CEILING_SHARE: usize = 3;
 /// [`table1_cells`] key of the courier revenue per courier-hour (shown beside the income).
 pub const TABLE1_REVENUE: usize = 4;
+/// [`table1_cells`] key of the orders cancelled in a run (shown beside the overdue orders when
+/// the mean is not 0).
+pub const TABLE1_CANCELLED: usize = 5;
 
 /// The notes under Table I: what each cell is, in plain units.
 pub const TABLE1_NOTES: &str = "Overdue orders: per hour (the mean over the run's hours, as the paper's Table I); in parentheses per day (24 x per hour: the day's total for a one-day run). C_N: coverage (cell-hours, all agents) / UrbanHuRo's on the same seed and fleet; in parentheses the coverage ceiling share, cell-hours / (cells open to some agent x hours of the run): near 100% every cell is sensed every hour and coverage cannot tell models apart. Courier income: the paper's (Sec. IV-A.3), couriers' Eq. (1) revenue minus `sim.overdue_penalty` (see resolved.toml; default 10) per overdue order a courier held, per courier-hour on duty, in CNY per hour; in parentheses the revenue alone per courier-hour.";
@@ -53,6 +57,7 @@ pub fn table1_cells(rec: &Records) -> BTreeMap<(String, u64, usize), Vec<f64>> {
         push(2, r.courier_income_per_hour);
         push(TABLE1_CEILING_SHARE, r.coverage_ceiling_share);
         push(TABLE1_REVENUE, r.courier_revenue_per_hour);
+        push(TABLE1_CANCELLED, r.cancelled);
     }
     cells
 }
@@ -85,7 +90,10 @@ fn fmt_cell(
     };
     let pct = if tex { "\\%" } else { "%" };
     let side = match metric {
-        0 => mean(0).map(|m| format!("{:.0}/day", 24.0 * m)),
+        0 => mean(0).map(|m| match mean(TABLE1_CANCELLED).filter(|&c| c > 0.0) {
+            Some(c) => format!("{:.0}/day, {c:.0} cancelled", 24.0 * m),
+            None => format!("{:.0}/day", 24.0 * m),
+        }),
         1 => mean(TABLE1_CEILING_SHARE).map(|c| format!("{:.1}{pct}", 100.0 * c)),
         2 => mean(TABLE1_REVENUE).map(|r| format!("{r:.2}")),
         _ => None,

@@ -31,6 +31,25 @@ fn table1_of_the_small_records(name: &str) -> (String, String) {
     (read(TABLE1_MD), read(TABLE1_TEX))
 }
 
+/// Cancelled orders appear beside the overdue ones where a model cancelled any.
+#[test]
+fn cancelled_orders_are_shown_beside_overdue_ones() {
+    let d = tempfile::tempdir().unwrap();
+    let cancelled = SUMMARY.replace(
+        "urbanhuro,500,1,100,95,1,0,4,2,",
+        "urbanhuro,500,1,100,95,1,6,4,2,",
+    );
+    std::fs::write(d.path().join("summary.csv"), cancelled).unwrap();
+    std::fs::write(d.path().join("hourly.csv"), HOURLY).unwrap();
+    build_report(d.path(), "t").unwrap();
+    let md = std::fs::read_to_string(d.path().join(TABLE1_MD)).unwrap();
+    assert!(
+        md.contains("| UrbanHuRo | 3.0 ± 1.4 (72/day, 3 cancelled) |"),
+        "{md}"
+    );
+    assert!(md.contains("| FastD | 8.0 ± 1.4 (192/day) |"), "{md}");
+}
+
 #[test]
 fn snapshot_of_a_small_table() {
     let (md, tex) = table1_of_the_small_records("snap");
