@@ -312,6 +312,7 @@ mod tests {
             rvs,
             seed,
             overdue: overdue * 24.0,
+            cancelled: 0.0,
             coverage_cells: 100.0,
             coverage_normalized: None,
             courier_income_per_hour: income,
