@@ -78,6 +78,11 @@ enum Command {
         /// (the same file and --set values as the interrupted sweep), then write the records.
         #[arg(long, value_name = "DIR")]
         resume: Option<PathBuf>,
+        /// With --resume DIR: run nothing; write the records, Table I and plots of the runs
+        /// the interrupted sweep has kept so far into OUT (a look at an unfinished sweep; a
+        /// model or fleet with fewer seeds is averaged over those it has).
+        #[arg(long, value_name = "OUT", requires = "resume")]
+        report_kept: Option<PathBuf>,
     },
     /// Run the sweep once per courier count of the file's `[load] couriers_at_noon` and write
     /// each point's records (DIR/couriers-N/), load.csv and load_overdue_income.{svg,png}.
@@ -401,6 +406,7 @@ fn run_command(
     cluster: cluster::ClusterArgs,
     trajectories: bool,
     resume: Option<PathBuf>,
+    report_kept: Option<PathBuf>,
 ) -> Result<()> {
     let mut cfg = load(&config)?;
     cfg.record.trajectories |= trajectories;
@@ -424,6 +430,15 @@ fn run_command(
     } else {
         Vec::new()
     };
+    if let Some(kept) = report_kept {
+        let n = done.len();
+        let records = urbanhuro_experiment::partial::merge(&cfg, done, Vec::new())?;
+        records::write_all(&kept, &cfg, &records)
+            .with_context(|| format!("writing records into {}", kept.display()))?;
+        urbanhuro_experiment::report::build_report(&kept, &cfg.name)?;
+        tracing::info!(out = %kept.display(), kept = n, of = partial.specs().len(), "wrote the kept runs' records, Table I and plots");
+        return Ok(());
+    }
     let specs = partial.missing(&done);
     tracing::info!(
         experiment = %cfg.name,
@@ -530,7 +545,8 @@ fn dispatch(cmd: Command) -> Result<()> {
             cluster,
             trajectories,
             resume,
-        } => run_command(sweep, cluster, trajectories, resume),
+            report_kept,
+        } => run_command(sweep, cluster, trajectories, resume, report_kept),
         Command::Load { sweep } => load_command(sweep),
         Command::Suite {
             sweep,

@@ -305,6 +305,29 @@ fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
     assert!((1..6).contains(&kept), "{kept} runs kept");
 
     let tiny = root().join("experiments/tiny.toml");
+    // A look at the unfinished sweep: the kept runs' records, nothing run, nothing resumed.
+    let look = dir.path().join("kept");
+    let report = bin()
+        .arg("run")
+        .arg(&tiny)
+        .args(LONG)
+        .arg("--resume")
+        .arg(&out)
+        .arg("--report-kept")
+        .arg(&look)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let rows = summary(&look);
+    assert_eq!(rows.len(), kept + 1, "{rows:?}");
+    assert!(look.join("table1.md").exists());
+    assert!(out.join("partial").exists() && !out.join("summary.csv").exists());
+
     let resumed = bin()
         .arg("run")
         .arg(&tiny)
