@@ -50,9 +50,10 @@
 //! `sim.courier_speed_m_per_min` (the spec's 300 m/min, 18 km/h, below the 25 km/h design limit
 //! of China's e-bike standard GB 17761-2018): the road network gives their routes (detours,
 //! one-way streets), not their pace. OSM's road classes and `maxspeed` tags describe cars, and an
-//! e-bike in city traffic is not faster on a primary road than on a residential one; the class
-//! speeds this loader once used (10-20 km/h) gave 140 m/min of straight-line progress, under half
-//! the 314-320 m/min MDRPLIB's couriers make (DESIGN.md, "Courier speed on roads").
+//! e-bike in city traffic is not faster on a primary road than on a residential one. The class
+//! speeds this loader once used (10-20 km/h) made the extract's open-grid equivalent 139.6 m/min
+//! on a generated real-size day, under half the 314-320 m/min of straight-line progress
+//! MDRPLIB's couriers make (DESIGN.md, "Courier speed on roads").
 //!
 //! # On the grid
 //!
