@@ -306,42 +306,28 @@ fn a_killed_sweep_of_runs_fails_fast_and_resumes_to_the_same_records() {
 
     let tiny = root().join("experiments/tiny.toml");
     // A look at the unfinished sweep: the kept runs' records, nothing run, nothing resumed.
+    // `run tiny --resume out` with `extra` arguments, which must succeed.
+    let resume = |extra: &[&std::ffi::OsStr]| {
+        let o = bin()
+            .arg("run")
+            .arg(&tiny)
+            .args(LONG)
+            .arg("--resume")
+            .arg(&out)
+            .args(extra)
+            .arg("-q")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
     let look = dir.path().join("kept");
-    let report = bin()
-        .arg("run")
-        .arg(&tiny)
-        .args(LONG)
-        .arg("--resume")
-        .arg(&out)
-        .arg("--report-kept")
-        .arg(&look)
-        .arg("-q")
-        .output()
-        .unwrap();
-    assert!(
-        report.status.success(),
-        "{}",
-        String::from_utf8_lossy(&report.stderr)
-    );
+    resume(&["--report-kept".as_ref(), look.as_os_str()]);
     let rows = summary(&look);
     assert_eq!(rows.len(), kept + 1, "{rows:?}");
     assert!(look.join("table1.md").exists());
     assert!(out.join("partial").exists() && !out.join("summary.csv").exists());
 
-    let resumed = bin()
-        .arg("run")
-        .arg(&tiny)
-        .args(LONG)
-        .arg("--resume")
-        .arg(&out)
-        .arg("-q")
-        .output()
-        .unwrap();
-    assert!(
-        resumed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
+    resume(&[]);
     run_in_one_process(&tiny, &LONG, &dir.path().join("whole"));
     assert_eq!(summary(&out), summary(&dir.path().join("whole")));
     for f in [
