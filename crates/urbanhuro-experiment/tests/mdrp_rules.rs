@@ -2,22 +2,23 @@
 //! existed: the six models on `0o100t100s1p100` with 50 robots give the event-log hashes that
 //! commit d729146 (the last without MDRP rules) gave, except UrbanHuRo's, whose model changed by
 //! design since (the paper-state DSRQN of `experiments/train.toml`, the net sensing value, the
-//! network retrained on the default box): its hash is the one this build gives, so that any later change of the grid path still shows. Skips without `../shared/data` outside CI.
+//! network retrained on the default box, the rescue of orders the solve leaves): its hash is the
+//! one this build gives, so that any later change of the grid path still shows. Skips without `../shared/data` outside CI.
 
 use std::path::Path;
 use urbanhuro_experiment::runner::{run_sweep, Quiet};
 use urbanhuro_experiment::ExperimentConfig;
 
 /// `event_hash` of `experiments/mdrplib.toml` at d729146 (UrbanHuRo: after the 2026-12-18 model
-/// and checkpoint changes, then the 2026-12-25 networks of the default box), in the file's model
-/// order.
+/// and checkpoint changes, the 2026-12-25 networks of the default box, then KSubMR's rescue on
+/// under every rule set), in the file's model order.
 const BEFORE: &[(&str, &str)] = &[
     ("highs", "fd5eab6629c992d3"),
     ("fastd", "82f3aa8c1049a9f8"),
     ("jointds", "08115a584ecaba64"),
     ("lstalloc", "832f094cf0638595"),
     ("ajrp", "5035045183da2080"),
-    ("urbanhuro", "7973214b84c7bc0d"),
+    ("urbanhuro", "20077d4752d86abb"),
 ];
 
 #[test]

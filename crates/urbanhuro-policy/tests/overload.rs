@@ -1,8 +1,9 @@
-//! KSubMR when agents are scarce: the rescue of orders already past their deadline
-//! (`ksubmr.rescue`) and, under MDRP rules, bundles of one restaurant (`ksubmr.bundle_fill`).
+//! KSubMR when agents are scarce: the rescue of orders already past their deadline and of orders
+//! the solve left unassigned (`ksubmr.rescue`) and, under MDRP rules, bundles of one restaurant
+//! (`ksubmr.bundle_fill`).
 
 use urbanhuro_policy::ksubmr::config::SensingValueKind;
-use urbanhuro_policy::ksubmr::{Ksubmr, KsubmrConfig, Rescue};
+use urbanhuro_policy::ksubmr::{Ksubmr, KsubmrConfig};
 use urbanhuro_policy::routers::shortest::ShortestPath;
 use urbanhuro_sim::*;
 
@@ -49,8 +50,7 @@ fn assigned_at(sc: &Scenario, sim_cfg: SimConfig, cfg: KsubmrConfig, t: u32) -> 
 /// A 200 x 1 street; one courier of capacity 1 at x = 100 comes on duty at minute 10. Order 0
 /// (created at 0, due at 5) is already late and unassigned then; order 1 (created at 9, due at
 /// 200) can be served on time. Without the rescue, the slot objective gives the one courier to
-/// the on-time order; with it (`on`; `auto` is off under the grid rules), the late order goes
-/// first.
+/// the on-time order; with it (the default), the late order goes first.
 #[test]
 fn an_order_past_its_deadline_is_served_before_fresher_ones() {
     let sc = Scenario {
@@ -79,10 +79,42 @@ fn an_order_past_its_deadline_is_served_before_fresher_ones() {
         };
         assigned_at(&sc, sim_cfg.clone(), cfg, 10)
     };
-    assert_eq!(with(Rescue::On), vec![(0, 0)]);
-    assert_eq!(with(Rescue::Off), vec![(1, 0)]);
-    // The grid rules: `auto` is off.
-    assert_eq!(with(Rescue::Auto), vec![(1, 0)]);
+    assert_eq!(with(true), vec![(0, 0)]);
+    assert_eq!(with(false), vec![(1, 0)]);
+}
+
+/// A 2,000 x 1 street; one courier at x = 0 and one order from x = 1,500 (75 km away, beyond
+/// `ksubmr.max_candidate_minutes`), due in ten hours. The solve has no candidate for it; the
+/// rescue's second step gives it to the free courier at once, and without the rescue it waits.
+#[test]
+fn an_order_out_of_every_candidates_reach_goes_to_a_free_agent() {
+    let sc = Scenario {
+        name: "long street".into(),
+        grid: Grid::open(2000, 1, 50.0),
+        orders: vec![order(0, 0, 1500, 1510, 600)],
+        couriers: vec![CourierSpec {
+            id: 0,
+            on: 0,
+            off: 900,
+            start: 0,
+        }],
+        rv_starts: vec![],
+        environment: Environment::default(),
+        mdrp: None,
+    };
+    let sim_cfg = SimConfig {
+        duration_min: 2,
+        ..Default::default()
+    };
+    let with = |rescue| {
+        let cfg = KsubmrConfig {
+            rescue,
+            ..Default::default()
+        };
+        assigned_at(&sc, sim_cfg.clone(), cfg, 0)
+    };
+    assert_eq!(with(true), vec![(0, 0)]);
+    assert_eq!(with(false), vec![]);
 }
 
 /// MDRP rules: two orders of one restaurant placed in the same minute and one courier beside it.

@@ -84,7 +84,7 @@ pub fn build_instance(
 }
 
 /// [`build_instance`] without the orders and agents of `taken` (assignments already made this
-/// slot, by [`super::rescue`]).
+/// slot, by [`super::rescue::rescue`]).
 pub fn build_instance_without(
     city: &City,
     value: &mut dyn SensingValue,

@@ -20,32 +20,6 @@ pub enum KernelShape {
     Exponential,
 }
 
-/// When orders already past their deadline are served first (`ksubmr.rescue`,
-/// [`crate::ksubmr::rescue`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Rescue {
-    /// Under MDRP rules (where an undelivered order is the benchmark's worst outcome), not under
-    /// the grid rules (where the paper's metrics count an order overdue once, and serving
-    /// hopeless orders first makes more orders late).
-    Auto,
-    /// Always.
-    On,
-    /// Never (the paper's dispatch).
-    Off,
-}
-
-impl Rescue {
-    /// Whether it acts on a city with (`mdrp`) or without MDRP rules.
-    pub fn active(self, mdrp: bool) -> bool {
-        match self {
-            Rescue::Auto => mdrp,
-            Rescue::On => true,
-            Rescue::Off => false,
-        }
-    }
-}
-
 /// How KSubMR measures the sensing value `v_s` of a pair (`ksubmr.sensing_value`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -154,12 +128,13 @@ pub struct KsubmrConfig {
     /// alone, capped at the guard (`candidates::joint_guard`); the others stay pending for the
     /// next slot.
     pub joint_guard: bool,
-    /// Graceful overload (beyond the paper; [`super::rescue`]): before the solve, each pending
-    /// order whose deadline has already passed unassigned goes, oldest first, to the available
-    /// agent with the earliest estimated handover (one such order per agent and slot), so that
-    /// orders the objective keeps passing over for fresher ones are not left until they are
-    /// cancelled. `auto` (default): under MDRP rules only.
-    pub rescue: Rescue,
+    /// Graceful overload (beyond the paper; [`super::rescue`], on by default under every rule
+    /// set): before the solve, each pending order whose deadline has already passed goes,
+    /// oldest first, to the available agent with the earliest estimated handover (one such
+    /// order per agent and slot); after it, each pending order the solve left unassigned goes,
+    /// oldest first, to the free agent (at any distance) that hands it over soonest. No order
+    /// is left to be cancelled while an agent that may take it is free.
+    pub rescue: bool,
     /// MDRP rules only ([`urbanhuro_sim::mdrp`]; beyond the paper): after the solve, each courier
     /// given an order also takes the slot's other pending orders of that restaurant, oldest
     /// first, while its bundle's least slack stays at least what it was or the guard
@@ -189,7 +164,7 @@ impl Default for KsubmrConfig {
             deadline_guard_min: 3.0,
             plan_slack: PlanSlack::All,
             joint_guard: true,
-            rescue: Rescue::Auto,
+            rescue: true,
             bundle_fill: true,
         }
     }

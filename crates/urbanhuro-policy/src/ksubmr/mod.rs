@@ -6,8 +6,9 @@
 //! ([`objective`]); the map round, Top-N on `M` logical partitions in parallel ([`top_n`]); the
 //! reduce round, threshold greedy with capacities ([`threshold`]), a fill pass and RandGreeDi's
 //! safeguard ([`solve`]). [`exact`] is the exact reference for the modular case (the benchmark
-//! instance and report are in the `urbanhuro-bench` crate). Before the solve, [`rescue`] (beyond the paper) gives orders
-//! already past their deadline to the agents that hand them over soonest.
+//! instance and report are in the `urbanhuro-bench` crate). [`rescue`] (beyond the paper) gives
+//! orders already past their deadline to the agents that hand them over soonest before the
+//! solve, and the orders the solve left unassigned to the free agents after it.
 //!
 //! **Robot values.** In the `urbanhuro` model the robots' `v_s` comes from the DSRQN router's
 //! [`urbanhuro_sim::SensingValue`] (`V_reg` differences, `urbanhuro_dsrqn::router`); the
@@ -30,7 +31,7 @@ pub mod split;
 pub mod threshold;
 pub mod top_n;
 
-pub use config::{KernelShape, KsubmrConfig, PlanSlack, Rescue};
+pub use config::{KernelShape, KsubmrConfig, PlanSlack};
 pub use exact::{exact_modular, ExactSolution};
 pub use instance::{InstOrder, Instance, Pair};
 pub use objective::Objective;
@@ -119,7 +120,7 @@ impl DispatchPolicy for Ksubmr {
         if city.pending().is_empty() {
             return Vec::new();
         }
-        let rescued = if self.cfg.rescue.active(city.mdrp().is_some()) {
+        let rescued = if self.cfg.rescue {
             rescue::rescue(city, &self.cfg)
         } else {
             Vec::new()
@@ -127,6 +128,9 @@ impl DispatchPolicy for Ksubmr {
         let ci = candidates::build_instance_without(city, value, &self.cfg, &rescued);
         let mut out = self.solve_slot(city, ci);
         out.extend(rescued);
+        if self.cfg.rescue {
+            rescue::fallback(city, &self.cfg, &mut out);
+        }
         if self.cfg.bundle_fill && city.mdrp().is_some() {
             candidates::bundle_fill(city, &self.cfg, &mut out);
         }
