@@ -227,6 +227,7 @@ const EXACT: &[(&str, &str)] = &[
     ("sweep.models=[\"nope\"]", "sweep.models"),
     ("sim.duration_min=0", "sim.duration_min"),
     ("sim.duration_min=5270401", "sim.duration_min"),
+    ("sim.start_minute=2147483000", "sim.duration_min"),
     (
         "sim.courier_speed_m_per_min=0",
         "sim.courier_speed_m_per_min",

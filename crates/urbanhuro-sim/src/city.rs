@@ -122,8 +122,10 @@ pub struct City {
     pub orders: Vec<Order>,
     /// Pending orders, ascending.
     pub(crate) pending: Vec<OrderIdx>,
-    /// Minute each cell was last sensed (`i64::MIN / 2` = never).
-    pub(crate) last_sensed: Vec<i64>,
+    /// Minute each cell was last sensed (`i32::MIN / 2` = never; i32 halves the array that
+    /// every robot reads around itself, 4.8 MB on the 1.19 M-cell box; runs end before minute
+    /// 2^31, [`SimConfig::validate`]).
+    pub(crate) last_sensed: Vec<i32>,
     /// Sensed-within-memory counts per block, kept with `last_sensed` ([`crate::tally`]).
     pub(crate) tally: crate::tally::SensingTally,
     /// Spatial index of available agents, rebuilt before each dispatch.
@@ -593,7 +595,8 @@ impl City {
     /// Whether nobody sensed `c` within the sensing memory (the paper's sliding hour).
     #[inline]
     pub fn is_unsensed(&self, c: CellId) -> bool {
-        self.now as i64 - self.last_sensed[c as usize] >= self.cfg.sensing_memory_min as i64
+        self.now as i64 - i64::from(self.last_sensed[c as usize])
+            >= self.cfg.sensing_memory_min as i64
     }
 
     /// Appends, for the cells of row `y` from column `x0` to `x1` (inclusive), each one's
@@ -612,18 +615,19 @@ impl City {
         let memory = self.cfg.sensing_memory_min as i64;
         let row = &self.last_sensed[base + a as usize..=base + b as usize];
         match &self.grid.weight {
-            None => out.extend(row.iter().map(|&t| f64::from(u8::from(now - t >= memory)))),
+            None => out.extend(
+                row.iter()
+                    .map(|&t| f64::from(u8::from(now - i64::from(t) >= memory))),
+            ),
             Some(wt) => {
                 let wt = &wt[base + a as usize..=base + b as usize];
-                out.extend(row.iter().zip(wt).map(
-                    |(&t, &g)| {
-                        if now - t >= memory {
-                            g as f64
-                        } else {
-                            0.0
-                        }
-                    },
-                ))
+                out.extend(row.iter().zip(wt).map(|(&t, &g)| {
+                    if now - i64::from(t) >= memory {
+                        g as f64
+                    } else {
+                        0.0
+                    }
+                }))
             }
         }
         out.extend(std::iter::repeat_n(0.0, (x1 - b) as usize));
@@ -643,7 +647,7 @@ impl City {
     #[inline]
     pub fn is_unsensed_this_hour(&self, c: CellId) -> bool {
         let now = self.now as i64;
-        self.last_sensed[c as usize] < now - now % 60
+        i64::from(self.last_sensed[c as usize]) < now - now % 60
     }
 
     /// Whether `c` is unsensed by the clock hour (`clock_hour`: [`City::is_unsensed_this_hour`],

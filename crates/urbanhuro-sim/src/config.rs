@@ -145,6 +145,11 @@ impl SimConfig {
             "sim.duration_min",
             "must be at least 1 slot",
         )?;
+        check(
+            u64::from(self.start_minute) + u64::from(self.duration_min) < 1 << 31,
+            "sim.duration_min",
+            "the run must end before minute 2^31 (start_minute + duration_min)",
+        )?;
         for (k, v) in [
             ("sim.courier_speed_m_per_min", self.courier_speed_m_per_min),
             ("sim.rv_speed_m_per_min", self.rv_speed_m_per_min),

@@ -175,7 +175,7 @@ impl Simulator {
             n_couriers: scenario.couriers.len(),
             orders,
             pending: Vec::new(),
-            last_sensed: vec![i64::MIN / 2; n_cells],
+            last_sensed: vec![i32::MIN / 2; n_cells],
             tally,
             index: AgentIndex::default(),
             mdrp: scenario.mdrp.as_ref().map(|r| MdrpState::new(r, &kept)),
@@ -472,7 +472,7 @@ impl Simulator {
         let c = &mut self.city;
         c.tally
             .sense(&c.grid, cell, t, c.last_sensed[cell as usize], fresh);
-        c.last_sensed[cell as usize] = t as i64;
+        c.last_sensed[cell as usize] = t as i32;
         self.city.agents[agent as usize].last_sensed = cell;
         self.events.push(Event::Sensed {
             t,

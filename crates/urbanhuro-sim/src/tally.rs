@@ -69,8 +69,8 @@ impl SensingTally {
     }
 
     /// Records that `c` is sensed at minute `t`; `last` is the minute it was last sensed before
-    /// (`i64::MIN / 2`: never) and `was_unsensed` what [`crate::City::is_unsensed`] said.
-    pub(crate) fn sense(&mut self, grid: &Grid, c: CellId, t: u32, last: i64, was_unsensed: bool) {
+    /// (`i32::MIN / 2`: never) and `was_unsensed` what [`crate::City::is_unsensed`] said.
+    pub(crate) fn sense(&mut self, grid: &Grid, c: CellId, t: u32, last: i32, was_unsensed: bool) {
         if !grid.rv_accessible(c) {
             return;
         }
@@ -79,7 +79,7 @@ impl SensingTally {
             self.sensed[i] += 1;
             self.sensed_weight[i] += f64::from(grid.weight(c));
         }
-        if last != i64::from(t) {
+        if i64::from(last) != i64::from(t) {
             let m = self.ring.len();
             self.ring[t as usize % m].push(c);
         }
@@ -87,7 +87,7 @@ impl SensingTally {
 
     /// Expires every minute up to `now - memory` (call when the clock reaches `now`, before
     /// anything is sensed at `now`); `last_sensed` is the city's minute of last sensing per cell.
-    pub(crate) fn advance(&mut self, grid: &Grid, now: u32, last_sensed: &[i64]) {
+    pub(crate) fn advance(&mut self, grid: &Grid, now: u32, last_sensed: &[i32]) {
         let m = self.ring.len() as i64;
         let until = i64::from(now) - m;
         while self.expired_to <= until {
@@ -98,7 +98,7 @@ impl SensingTally {
             }
             let bucket = std::mem::take(&mut self.ring[(t % m) as usize]);
             for &c in &bucket {
-                if last_sensed[c as usize] == t {
+                if i64::from(last_sensed[c as usize]) == t {
                     let i = block_index(grid, self.bw, c);
                     self.sensed[i] -= 1;
                     self.sensed_weight[i] -= f64::from(grid.weight(c));
@@ -161,7 +161,7 @@ mod tests {
         grid.weight = Some((0..n).map(|c| 0.25 * (c % 5) as f32).collect());
         let memory = 6;
         let mut tally = SensingTally::new(&grid, memory, 10);
-        let mut last = vec![i64::MIN / 2; n];
+        let mut last = vec![i32::MIN / 2; n];
         let mut state = 12345u64;
         let mut rand = |k: u64| {
             state = state
@@ -173,9 +173,9 @@ mod tests {
             tally.advance(&grid, t, &last);
             for _ in 0..rand(40) {
                 let c = rand(n as u64) as usize;
-                let unsensed = i64::from(t) - last[c] >= i64::from(memory);
+                let unsensed = i64::from(t) - i64::from(last[c]) >= i64::from(memory);
                 tally.sense(&grid, c as CellId, t, last[c], unsensed);
-                last[c] = i64::from(t);
+                last[c] = t as i32;
             }
             // Recount as `City::is_unsensed` at the next minute.
             let next = i64::from(t) + 1;
@@ -185,7 +185,7 @@ mod tests {
             let mut weight = vec![0.0f64; unsensed.len()];
             for (c, &l) in last.iter().enumerate() {
                 let c = c as CellId;
-                if grid.rv_accessible(c) && next - l >= i64::from(memory) {
+                if grid.rv_accessible(c) && next - i64::from(l) >= i64::from(memory) {
                     let b = tally.block_of(&grid, c);
                     unsensed[b] += 1;
                     weight[b] += f64::from(grid.weight(c));
