@@ -47,40 +47,52 @@ fn assigned_at(sc: &Scenario, sim_cfg: SimConfig, cfg: KsubmrConfig, t: u32) -> 
     out
 }
 
+/// A `width` x 1 street of 50 m cells with `orders` and one courier on duty from `on` at `start`.
+fn street(width: u32, orders: Vec<OrderSpec>, on: u32, start: u32) -> Scenario {
+    Scenario {
+        name: "street".into(),
+        grid: Grid::open(width, 1, 50.0),
+        orders,
+        couriers: vec![CourierSpec {
+            id: 0,
+            on,
+            off: on + 900,
+            start,
+        }],
+        rv_starts: vec![],
+        environment: Environment::default(),
+        mdrp: None,
+    }
+}
+
+/// The minute-`t` assignments on `sc` of KSubMR with `ksubmr.rescue` set to `rescue`.
+fn with_rescue(sc: &Scenario, sim_cfg: &SimConfig, rescue: bool, t: u32) -> Vec<(u32, u32)> {
+    let cfg = KsubmrConfig {
+        rescue,
+        ..Default::default()
+    };
+    assigned_at(sc, sim_cfg.clone(), cfg, t)
+}
+
 /// A 200 x 1 street; one courier of capacity 1 at x = 100 comes on duty at minute 10. Order 0
 /// (created at 0, due at 5) is already late and unassigned then; order 1 (created at 9, due at
 /// 200) can be served on time. Without the rescue, the slot objective gives the one courier to
 /// the on-time order; with it (the default), the late order goes first.
 #[test]
 fn an_order_past_its_deadline_is_served_before_fresher_ones() {
-    let sc = Scenario {
-        name: "street".into(),
-        grid: Grid::open(200, 1, 50.0),
-        orders: vec![order(0, 0, 101, 110, 5), order(1, 9, 102, 111, 200)],
-        couriers: vec![CourierSpec {
-            id: 0,
-            on: 10,
-            off: 600,
-            start: 100,
-        }],
-        rv_starts: vec![],
-        environment: Environment::default(),
-        mdrp: None,
-    };
+    let sc = street(
+        200,
+        vec![order(0, 0, 101, 110, 5), order(1, 9, 102, 111, 200)],
+        10,
+        100,
+    );
     let sim_cfg = SimConfig {
         duration_min: 12,
         courier_capacity: 1,
         ..Default::default()
     };
-    let with = |rescue| {
-        let cfg = KsubmrConfig {
-            rescue,
-            ..Default::default()
-        };
-        assigned_at(&sc, sim_cfg.clone(), cfg, 10)
-    };
-    assert_eq!(with(true), vec![(0, 0)]);
-    assert_eq!(with(false), vec![(1, 0)]);
+    assert_eq!(with_rescue(&sc, &sim_cfg, true, 10), vec![(0, 0)]);
+    assert_eq!(with_rescue(&sc, &sim_cfg, false, 10), vec![(1, 0)]);
 }
 
 /// A 2,000 x 1 street; one courier at x = 0 and one order from x = 1,500 (75 km away, beyond
@@ -88,33 +100,13 @@ fn an_order_past_its_deadline_is_served_before_fresher_ones() {
 /// rescue's second step gives it to the free courier at once, and without the rescue it waits.
 #[test]
 fn an_order_out_of_every_candidates_reach_goes_to_a_free_agent() {
-    let sc = Scenario {
-        name: "long street".into(),
-        grid: Grid::open(2000, 1, 50.0),
-        orders: vec![order(0, 0, 1500, 1510, 600)],
-        couriers: vec![CourierSpec {
-            id: 0,
-            on: 0,
-            off: 900,
-            start: 0,
-        }],
-        rv_starts: vec![],
-        environment: Environment::default(),
-        mdrp: None,
-    };
+    let sc = street(2000, vec![order(0, 0, 1500, 1510, 600)], 0, 0);
     let sim_cfg = SimConfig {
         duration_min: 2,
         ..Default::default()
     };
-    let with = |rescue| {
-        let cfg = KsubmrConfig {
-            rescue,
-            ..Default::default()
-        };
-        assigned_at(&sc, sim_cfg.clone(), cfg, 0)
-    };
-    assert_eq!(with(true), vec![(0, 0)]);
-    assert_eq!(with(false), vec![]);
+    assert_eq!(with_rescue(&sc, &sim_cfg, true, 0), vec![(0, 0)]);
+    assert_eq!(with_rescue(&sc, &sim_cfg, false, 0), vec![]);
 }
 
 /// MDRP rules: two orders of one restaurant placed in the same minute and one courier beside it.

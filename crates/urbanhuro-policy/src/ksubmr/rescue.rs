@@ -30,15 +30,10 @@ use urbanhuro_sim::{AgentIdx, Assignment, City, OrderIdx};
 
 /// The rescue assignments of this slot, in pending order.
 pub fn rescue(city: &City, cfg: &KsubmrConfig) -> Vec<Assignment> {
-    let mut out: Vec<Assignment> = Vec::new();
-    for &o in city.pending() {
-        if city.order(o).spec.deadline >= city.now {
-            continue;
-        }
-        if let Some(agent) = soonest_free(city, cfg, o, &out) {
-            out.push(Assignment { order: o, agent });
-        }
-    }
+    let mut out = Vec::new();
+    give_out(city, cfg, &mut out, |o| {
+        city.order(o).spec.deadline < city.now
+    });
     out
 }
 
@@ -46,8 +41,19 @@ pub fn rescue(city: &City, cfg: &KsubmrConfig) -> Vec<Assignment> {
 /// available agent not assigned this slot (among its `ksubmr.candidates` nearest at any
 /// distance, plus one per agent already taken) with the earliest estimated handover.
 pub fn fallback(city: &City, cfg: &KsubmrConfig, taken: &mut Vec<Assignment>) {
+    give_out(city, cfg, taken, |_| true);
+}
+
+/// Gives each pending order outside `taken` that `wanted` picks, oldest first, to the soonest
+/// free agent ([`soonest_free`]), appending to `taken`.
+fn give_out(
+    city: &City,
+    cfg: &KsubmrConfig,
+    taken: &mut Vec<Assignment>,
+    wanted: impl Fn(OrderIdx) -> bool,
+) {
     for &o in city.pending() {
-        if taken.iter().any(|t| t.order == o) {
+        if !wanted(o) || taken.iter().any(|t| t.order == o) {
             continue;
         }
         if let Some(agent) = soonest_free(city, cfg, o, taken) {
